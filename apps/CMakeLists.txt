@@ -1,0 +1,17 @@
+# movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
+add_library(movedepth_commands
+  src/groundtruth.cc
+  src/info.cc
+  src/output_dir.cc
+  src/reconstruct.cc
+)
+target_include_directories(movedepth_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(movedepth_commands
+  PUBLIC movedepth_core
+  PRIVATE movedepth_mapping movedepth_viz nlohmann_json::nlohmann_json spdlog::spdlog)
+
+add_executable(movedepth main.cc)
+target_link_libraries(movedepth PRIVATE movedepth_commands CLI11::CLI11)
+if(MOVEDEPTH_WITH_TORCH)
+  target_link_libraries(movedepth PRIVATE movedepth_net)
+endif()

@@ -1,0 +1,50 @@
+// Bodies of the `movedepth` subcommands, callable from tests. main.cc only parses arguments.
+// Every command returns a Status whose message is the one line the CLI prints on failure.
+#pragma once
+
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+struct ReconstructOptions {
+  std::string input;        // drive folder, sequence folder, image folder or video file
+  std::string calib;        // intrinsics YAML / KITTI calibration override
+  std::string model;        // network checkpoint
+  std::string config_path;  // reconstruct YAML (configs/reconstruct.yaml)
+  std::string out_dir;
+  bool overwrite = false;
+  std::optional<std::string> kind;  // overrides input.kind
+  std::optional<int> camera;        // overrides input.camera
+  std::optional<int> max_frames;    // overrides input.max_frames
+  std::optional<int> threads;       // overrides threads
+  bool progress = true;
+};
+Status RunReconstruct(const ReconstructOptions& options);
+
+struct InfoOptions {
+  std::string input;
+  std::string calib;
+  std::string kind = "auto";
+  int camera = 2;
+  bool decode = false;  // decode every frame (finds corrupt files)
+};
+Status RunInfo(const InfoOptions& options, std::ostream& out);
+
+struct GroundTruthOptions {
+  std::string input;  // KITTI raw drive (or odometry sequence: poses only)
+  std::string calib;
+  int camera = 2;
+  std::string out_dir;
+  std::string convention = "lidar_forward";  // lidar_forward | camera_z
+  bool overwrite = false;
+};
+// Writes depth/<frame>.png (uint16, metres*256) for every frame with a velodyne scan,
+// gt_trajectory_kitti.txt / gt_trajectory_tum.txt (world_from_cam, world = camera at frame 0)
+// and groundtruth.json (conventions, counts).
+Status RunGroundTruth(const GroundTruthOptions& options);
+
+}  // namespace movedepth

@@ -1,0 +1,94 @@
+// movedepth: monocular driving video -> depth, metric trajectory, fused map, videos.
+// Argument parsing only; the command bodies live in movedepth_commands.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+
+#include "movedepth/apps/commands.h"
+
+#ifdef MOVEDEPTH_HAVE_TORCH
+#include "movedepth/core/torch_runtime.h"
+#endif
+
+namespace {
+
+int Report(const movedepth::Status& s) {
+  if (s.ok()) return 0;
+  std::fprintf(stderr, "movedepth: error: %s\n", s.message().c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"movedepth: MOVEDepth monocular depth, metric trajectory, fused map and videos"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "movedepth 0.1.0");
+
+  movedepth::ReconstructOptions rec;
+  std::string rec_kind;
+  int rec_camera = -1, rec_max = -1, rec_threads = -1;
+  CLI::App* r = app.add_subcommand("reconstruct", "Reconstruct a drive: depth, trajectory, map, videos");
+  r->add_option("--input", rec.input, "KITTI raw drive, KITTI odometry sequence, image folder or video")
+      ->required();
+  r->add_option("--calib", rec.calib, "Intrinsics YAML (folders, videos) or KITTI calibration override");
+  r->add_option("--model", rec.model, "Network checkpoint");
+  r->add_option("--config", rec.config_path, "Reconstruction YAML (see configs/reconstruct.yaml)");
+  r->add_option("--out", rec.out_dir, "Output folder")->required();
+  r->add_flag("--overwrite", rec.overwrite, "Allow writing into a non-empty output folder");
+  r->add_option("--kind", rec_kind, "Input kind: auto|kitti_raw|kitti_odometry|image_folder|video");
+  r->add_option("--camera", rec_camera, "KITTI camera index (raw 2|3, odometry 0..3)");
+  r->add_option("--max-frames", rec_max, "Use at most this many frames (0 = all)");
+  r->add_option("--threads", rec_threads, "CPU threads");
+  r->add_flag("!--no-progress", rec.progress, "Do not print progress");
+
+  movedepth::InfoOptions info;
+  CLI::App* i = app.add_subcommand("info", "Describe an input as the loaders see it");
+  i->add_option("--input", info.input, "Input path")->required();
+  i->add_option("--calib", info.calib, "Intrinsics YAML or KITTI calibration override");
+  i->add_option("--kind", info.kind, "Input kind (default auto)");
+  i->add_option("--camera", info.camera, "KITTI camera index (default 2)");
+  i->add_flag("--decode", info.decode, "Decode every frame to find corrupt ones");
+  bool build_info = false;
+  i->add_flag("--build", build_info, "Also print the LibTorch runtime of this build");
+
+  movedepth::GroundTruthOptions gt;
+  CLI::App* g = app.add_subcommand(
+      "groundtruth", "Export KITTI ground truth: velodyne depth PNGs (Eigen protocol) and poses");
+  g->add_option("--input", gt.input, "KITTI raw drive (or odometry sequence)")->required();
+  g->add_option("--calib", gt.calib, "KITTI calibration override");
+  g->add_option("--camera", gt.camera, "Camera index (default 2)");
+  g->add_option("--convention", gt.convention,
+                "Depth value: lidar_forward (published Eigen GT, default) | camera_z");
+  g->add_option("--out", gt.out_dir, "Output folder")->required();
+  g->add_flag("--overwrite", gt.overwrite, "Allow writing into a non-empty output folder");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  if (r->parsed()) {
+    if (!rec_kind.empty()) rec.kind = rec_kind;
+    if (rec_camera >= 0) rec.camera = rec_camera;
+    if (rec_max >= 0) rec.max_frames = rec_max;
+    if (rec_threads >= 0) rec.threads = rec_threads;
+    return Report(movedepth::RunReconstruct(rec));
+  }
+  if (i->parsed()) {
+    if (build_info) {
+#ifdef MOVEDEPTH_HAVE_TORCH
+      movedepth::ConfigureTorchThreads(0);
+      const movedepth::TorchRuntimeInfo t = movedepth::GetTorchRuntimeInfo();
+      std::cout << "libtorch:    " << t.version << ", " << t.intra_op_threads << " threads, oneDNN "
+                << (t.mkldnn ? "yes" : "no") << ", CUDA devices " << t.cuda_devices << "\n";
+#else
+      std::cout << "libtorch:    not in this build (MOVEDEPTH_WITH_TORCH=OFF)\n";
+#endif
+    }
+    return Report(movedepth::RunInfo(info, std::cout));
+  }
+  if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
+  return 0;
+}

@@ -1,0 +1,32 @@
+#include "movedepth/apps/output_dir.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "movedepth/core/file_util.h"
+
+namespace movedepth {
+namespace fs = std::filesystem;
+
+Status PrepareOutputDir(const std::string& dir, bool overwrite) {
+  if (dir.empty()) return InvalidArgument("--out: no output folder given");
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
+    return InvalidArgument(dir + ": output path exists and is not a folder");
+  }
+  if (fs::is_directory(dir, ec) && !fs::is_empty(dir, ec) && !overwrite) {
+    return InvalidArgument(dir + ": output folder is not empty (pass --overwrite to replace it)");
+  }
+  fs::create_directories(dir, ec);
+  if (ec) return IoError(dir + ": cannot create output folder (" + ec.message() + ")");
+  const std::string probe = dir + "/.write_probe." + std::to_string(::getpid());
+  std::FILE* f = std::fopen(probe.c_str(), "wb");
+  if (!f) return IoError(dir + ": output folder is not writable");
+  std::fclose(f);
+  std::remove(probe.c_str());
+  return Status::Ok();
+}
+
+}  // namespace movedepth

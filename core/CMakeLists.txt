@@ -1,0 +1,32 @@
+# movedepth_core: torch-free types, frame sources, file formats and configs.
+add_library(movedepth_core
+  src/camera.cc
+  src/config.cc
+  src/file_util.cc
+  src/frame_source.cc
+  src/kitti.cc
+  src/pose.cc
+  src/progress.cc
+  src/sources.cc
+  src/status.cc
+  src/text_util.cc
+  src/trajectory_io.cc
+  src/yaml_fields.cc
+)
+target_include_directories(movedepth_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(movedepth_core
+  PUBLIC Eigen3::Eigen opencv_core
+  PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio yaml-cpp)
+
+# movedepth_net: the LibTorch part of core (network, training, evaluation). Torch stays private:
+# its public headers are torch-free.
+if(MOVEDEPTH_WITH_TORCH)
+  add_library(movedepth_net
+    net/torch_runtime.cc
+  )
+  target_include_directories(movedepth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                           PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/net)
+  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES})
+  target_compile_definitions(movedepth_net PUBLIC MOVEDEPTH_HAVE_TORCH=1)
+endif()

@@ -1,0 +1,76 @@
+#include "movedepth/core/camera.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace movedepth {
+
+Status Intrinsics::Validate() const {
+  if (!(std::isfinite(fx) && fx > 0 && std::isfinite(fy) && fy > 0)) {
+    return InvalidArgument("focal lengths must be positive and finite (fx=" + std::to_string(fx) +
+                           ", fy=" + std::to_string(fy) + ")");
+  }
+  if (!(std::isfinite(cx) && std::isfinite(cy))) return InvalidArgument("principal point is not finite");
+  if (width <= 0 || height <= 0) {
+    return InvalidArgument("image size must be positive (" + std::to_string(width) + "x" +
+                           std::to_string(height) + ")");
+  }
+  return Status::Ok();
+}
+
+Intrinsics Intrinsics::Resized(int new_width, int new_height) const {
+  const double sx = static_cast<double>(new_width) / width;
+  const double sy = static_cast<double>(new_height) / height;
+  Intrinsics out = *this;
+  out.fx = fx * sx;
+  out.fy = fy * sy;
+  out.cx = (cx + 0.5) * sx - 0.5;
+  out.cy = (cy + 0.5) * sy - 0.5;
+  out.width = new_width;
+  out.height = new_height;
+  return out;
+}
+
+Intrinsics Intrinsics::Cropped(int x0, int y0, int new_width, int new_height) const {
+  Intrinsics out = *this;
+  out.cx = cx - x0;
+  out.cy = cy - y0;
+  out.width = new_width;
+  out.height = new_height;
+  return out;
+}
+
+Eigen::Matrix3d Intrinsics::K() const {
+  Eigen::Matrix3d k;
+  k << fx, 0, cx, 0, fy, cy, 0, 0, 1;
+  return k;
+}
+
+Eigen::Vector2d Intrinsics::Project(const Eigen::Vector3d& x) const {
+  return {fx * x.x() / x.z() + cx, fy * x.y() / x.z() + cy};
+}
+
+Eigen::Vector3d Intrinsics::Unproject(double u, double v, double z) const {
+  return {(u - cx) / fx * z, (v - cy) / fy * z, z};
+}
+
+Intrinsics Intrinsics::FromK(const Eigen::Matrix3d& k, int width, int height) {
+  Intrinsics out;
+  out.fx = k(0, 0);
+  out.fy = k(1, 1);
+  out.cx = k(0, 2);
+  out.cy = k(1, 2);
+  out.width = width;
+  out.height = height;
+  return out;
+}
+
+std::string Intrinsics::ToString() const {
+  std::ostringstream s;
+  s.precision(10);
+  s << "fx=" << fx << " fy=" << fy << " cx=" << cx << " cy=" << cy << " size=" << width << "x"
+    << height;
+  return s.str();
+}
+
+}  // namespace movedepth

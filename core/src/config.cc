@@ -1,0 +1,86 @@
+#include "movedepth/core/config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include "movedepth/core/file_util.h"
+#include "yaml_fields.h"
+
+namespace movedepth {
+
+using internal::YamlFields;
+
+Result<IntrinsicsFile> LoadIntrinsicsYaml(const std::string& path) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, internal::LoadYamlFile(path));
+  YamlFields f(root, path);
+  IntrinsicsFile out;
+  Intrinsics& k = out.intrinsics;
+  constexpr double kBig = 1e6;
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("fx", &k.fx, 1e-6, kBig, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("fy", &k.fy, 1e-6, kBig, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("cx", &k.cx, -kBig, kBig, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("cy", &k.cy, -kBig, kBig, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("width", &k.width, 1, 100000, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("height", &k.height, 1, 100000, true));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("fps", &out.fps, 1e-3, 1e4));
+  MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());
+  return out;
+}
+
+Status WriteIntrinsicsYaml(const std::string& path, const IntrinsicsFile& file) {
+  YAML::Emitter e;
+  e.SetDoublePrecision(12);
+  e << YAML::Comment("pinhole intrinsics of the frames as stored (pixels; pixel centres at integers)");
+  e << YAML::BeginMap;
+  e << YAML::Key << "fx" << YAML::Value << file.intrinsics.fx;
+  e << YAML::Key << "fy" << YAML::Value << file.intrinsics.fy;
+  e << YAML::Key << "cx" << YAML::Value << file.intrinsics.cx;
+  e << YAML::Key << "cy" << YAML::Value << file.intrinsics.cy;
+  e << YAML::Key << "width" << YAML::Value << file.intrinsics.width;
+  e << YAML::Key << "height" << YAML::Value << file.intrinsics.height;
+  e << YAML::Key << "fps" << YAML::Value << file.fps;
+  e << YAML::EndMap;
+  return WriteFileAtomically(path, std::string(e.c_str()) + "\n");
+}
+
+Result<ReconstructConfig> LoadReconstructConfig(const std::string& path) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, internal::LoadYamlFile(path));
+  ReconstructConfig c;
+  YamlFields top(root, path);
+  {
+    MOVEDEPTH_ASSIGN_OR_RETURN(YamlFields in, top.Child("input"));
+    MOVEDEPTH_RETURN_IF_ERROR(in.String(
+        "kind", &c.input.kind, {"auto", "kitti_raw", "kitti_odometry", "image_folder", "video"}));
+    MOVEDEPTH_RETURN_IF_ERROR(in.Int("camera", &c.input.camera, 0, 3));
+    std::string policy = c.input.on_bad_frame == BadFramePolicy::kSkip ? "skip" : "stop";
+    MOVEDEPTH_RETURN_IF_ERROR(in.String("on_bad_frame", &policy, {"stop", "skip"}));
+    c.input.on_bad_frame = policy == "skip" ? BadFramePolicy::kSkip : BadFramePolicy::kStop;
+    MOVEDEPTH_RETURN_IF_ERROR(in.Int("first_frame", &c.input.first_frame, 0, 100000000));
+    MOVEDEPTH_RETURN_IF_ERROR(in.Int("max_frames", &c.input.max_frames, 0, 100000000));
+    MOVEDEPTH_RETURN_IF_ERROR(in.CheckNoUnknownKeys());
+  }
+  MOVEDEPTH_RETURN_IF_ERROR(top.Int("threads", &c.threads, 1, 1024));
+  std::string gt = GtDepthConventionName(c.gt_depth);
+  MOVEDEPTH_RETURN_IF_ERROR(top.String("gt_depth", &gt, {"lidar_forward", "camera_z"}));
+  c.gt_depth = ParseGtDepthConvention(gt).value();
+  MOVEDEPTH_RETURN_IF_ERROR(top.CheckNoUnknownKeys());
+  return c;
+}
+
+std::string ReconstructConfigToYaml(const ReconstructConfig& c) {
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  e << YAML::Key << "input" << YAML::Value << YAML::BeginMap;
+  e << YAML::Key << "kind" << YAML::Value << c.input.kind;
+  e << YAML::Key << "camera" << YAML::Value << c.input.camera;
+  e << YAML::Key << "on_bad_frame" << YAML::Value
+    << (c.input.on_bad_frame == BadFramePolicy::kSkip ? "skip" : "stop");
+  e << YAML::Key << "first_frame" << YAML::Value << c.input.first_frame;
+  e << YAML::Key << "max_frames" << YAML::Value << c.input.max_frames;
+  e << YAML::EndMap;
+  e << YAML::Key << "threads" << YAML::Value << c.threads;
+  e << YAML::Key << "gt_depth" << YAML::Value << GtDepthConventionName(c.gt_depth);
+  e << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
+}  // namespace movedepth

@@ -1,0 +1,97 @@
+#include "movedepth/core/file_util.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <vector>
+
+namespace movedepth {
+
+namespace fs = std::filesystem;
+
+Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) return IoError(path + ": cannot write (" + std::strerror(errno) + ")");
+  const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  const bool flushed = std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
+  const bool closed = std::fclose(f) == 0;
+  if (!(written && flushed && closed)) {
+    std::remove(tmp.c_str());
+    return IoError(path + ": write failed (" + std::strerror(errno) + ")");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp.c_str());
+    return IoError(path + ": cannot rename temporary into place (" + why + ")");
+  }
+  return Status::Ok();
+}
+
+Status WriteImageAtomically(const std::string& path, const cv::Mat& image) {
+  std::vector<uchar> buf;
+  const std::string ext = fs::path(path).extension().string();
+  try {
+    if (ext.empty() || !cv::imencode(ext, image, buf)) {
+      return InvalidArgument(path + ": cannot encode image as '" + ext + "'");
+    }
+  } catch (const cv::Exception& e) {
+    return InvalidArgument(path + ": cannot encode image: " + e.err);
+  }
+  return WriteFileAtomically(path, std::string(buf.begin(), buf.end()));
+}
+
+Status WriteDepthPng(const std::string& path, const cv::Mat& depth_m) {
+  if (depth_m.type() != CV_32F) return InvalidArgument(path + ": depth must be CV_32F metres");
+  cv::Mat out(depth_m.size(), CV_16U);
+  for (int r = 0; r < depth_m.rows; ++r) {
+    const float* in = depth_m.ptr<float>(r);
+    uint16_t* o = out.ptr<uint16_t>(r);
+    for (int c = 0; c < depth_m.cols; ++c) {
+      const float d = in[c];
+      o[c] = (std::isfinite(d) && d > 0)
+                 ? static_cast<uint16_t>(std::min(65535.0f, std::round(d * 256.0f)))
+                 : 0;
+    }
+  }
+  return WriteImageAtomically(path, out);
+}
+
+Result<cv::Mat> ReadDepthPng(const std::string& path) {
+  if (!FileExists(path)) return NotFound(path + ": depth PNG does not exist");
+  cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+  if (raw.empty()) return ParseError(path + ": cannot decode depth PNG");
+  if (raw.type() != CV_16U) return ParseError(path + ": depth PNG must be 16-bit single channel");
+  cv::Mat depth;
+  raw.convertTo(depth, CV_32F, 1.0 / 256.0);
+  return depth;
+}
+
+Result<cv::Mat> ReadColorImage(const std::string& path) {
+  if (!FileExists(path)) return NotFound(path + ": image does not exist");
+  cv::Mat img;
+  try {
+    img = cv::imread(path, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    return ParseError(path + ": cannot decode image: " + e.err);
+  }
+  if (img.empty()) return ParseError(path + ": cannot decode image (corrupt or not an image)");
+  return img;
+}
+
+bool FileExists(const std::string& path) {
+  std::error_code ec;
+  return fs::is_regular_file(path, ec);
+}
+
+bool IsDirectory(const std::string& path) {
+  std::error_code ec;
+  return fs::is_directory(path, ec);
+}
+
+}  // namespace movedepth

@@ -1,0 +1,42 @@
+include(GoogleTest)
+set(MOVEDEPTH_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Real KITTI data for the real-data tests (they skip where it is absent)")
+
+add_library(movedepth_test_support INTERFACE)
+target_compile_definitions(movedepth_test_support INTERFACE
+  MOVEDEPTH_SHARED_DATA_DIR="${MOVEDEPTH_SHARED_DATA}"
+  MOVEDEPTH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  MOVEDEPTH_BINARY="$<TARGET_FILE:movedepth>")
+target_include_directories(movedepth_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(movedepth_test_support INTERFACE GTest::gtest GTest::gtest_main)
+
+function(movedepth_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE movedepth_test_support)
+  add_dependencies(${name} movedepth)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+movedepth_test(core_tests
+  core/camera_test.cc
+  core/config_test.cc
+  core/kitti_test.cc
+  core/kitti_real_test.cc
+  core/sources_test.cc
+  core/trajectory_io_test.cc
+)
+target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_imgproc opencv_videoio)
+
+movedepth_test(mapping_tests mapping/alignment_test.cc)
+target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
+
+movedepth_test(viz_tests viz/colormap_test.cc)
+target_link_libraries(viz_tests PRIVATE movedepth_viz)
+
+movedepth_test(app_tests apps/cli_test.cc)
+target_link_libraries(app_tests PRIVATE movedepth_commands opencv_imgcodecs)
+
+if(MOVEDEPTH_WITH_TORCH)
+  movedepth_test(net_tests net/torch_runtime_test.cc)
+  target_link_libraries(net_tests PRIVATE movedepth_net)
+endif()
