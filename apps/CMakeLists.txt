@@ -4,6 +4,7 @@ add_library(movedepth_commands
   src/info.cc
   src/output_dir.cc
   src/reconstruct.cc
+  src/synth.cc
 )
 target_include_directories(movedepth_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(movedepth_commands

@@ -63,6 +63,19 @@ int main(int argc, char** argv) {
   g->add_option("--out", gt.out_dir, "Output folder")->required();
   g->add_flag("--overwrite", gt.overwrite, "Allow writing into a non-empty output folder");
 
+  movedepth::SynthOptions syn;
+  int syn_w = -1, syn_h = -1;
+  CLI::App* sy = app.add_subcommand("synth", "Render a synthetic driving sequence (KITTI raw layout, exact GT)");
+  sy->add_option("--config", syn.config_path, "Synth YAML (configs/synth_*.yaml)");
+  sy->add_option("--seed", syn.seed, "World seed (default 1)");
+  sy->add_option("--frames", syn.frames, "Number of frames (default 100)");
+  sy->add_option("--width", syn_w, "Image width (overrides the config)");
+  sy->add_option("--height", syn_h, "Image height (overrides the config)");
+  sy->add_option("--out", syn.out_dir, "Output folder (KITTI date folder; the drive is <out>/synth_sync)")
+      ->required();
+  sy->add_flag("--overwrite", syn.overwrite, "Allow writing into a non-empty output folder");
+  sy->add_flag("!--no-progress", syn.progress, "Do not print progress");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -90,5 +103,10 @@ int main(int argc, char** argv) {
     return Report(movedepth::RunInfo(info, std::cout));
   }
   if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
+  if (sy->parsed()) {
+    if (syn_w >= 0) syn.width = syn_w;
+    if (syn_h >= 0) syn.height = syn_h;
+    return Report(movedepth::RunSynth(syn));
+  }
   return 0;
 }

@@ -11,13 +11,15 @@ add_library(movedepth_core
   src/status.cc
   src/text_util.cc
   src/trajectory_io.cc
+  src/warp.cc
   src/yaml_fields.cc
 )
 target_include_directories(movedepth_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(movedepth_core
   PUBLIC Eigen3::Eigen opencv_core
-  PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio yaml-cpp)
+  PUBLIC yaml-cpp
+  PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio)
 
 # movedepth_net: the LibTorch part of core (network, training, evaluation). Torch stays private:
 # its public headers are torch-free.

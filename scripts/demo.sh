@@ -7,6 +7,6 @@ BUILD_DIR=${BUILD_DIR:-build}
 ./scripts/install_deps.sh
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release
 cmake --build "$BUILD_DIR" -j "$(nproc)" --target movedepth
-"$BUILD_DIR/apps/movedepth" reconstruct --input data_samples/sample_drive \
+"$BUILD_DIR/apps/movedepth" reconstruct --input data_samples/sample_drive/synth_sync \
     --out out/sample --overwrite "$@"
 echo "outputs in out/sample (summary.json, run.log, config_effective.yaml)"

@@ -10,7 +10,7 @@ PACKAGES=(
   libopencv-dev
   libceres-dev libgoogle-glog-dev
   libpcl-dev
-  libosmesa6-dev
+  libosmesa6-dev libgl-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev

@@ -30,8 +30,8 @@ target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_
 movedepth_test(mapping_tests mapping/alignment_test.cc)
 target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
 
-movedepth_test(viz_tests viz/colormap_test.cc)
-target_link_libraries(viz_tests PRIVATE movedepth_viz)
+movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)
+target_link_libraries(viz_tests PRIVATE movedepth_viz opencv_imgproc opencv_imgcodecs)
 
 movedepth_test(app_tests apps/cli_test.cc)
 target_link_libraries(app_tests PRIVATE movedepth_commands opencv_imgcodecs)
@@ -39,4 +39,10 @@ target_link_libraries(app_tests PRIVATE movedepth_commands opencv_imgcodecs)
 if(MOVEDEPTH_WITH_TORCH)
   movedepth_test(net_tests net/torch_runtime_test.cc)
   target_link_libraries(net_tests PRIVATE movedepth_net)
+endif()
+
+if(MOVEDEPTH_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(synth_bench bench/synth_bench.cc)
+  target_link_libraries(synth_bench PRIVATE movedepth_viz benchmark::benchmark)
 endif()

@@ -3,14 +3,13 @@
 #include <yaml-cpp/yaml.h>
 
 #include "movedepth/core/file_util.h"
-#include "yaml_fields.h"
+#include "movedepth/core/yaml_fields.h"
 
 namespace movedepth {
 
-using internal::YamlFields;
 
 Result<IntrinsicsFile> LoadIntrinsicsYaml(const std::string& path) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, internal::LoadYamlFile(path));
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
   YamlFields f(root, path);
   IntrinsicsFile out;
   Intrinsics& k = out.intrinsics;
@@ -43,7 +42,7 @@ Status WriteIntrinsicsYaml(const std::string& path, const IntrinsicsFile& file) 
 }
 
 Result<ReconstructConfig> LoadReconstructConfig(const std::string& path) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, internal::LoadYamlFile(path));
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
   ReconstructConfig c;
   YamlFields top(root, path);
   {

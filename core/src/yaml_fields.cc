@@ -1,9 +1,9 @@
-#include "yaml_fields.h"
+#include "movedepth/core/yaml_fields.h"
 
 #include <cmath>
 #include <sstream>
 
-namespace movedepth::internal {
+namespace movedepth {
 
 YamlFields::YamlFields(YAML::Node node, std::string file, std::string prefix)
     : node_(std::move(node)), file_(std::move(file)), prefix_(std::move(prefix)) {}
@@ -96,6 +96,19 @@ Result<YamlFields> YamlFields::Child(const std::string& key) {
   return YamlFields(n.IsDefined() ? n : YAML::Node(YAML::NodeType::Map), file_, Path(key));
 }
 
+Result<std::vector<YamlFields>> YamlFields::List(const std::string& key) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node n, Lookup(key, false));
+  std::vector<YamlFields> out;
+  if (!n.IsDefined()) return out;
+  if (!n.IsSequence()) return InvalidArgument(file_ + ": key '" + Path(key) + "' must be a list");
+  for (size_t i = 0; i < n.size(); ++i) {
+    const std::string name = Path(key) + "[" + std::to_string(i) + "]";
+    if (!n[i].IsMap()) return InvalidArgument(file_ + ": '" + name + "' must be a mapping");
+    out.emplace_back(n[i], file_, name);
+  }
+  return out;
+}
+
 Status YamlFields::CheckNoUnknownKeys() const {
   if (!node_.IsMap()) return Status::Ok();
   for (const auto& kv : node_) {
@@ -118,4 +131,4 @@ Result<YAML::Node> LoadYamlFile(const std::string& path) {
   return root;
 }
 
-}  // namespace movedepth::internal
+}  // namespace movedepth

@@ -54,11 +54,12 @@ TEST(Cli, HelpListsSubcommands) {
   TempDir tmp;
   CliRun r = Movedepth("--help", tmp);
   EXPECT_EQ(r.code, 0);
-  for (const char* sub : {"reconstruct", "info", "groundtruth"}) {
+  for (const char* sub : {"reconstruct", "info", "groundtruth", "synth"}) {
     EXPECT_NE(r.out.find(sub), std::string::npos) << sub;
     CliRun h = Movedepth(std::string(sub) + " --help", tmp);
     EXPECT_EQ(h.code, 0) << sub;
-    EXPECT_NE(h.out.find("--input"), std::string::npos) << sub;
+    EXPECT_NE(h.out.find(sub), std::string::npos) << sub;
+    EXPECT_NE(h.out.find(std::string(sub) == "info" ? "--input" : "--out"), std::string::npos) << sub;
   }
   EXPECT_NE(Movedepth("", tmp).code, 0);  // a subcommand is required
 }
@@ -134,6 +135,33 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
   const nlohmann::json s = nlohmann::json::parse(in);
   EXPECT_EQ(s["frames"], 4);
   EXPECT_EQ(s["frames_skipped"].size(), 1u);
+}
+
+// The README's main job on the committed sample (the stages this build has).
+TEST(Cli, ReconstructsTheSample) {
+  TempDir tmp;
+  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  CliRun r = Movedepth("reconstruct --no-progress --input " + sample + " --out " + (tmp / "out"), tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream in(tmp / "out/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(in);
+  EXPECT_EQ(s["frames"], 36);
+  EXPECT_EQ(s["input"]["kind"], "kitti_raw");
+  EXPECT_NEAR(s["mean_frame_interval_s"].get<double>(), 0.1, 1e-6);
+}
+
+TEST(Cli, SynthWritesASequence) {
+  TempDir tmp;
+  CliRun r = Movedepth("synth --no-progress --seed 4 --frames 3 --width 160 --height 64 --out " +
+                           (tmp / "s"), tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(tmp / "s/synth_sync/synth.json"));
+  CliRun again = Movedepth("synth --no-progress --frames 3 --out " + (tmp / "s"), tmp);
+  EXPECT_NE(again.code, 0);
+  EXPECT_NE(again.err.find("--overwrite"), std::string::npos);
+  CliRun zero = Movedepth("synth --no-progress --frames 0 --out " + (tmp / "z"), tmp);
+  EXPECT_NE(zero.code, 0);
+  EXPECT_EQ(CountLines(zero.err), 1) << zero.err;
 }
 
 TEST(Cli, InfoDescribesRealDrive) {

@@ -2,6 +2,7 @@
 // Every command returns a Status whose message is the one line the CLI prints on failure.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <ostream>
 #include <string>
@@ -46,5 +47,17 @@ struct GroundTruthOptions {
 // gt_trajectory_kitti.txt / gt_trajectory_tum.txt (world_from_cam, world = camera at frame 0)
 // and groundtruth.json (conventions, counts).
 Status RunGroundTruth(const GroundTruthOptions& options);
+
+struct SynthOptions {
+  std::string config_path;  // synth YAML; empty = defaults
+  uint64_t seed = 1;
+  int frames = 100;
+  std::optional<int> width, height;  // override the config's camera size
+  std::string out_dir;
+  bool overwrite = false;
+  bool progress = true;
+};
+// Renders a synthetic driving sequence in the KITTI raw layout (see viz/synthetic_world.h).
+Status RunSynth(const SynthOptions& options);
 
 }  // namespace movedepth

@@ -1,4 +1,4 @@
-// Internal: typed, range-checked access to one YAML mapping that remembers which keys were read,
+// Typed, range-checked access to one YAML mapping that remembers which keys were read,
 // so that unknown keys (usually typos) are reported. Errors name the file and the dotted key path.
 #pragma once
 
@@ -10,7 +10,7 @@
 
 #include "movedepth/core/status.h"
 
-namespace movedepth::internal {
+namespace movedepth {
 
 class YamlFields {
  public:
@@ -25,6 +25,10 @@ class YamlFields {
                 bool required = false);
   // A nested mapping; absent gives an empty mapping.
   Result<YamlFields> Child(const std::string& key);
+
+  // A sequence of mappings (e.g. a list of phases); absent gives an empty list. Elements are
+  // named "key[i]" in errors.
+  Result<std::vector<YamlFields>> List(const std::string& key);
 
   // Fails on the first key of this mapping that no accessor asked for.
   Status CheckNoUnknownKeys() const;
@@ -43,4 +47,4 @@ class YamlFields {
 // Loads a YAML file whose top level must be a mapping.
 Result<YAML::Node> LoadYamlFile(const std::string& path);
 
-}  // namespace movedepth::internal
+}  // namespace movedepth
