@@ -5,6 +5,7 @@ add_library(movedepth_core
   src/file_util.cc
   src/frame_source.cc
   src/kitti.cc
+  src/model_profile.cc
   src/pose.cc
   src/progress.cc
   src/sources.cc
@@ -25,6 +26,9 @@ target_link_libraries(movedepth_core
 # its public headers are torch-free.
 if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
+    net/movedepth_model.cc
+    net/networks.cc
+    net/pth_reader.cc
     net/torch_runtime.cc
   )
   target_include_directories(movedepth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

@@ -37,8 +37,9 @@ movedepth_test(app_tests apps/cli_test.cc)
 target_link_libraries(app_tests PRIVATE movedepth_commands opencv_imgcodecs)
 
 if(MOVEDEPTH_WITH_TORCH)
-  movedepth_test(net_tests net/torch_runtime_test.cc)
-  target_link_libraries(net_tests PRIVATE movedepth_net)
+  movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc)
+  target_link_libraries(net_tests PRIVATE movedepth_net ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json)
+  target_include_directories(net_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/net)
 endif()
 
 if(MOVEDEPTH_BUILD_BENCHMARKS)

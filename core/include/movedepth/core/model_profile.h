@@ -1,0 +1,60 @@
+// MOVEDepth model profiles: the architecture and the rules that differ between the paper, the
+// authors' release and our CPU profile (spec: ../shared/design/movedepth_spec.md §1-2, §7).
+//
+//   official  bit-compatible with the authors' release: strided grouping, the ratio velocity rule
+//             s = 0.3 * 30 * t_z without clamp, legacy reversed-bin decoding, one-source weighting.
+//   paper     full size, consistent bin decoding, contiguous groups, the paper's velocity rule made
+//             dimensionally sane: s = clamp(beta * v, 0, s_max), v = metric translation per frame.
+//   lite      the CPU profile: smaller encoder widths and input size, the paper's rules.
+#pragma once
+
+#include <string>
+
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+enum class VelocityRule {
+  kOfficial,  // s = depth_bin_fac * z_scale * t_z; d_min = D0 / (1 + s), d_max = D0 * (1 + s)
+  kPaper,     // s = clamp(beta * v, 0, s_max), v in m/frame; d_min = D0 (1 - s), d_max = D0 (1 + s)
+};
+
+struct ModelProfile {
+  std::string name = "paper";
+  // Network input size (pixels); multiples of 32.
+  int width = 640;
+  int height = 192;
+  // Encoders (DepthNet and PoseNet): ResNet depth and a channel multiplier (1 = the paper's).
+  int resnet_layers = 18;
+  double encoder_width = 1.0;
+  double decoder_width = 1.0;
+  // MVS: bins D, groups G, FPN and UNet base widths.
+  int num_bins = 16;
+  int num_groups = 16;
+  int fpn_base = 8;
+  int reg3d_base = 16;
+  bool strided_grouping = false;     // official: group g = mean of channels g, g + G
+  bool legacy_reversed_bins = false;  // official: index 0 decodes to d_min
+  bool one_source_weighting = false;  // official eval's (identity-up-to-1e-8) weighting
+  // Depth range of the sigmoid-to-depth mapping (network units).
+  double min_depth = 0.1;
+  double max_depth = 100.0;
+  // Velocity guidance.
+  VelocityRule velocity_rule = VelocityRule::kPaper;
+  double depth_bin_fac = 0.3;   // official rule
+  double z_scale = 30.0;        // official rule
+  double beta = 0.15;           // paper rule, per metre per frame
+  double s_max = 0.99;          // paper rule clamp
+  double velocity_ratio = 30.0;  // metres per network unit when no metric speed is known
+
+  // Checks ranges and divisibility; `where` names the source (file) in messages.
+  Status Validate(const std::string& where) const;
+};
+
+// Built-in profiles by name: "official", "paper", "lite".
+Result<ModelProfile> BuiltinModelProfile(const std::string& name);
+// A profile YAML: `base: official|paper|lite` then any field above as an override.
+Result<ModelProfile> LoadModelProfile(const std::string& path);
+std::string ModelProfileToYaml(const ModelProfile& profile);
+
+}  // namespace movedepth

@@ -1,0 +1,89 @@
+// Internal: the MOVEDepth model (all sub-modules) and its inference forward pass, with every
+// intermediate tensor returned (parity tests compare them stage by stage).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <optional>
+
+#include "movedepth/core/model_profile.h"
+#include "movedepth/core/status.h"
+#include "networks.h"
+
+namespace movedepth::net {
+
+struct ForwardOutputs {
+  std::vector<torch::Tensor> disp;  // sigma_0..sigma_3
+  torch::Tensor axisangle, translation;  // B x 3 each (slot 0, already x 0.01)
+  torch::Tensor prev_from_cur;           // T_{0->-1}: B x 4 x 4
+  torch::Tensor velocity;                // B: what drives the range (t_z or metric v per frame)
+  torch::Tensor half_width;              // B: s
+  torch::Tensor prior;                   // D0: B x 1 x H' x W'
+  torch::Tensor hypotheses;              // B x D x H' x W' (bin 0 = d_max)
+  torch::Tensor cost;                    // B x D x G x H' x W' (after the optional weighting)
+  torch::Tensor cost_mean_g;             // B x D x H' x W', mean over G before weighting
+  torch::Tensor prob;                    // P: B x D x H' x W'
+  torch::Tensor depth_mvs_quarter;       // B x H' x W'
+  torch::Tensor depth_mvs;               // B x H x W (convex upsampled)
+  torch::Tensor entropy;                 // B x 1 x H' x W'
+  torch::Tensor uncertainty;             // U: B x 1 x H' x W'
+  torch::Tensor uncertainty_full;        // B x 1 x H x W
+  torch::Tensor depth_mono;              // B x 1 x H x W
+  torch::Tensor depth_fuse;              // B x 1 x H x W
+};
+
+struct ForwardInputs {
+  torch::Tensor cur, prev;       // B x 3 x H x W, RGB in [0, 1]
+  torch::Tensor K_quarter;       // B x 4 x 4 intrinsics at H/4 x W/4
+  torch::Tensor invK_quarter;    // its inverse (the official pipeline passes pinv)
+  // Paper rule: metric translation per frame (m) where known (speed x dt); else ratio * |t|.
+  std::optional<torch::Tensor> metric_translation_m;  // B
+  // Forces a zero pose and range (first frame of a sequence: the static fall-back).
+  bool static_camera = false;
+  bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
+};
+
+class MoveDepthModelImpl : public torch::nn::Module {
+ public:
+  explicit MoveDepthModelImpl(const ModelProfile& profile);
+  ForwardOutputs Forward(const ForwardInputs& in);
+  const ModelProfile& profile() const { return profile_; }
+
+  ResnetEncoder mono_encoder{nullptr}, pose_encoder{nullptr};
+  DepthDecoder mono_depth{nullptr};
+  PoseDecoder pose{nullptr};
+  Fpn4 mvs_encoder{nullptr};
+  Reg3d reg3d{nullptr};
+  ConvexUpsample up{nullptr};
+  UncertNet mask_cnn{nullptr};
+
+ private:
+  ModelProfile profile_;
+};
+TORCH_MODULE(MoveDepthModel);
+
+// Geometry and MVS pieces (batch-size agnostic), exposed for tests and training.
+torch::Tensor RotationFromAxisAngle(const torch::Tensor& axisangle);  // B x 3 -> B x 4 x 4
+torch::Tensor TransformationFromParameters(const torch::Tensor& axisangle, const torch::Tensor& translation,
+                                           bool invert);
+torch::Tensor DispToDepth(const torch::Tensor& disp, double min_depth, double max_depth);
+// Returns hypotheses B x D x H x W and writes s (B) to *half_width.
+torch::Tensor DepthHypotheses(const torch::Tensor& prior, const torch::Tensor& velocity, const ModelProfile& p,
+                              torch::Tensor* half_width);
+// Group-correlation cost volume B x D x G x H x W of src features warped into ref.
+torch::Tensor CostVolume(const torch::Tensor& ref, const torch::Tensor& src, const torch::Tensor& hypotheses,
+                         const torch::Tensor& K, const torch::Tensor& invK, const torch::Tensor& src_from_ref,
+                         int groups, bool strided);
+torch::Tensor LocalMaxDepth(const torch::Tensor& prob, const torch::Tensor& hypotheses, bool legacy_reversed);
+torch::Tensor Entropy(const torch::Tensor& prob);
+
+}  // namespace movedepth::net
+
+namespace movedepth::net {
+// Copies an official sub-module state dict (keys without the "<module>/" prefix, e.g.
+// "conv0.0.conv.weight" for mvs_encoder) into `model.<module>`. Every key of the sub-module must
+// be present with the right shape; extra keys are errors. Messages name `source` and the key.
+Status LoadSubmoduleStateDict(MoveDepthModelImpl& model, const std::string& module,
+                              const std::vector<std::pair<std::string, torch::Tensor>>& tensors,
+                              const std::string& source);
+}  // namespace movedepth::net

@@ -1,0 +1,287 @@
+#include "networks.h"
+
+#include <cmath>
+
+namespace movedepth::net {
+
+namespace F = torch::nn::functional;
+using torch::indexing::None;
+using torch::indexing::Slice;
+
+namespace {
+int Scaled(int c, double width) { return std::max(4, static_cast<int>(std::lround(c * width))); }
+torch::nn::Conv2d Conv(int in, int out, int k, int stride, int pad, bool bias) {
+  return torch::nn::Conv2d(torch::nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias));
+}
+torch::nn::BatchNorm2d Bn(int c) {
+  return torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(c).eps(1e-5).momentum(0.1));
+}
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+ResNetBlockImpl::ResNetBlockImpl(int in, int planes, int stride, bool bneck, int width_out)
+    : bottleneck(bneck) {
+  if (!bottleneck) {
+    conv1 = register_module("conv1", Conv(in, planes, 3, stride, 1, false));
+    bn1 = register_module("bn1", Bn(planes));
+    conv2 = register_module("conv2", Conv(planes, planes, 3, 1, 1, false));
+    bn2 = register_module("bn2", Bn(planes));
+  } else {
+    conv1 = register_module("conv1", Conv(in, planes, 1, 1, 0, false));
+    bn1 = register_module("bn1", Bn(planes));
+    conv2 = register_module("conv2", Conv(planes, planes, 3, stride, 1, false));
+    bn2 = register_module("bn2", Bn(planes));
+    conv3 = register_module("conv3", Conv(planes, width_out, 1, 1, 0, false));
+    bn3 = register_module("bn3", Bn(width_out));
+  }
+  const int out = bottleneck ? width_out : planes;
+  if (stride != 1 || in != out) {
+    downsample = register_module("downsample", torch::nn::Sequential(Conv(in, out, 1, stride, 0, false), Bn(out)));
+  }
+}
+
+torch::Tensor ResNetBlockImpl::forward(torch::Tensor x) {
+  torch::Tensor identity = downsample ? downsample->forward(x) : x;
+  torch::Tensor y = torch::relu(bn1(conv1(x)));
+  y = bn2(conv2(y));
+  if (bottleneck) y = bn3(conv3(torch::relu(y)));
+  return torch::relu(y + identity);
+}
+
+ResNetImpl::ResNetImpl(int layers, int num_input_images, double width) {
+  TORCH_CHECK(layers == 18 || layers == 50, "ResNet layers must be 18 or 50");
+  const bool bneck = layers == 50;
+  const int blocks[4] = {2, 2, 2, 2};
+  const int blocks50[4] = {3, 4, 6, 3};
+  const int c0 = Scaled(64, width);
+  conv1 = register_module("conv1", Conv(3 * num_input_images, c0, 7, 2, 3, false));
+  bn1 = register_module("bn1", Bn(c0));
+  num_ch_enc.push_back(c0);
+  int in = c0;
+  torch::nn::Sequential* stages[4] = {&layer1, &layer2, &layer3, &layer4};
+  for (int s = 0; s < 4; ++s) {
+    const int planes = Scaled(64 << s, width);
+    const int out = bneck ? planes * 4 : planes;
+    torch::nn::Sequential seq;
+    for (int b = 0; b < (bneck ? blocks50[s] : blocks[s]); ++b) {
+      seq->push_back(ResNetBlock(in, planes, (b == 0 && s > 0) ? 2 : 1, bneck, out));
+      in = out;
+    }
+    *stages[s] = register_module("layer" + std::to_string(s + 1), seq);
+    num_ch_enc.push_back(out);
+  }
+}
+
+ResnetEncoderImpl::ResnetEncoderImpl(int layers, int num_input_images, double width) {
+  encoder = register_module("encoder", ResNet(layers, num_input_images, width));
+}
+
+std::vector<torch::Tensor> ResnetEncoderImpl::forward(torch::Tensor x) {
+  x = (x - 0.45) / 0.225;
+  std::vector<torch::Tensor> f;
+  f.push_back(torch::relu(encoder->bn1(encoder->conv1(x))));
+  f.push_back(encoder->layer1->forward(F::max_pool2d(f[0], F::MaxPool2dFuncOptions(3).stride(2).padding(1))));
+  f.push_back(encoder->layer2->forward(f[1]));
+  f.push_back(encoder->layer3->forward(f[2]));
+  f.push_back(encoder->layer4->forward(f[3]));
+  return f;
+}
+
+// ---------------------------------------------------------------------------------------------
+Conv3x3Impl::Conv3x3Impl(int in, int out) {
+  pad = register_module("pad", torch::nn::ReflectionPad2d(1));
+  conv = register_module("conv", Conv(in, out, 3, 1, 0, true));
+}
+torch::Tensor Conv3x3Impl::forward(torch::Tensor x) { return conv(pad(x)); }
+
+ConvBlockImpl::ConvBlockImpl(int in, int out) { conv = register_module("conv", Conv3x3(in, out)); }
+torch::Tensor ConvBlockImpl::forward(torch::Tensor x) { return F::elu(conv(x)); }
+
+DepthDecoderImpl::DepthDecoderImpl(const std::vector<int64_t>& enc, double width) {
+  for (int c : {16, 32, 64, 128, 256}) num_ch_dec.push_back(Scaled(c, width));
+  decoder = register_module("decoder", torch::nn::ModuleList());
+  for (int i = 4; i >= 0; --i) {
+    const int64_t in0 = i == 4 ? enc[4] : num_ch_dec[i + 1];
+    decoder->push_back(ConvBlock(in0, num_ch_dec[i]));
+    const int64_t in1 = num_ch_dec[i] + (i > 0 ? enc[i - 1] : 0);
+    decoder->push_back(ConvBlock(in1, num_ch_dec[i]));
+  }
+  for (int s = 0; s < 4; ++s) decoder->push_back(Conv3x3(num_ch_dec[s], 1));
+}
+
+std::vector<torch::Tensor> DepthDecoderImpl::forward(const std::vector<torch::Tensor>& f) {
+  std::vector<torch::Tensor> disp(4);
+  torch::Tensor x = f[4];
+  int k = 0;
+  for (int i = 4; i >= 0; --i) {
+    x = decoder[k++]->as<ConvBlock>()->forward(x);
+    x = F::interpolate(x, F::InterpolateFuncOptions().scale_factor(std::vector<double>{2, 2}).mode(torch::kNearest));
+    if (i > 0) x = torch::cat({x, f[i - 1]}, 1);
+    x = decoder[k++]->as<ConvBlock>()->forward(x);
+    if (i < 4) disp[i] = torch::sigmoid(decoder[10 + i]->as<Conv3x3>()->forward(x));
+  }
+  return disp;
+}
+
+// ---------------------------------------------------------------------------------------------
+PoseDecoderImpl::PoseDecoderImpl(int64_t enc_channels, double width) {
+  const int c = Scaled(256, width);
+  net = register_module("net", torch::nn::ModuleList());
+  net->push_back(Conv(enc_channels, c, 1, 1, 0, true));
+  net->push_back(Conv(c, c, 3, 1, 1, true));
+  net->push_back(Conv(c, c, 3, 1, 1, true));
+  net->push_back(Conv(c, 12, 1, 1, 0, true));
+}
+
+torch::Tensor PoseDecoderImpl::forward(const torch::Tensor& f4) {
+  torch::Tensor x = torch::relu(net[0]->as<torch::nn::Conv2d>()->forward(f4));
+  x = torch::relu(net[1]->as<torch::nn::Conv2d>()->forward(x));
+  x = torch::relu(net[2]->as<torch::nn::Conv2d>()->forward(x));
+  x = net[3]->as<torch::nn::Conv2d>()->forward(x);
+  x = x.mean(3).mean(2);
+  x = 0.01 * x.view({-1, 2, 1, 6});
+  return x.select(1, 0).select(1, 0);  // B x 6, slot 0
+}
+
+// ---------------------------------------------------------------------------------------------
+ConvBnReLUImpl::ConvBnReLUImpl(int in, int out, int k, int stride) {
+  conv = register_module("conv", Conv(in, out, k, stride, k / 2, false));
+  bn = register_module("bn", Bn(out));
+}
+torch::Tensor ConvBnReLUImpl::forward(torch::Tensor x) { return torch::relu(bn(conv(x))); }
+
+Fpn4Impl::Fpn4Impl(int b) {
+  conv0 = register_module("conv0", torch::nn::Sequential(ConvBnReLU(3, b, 3, 1), ConvBnReLU(b, b, 3, 1)));
+  conv1 = register_module("conv1", torch::nn::Sequential(ConvBnReLU(b, 2 * b, 5, 2), ConvBnReLU(2 * b, 2 * b, 3, 1),
+                                                         ConvBnReLU(2 * b, 2 * b, 3, 1)));
+  conv2 = register_module("conv2", torch::nn::Sequential(ConvBnReLU(2 * b, 4 * b, 5, 2), ConvBnReLU(4 * b, 4 * b, 3, 1),
+                                                         ConvBnReLU(4 * b, 4 * b, 3, 1)));
+  conv3 = register_module("conv3", torch::nn::Sequential(ConvBnReLU(4 * b, 8 * b, 5, 2), ConvBnReLU(8 * b, 8 * b, 3, 1),
+                                                         ConvBnReLU(8 * b, 8 * b, 3, 1)));
+  inner1 = register_module("inner1", Conv(4 * b, 8 * b, 1, 1, 0, true));
+  out = register_module("out", Conv(8 * b, 4 * b, 3, 1, 1, false));
+}
+
+std::pair<torch::Tensor, torch::Tensor> Fpn4Impl::forward(const torch::Tensor& x) {
+  const torch::Tensor c2 = conv2->forward(conv1->forward(conv0->forward(x)));
+  const torch::Tensor c3 = conv3->forward(c2);
+  torch::Tensor merged = F::interpolate(c3, F::InterpolateFuncOptions()
+                                                .scale_factor(std::vector<double>{2, 2})
+                                                .mode(torch::kBilinear)
+                                                .align_corners(true)) +
+                         inner1(c2);
+  return {out(merged), c2};
+}
+
+// ---------------------------------------------------------------------------------------------
+ConvBnReLU3dImpl::ConvBnReLU3dImpl(int in, int out, int stride) {
+  conv = register_module("conv", torch::nn::Conv3d(torch::nn::Conv3dOptions(in, out, 3).stride(stride).padding(1).bias(false)));
+  bn = register_module("bn", torch::nn::BatchNorm3d(torch::nn::BatchNorm3dOptions(out).eps(1e-5).momentum(0.1)));
+}
+
+torch::Tensor ConvBnReLU3dImpl::forward(torch::Tensor x, bool fast) {
+  const int64_t stride = conv->options.stride()->at(0);
+  torch::Tensor y = fast ? FastConv3d(x, conv->weight, stride, 1) : conv(x);
+  return torch::relu(bn(y));
+}
+
+namespace {
+torch::nn::Sequential Up3d(int in, int out) {
+  return torch::nn::Sequential(
+      torch::nn::ConvTranspose3d(torch::nn::ConvTranspose3dOptions(in, out, 3).stride(2).padding(1).output_padding(1).bias(false)),
+      torch::nn::BatchNorm3d(torch::nn::BatchNorm3dOptions(out).eps(1e-5).momentum(0.1)), torch::nn::ReLU());
+}
+torch::Tensor RunUp(torch::nn::Sequential s, const torch::Tensor& x, bool fast) {
+  if (!fast) return s->forward(x);
+  auto ct = s[0]->as<torch::nn::ConvTranspose3d>();
+  return torch::relu(s[1]->as<torch::nn::BatchNorm3d>()->forward(FastConvTranspose3dS2(x, ct->weight)));
+}
+}  // namespace
+
+Reg3dImpl::Reg3dImpl(int in, int b) {
+  conv0 = register_module("conv0", ConvBnReLU3d(in, b, 1));
+  conv1 = register_module("conv1", ConvBnReLU3d(b, 2 * b, 2));
+  conv2 = register_module("conv2", ConvBnReLU3d(2 * b, 2 * b, 1));
+  conv3 = register_module("conv3", ConvBnReLU3d(2 * b, 4 * b, 2));
+  conv4 = register_module("conv4", ConvBnReLU3d(4 * b, 4 * b, 1));
+  conv5 = register_module("conv5", ConvBnReLU3d(4 * b, 8 * b, 2));
+  conv6 = register_module("conv6", ConvBnReLU3d(8 * b, 8 * b, 1));
+  conv7 = register_module("conv7", Up3d(8 * b, 4 * b));
+  conv9 = register_module("conv9", Up3d(4 * b, 2 * b));
+  conv11 = register_module("conv11", Up3d(2 * b, b));
+  prob = register_module("prob", torch::nn::Conv3d(torch::nn::Conv3dOptions(b, 1, 3).stride(1).padding(1).bias(false)));
+}
+
+torch::Tensor Reg3dImpl::forward(const torch::Tensor& x, bool fast) {
+  fast = fast && x.size(0) == 1 && !x.requires_grad() && !torch::GradMode::is_enabled();
+  const torch::Tensor c0 = conv0->forward(x, fast);
+  const torch::Tensor c2 = conv2->forward(conv1->forward(c0, fast), fast);
+  const torch::Tensor c4 = conv4->forward(conv3->forward(c2, fast), fast);
+  torch::Tensor y = conv6->forward(conv5->forward(c4, fast), fast);
+  y = c4 + RunUp(conv7, y, fast);
+  y = c2 + RunUp(conv9, y, fast);
+  y = c0 + RunUp(conv11, y, fast);
+  y = fast ? FastConv3d(y, prob->weight, 1, 1) : prob(y);
+  return y.squeeze(1);
+}
+
+// ---------------------------------------------------------------------------------------------
+ConvexUpsampleImpl::ConvexUpsampleImpl(int feature_dim, int f) : factor(f) {
+  upsample_mask = register_module(
+      "upsample_mask", torch::nn::Sequential(Conv(feature_dim, 64, 3, 1, 1, false), torch::nn::ReLU(),
+                                             Conv(64, 9 * f * f, 1, 1, 0, false)));
+}
+
+torch::Tensor ConvexUpsampleImpl::forward(const torch::Tensor& depth, const torch::Tensor& context) {
+  const int64_t b = depth.size(0), h = depth.size(1), w = depth.size(2);
+  torch::Tensor mask = upsample_mask->forward(context).view({b, 1, 9, factor, factor, h, w});
+  mask = torch::softmax(mask, 2);
+  torch::Tensor nb = F::unfold(depth.unsqueeze(1), F::UnfoldFuncOptions({3, 3}).padding(1));
+  nb = nb.view({b, 1, 9, 1, 1, h, w});
+  torch::Tensor up = (mask * nb).sum(2);                   // b x 1 x f x f x h x w
+  up = up.permute({0, 1, 4, 2, 5, 3});                     // b x 1 x h x f x w x f
+  return up.reshape({b, factor * h, factor * w});
+}
+
+// ---------------------------------------------------------------------------------------------
+UncertNetImpl::UncertNetImpl() {
+  conv1 = register_module("conv1", torch::nn::Sequential(Conv(1, 8, 3, 1, 1, false), Bn(8), torch::nn::ReLU()));
+  conv2 = register_module("conv2", torch::nn::Sequential(Conv(8, 8, 3, 1, 1, false), Bn(8), torch::nn::ReLU()));
+  head_convs = register_module("head_convs", Conv(8, 1, 3, 1, 1, false));
+}
+
+torch::Tensor UncertNetImpl::forward(const torch::Tensor& e) {
+  torch::Tensor x = conv2->forward(conv1->forward(e));
+  return torch::sigmoid(head_convs(x + e));
+}
+
+// ---------------------------------------------------------------------------------------------
+torch::Tensor FastConv3d(const torch::Tensor& x, const torch::Tensor& weight, int64_t stride,
+                         int64_t padding) {
+  return at::mkldnn_convolution(x.contiguous(), weight.contiguous(), c10::nullopt,
+                                {padding, padding, padding}, {stride, stride, stride}, {1, 1, 1}, 1);
+}
+
+torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight) {
+  // Sub-pixel form of ConvTranspose3d(k 3, stride 2, pad 1, output_pad 1): along each axis an even
+  // output 2m takes tap 1 at input m; an odd output 2m+1 takes tap 2 at m and tap 0 at m+1. Each of
+  // the 8 parity classes is a small stride-1 convolution; the results interleave.
+  const int64_t b = x.size(0), d = x.size(2), h = x.size(3), w = x.size(4);
+  const torch::Tensor wt = weight.transpose(0, 1);  // out x in x 3 x 3 x 3
+  torch::Tensor out = torch::empty({b, wt.size(0), 2 * d, 2 * h, 2 * w}, x.options());
+  const torch::Tensor taps[2] = {torch::tensor({1}, torch::kLong), torch::tensor({2, 0}, torch::kLong)};
+  for (int pd = 0; pd < 2; ++pd) {
+    for (int ph = 0; ph < 2; ++ph) {
+      for (int pw = 0; pw < 2; ++pw) {
+        torch::Tensor k = wt.index_select(2, taps[pd]).index_select(3, taps[ph]).index_select(4, taps[pw]);
+        torch::Tensor xp = F::pad(x, F::PadFuncOptions({0, pw, 0, ph, 0, pd}));
+        torch::Tensor y = at::mkldnn_convolution(xp.contiguous(), k.contiguous(), c10::nullopt, {0, 0, 0},
+                                                 {1, 1, 1}, {1, 1, 1}, 1);
+        out.index_put_({Slice(), Slice(), Slice(pd, None, 2), Slice(ph, None, 2), Slice(pw, None, 2)}, y);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace movedepth::net

@@ -1,0 +1,162 @@
+// Parity with the authors' implementation: every tensor recorded in
+// ../shared/fixtures/movedepth_parity, reproduced by the `official` profile (skipped where the
+// fixture folder is absent).
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "movedepth/core/model_profile.h"
+#include "movedepth_model.h"
+#include "parity_weights.h"
+#include "pth_reader.h"
+
+namespace movedepth {
+namespace {
+
+std::string FixtureDir() {
+  const char* env = std::getenv("MOVEDEPTH_SHARED_DATA");
+  const std::string shared = env ? std::string(env) + "/.." : std::string(MOVEDEPTH_SHARED_DATA_DIR) + "/..";
+  return shared + "/fixtures/movedepth_parity";
+}
+
+bool HaveFixture() { return std::filesystem::exists(FixtureDir() + "/manifest.json"); }
+
+#define REQUIRE_FIXTURE() \
+  if (!HaveFixture()) GTEST_SKIP() << "parity fixture not found at " << FixtureDir() << "; skipping"
+
+torch::Tensor LoadBin(const std::string& name, std::vector<int64_t> shape, torch::ScalarType type = torch::kFloat) {
+  std::ifstream in(FixtureDir() + "/" + name + ".bin", std::ios::binary);
+  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), {});
+  torch::Tensor t = torch::empty(shape, torch::TensorOptions().dtype(type));
+  EXPECT_EQ(static_cast<size_t>(t.nbytes()), bytes.size()) << name;
+  std::memcpy(t.data_ptr(), bytes.data(), std::min<size_t>(bytes.size(), t.nbytes()));
+  return t;
+}
+
+double RelErr(const torch::Tensor& ours, const torch::Tensor& theirs) {
+  const torch::Tensor a = ours.reshape(theirs.sizes()).to(torch::kDouble), b = theirs.to(torch::kDouble);
+  return (a - b).abs().max().item<double>() / b.abs().max().item<double>();
+}
+
+net::MoveDepthModel OfficialModel() {
+  net::MoveDepthModel model(BuiltinModelProfile("official").value());
+  testing::FillModel(*model);
+  model->eval();
+  return model;
+}
+
+TEST(Parity, ClosedFormWeightsMatchTheFixtureKeysShapesAndValues) {
+  REQUIRE_FIXTURE();
+  std::ifstream in(FixtureDir() + "/weights_check.json");
+  const nlohmann::json check = nlohmann::json::parse(in);
+  net::MoveDepthModel model = OfficialModel();
+  std::map<std::string, torch::Tensor> ours;
+  for (const auto& child : model->named_children()) {
+    for (const auto& kv : child.value()->named_parameters(true)) ours[child.key() + "/" + kv.key()] = kv.value();
+    for (const auto& kv : child.value()->named_buffers(true)) ours[child.key() + "/" + kv.key()] = kv.value();
+  }
+  EXPECT_EQ(ours.size(), check.size());
+  EXPECT_EQ(check.size(), 421u);
+  for (const auto& [key, entry] : check.items()) {
+    auto it = ours.find(key);
+    ASSERT_NE(it, ours.end()) << "our model has no " << key;
+    std::vector<int64_t> shape = entry["shape"].get<std::vector<int64_t>>();
+    EXPECT_EQ(it->second.sizes().vec(), shape) << key;
+    if (entry["dtype"] != "float32") continue;
+    const torch::Tensor flat = it->second.reshape(-1);
+    const auto first5 = entry["first5"].get<std::vector<double>>();
+    for (size_t i = 0; i < first5.size() && i < static_cast<size_t>(flat.numel()); ++i) {
+      EXPECT_EQ(flat[i].item<float>(), static_cast<float>(first5[i])) << key << "[" << i << "]";
+    }
+    const double sum = flat.to(torch::kDouble).sum().item<double>();
+    EXPECT_NEAR(sum, entry["sum_f64"].get<double>(), 1e-9 * std::max(1.0, std::abs(sum))) << key;
+  }
+}
+
+TEST(Parity, ImporterLoadsTheGenuinePthFiles) {
+  REQUIRE_FIXTURE();
+  net::MoveDepthModel reference = OfficialModel();
+  net::MoveDepthModel imported(BuiltinModelProfile("official").value());
+  for (const std::string module : {"mvs_encoder", "reg3d", "up", "mask_cnn", "pose"}) {
+    const std::string path = FixtureDir() + "/" + module + ".pth";
+    auto tensors = net::ReadStateDictPth(path);
+    ASSERT_TRUE(tensors.ok()) << tensors.status().message();
+    ASSERT_TRUE(net::LoadSubmoduleStateDict(*imported, module, *tensors, path).ok());
+    for (const auto& [key, t] : *tensors) {
+      std::shared_ptr<torch::nn::Module> sub;
+      for (const auto& c : reference->named_children()) if (c.key() == module) sub = c.value();
+      torch::Tensor expect;
+      for (const auto& kv : sub->named_parameters(true)) if (kv.key() == key) expect = kv.value();
+      for (const auto& kv : sub->named_buffers(true)) if (kv.key() == key) expect = kv.value();
+      ASSERT_TRUE(expect.defined()) << key;
+      EXPECT_TRUE(torch::equal(t.to(expect.scalar_type()), expect)) << module << "/" << key;
+    }
+  }
+  // Wrong module and wrong shapes are reported with the key.
+  auto up = net::ReadStateDictPth(FixtureDir() + "/up.pth");
+  ASSERT_TRUE(up.ok());
+  Status wrong = net::LoadSubmoduleStateDict(*imported, "mask_cnn", *up, "up.pth");
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.message().find("does not exist"), std::string::npos) << wrong.message();
+  auto notzip = net::ReadStateDictPth(FixtureDir() + "/manifest.json");
+  ASSERT_FALSE(notzip.ok());
+  EXPECT_NE(notzip.status().message().find("manifest.json"), std::string::npos);
+}
+
+struct Case {
+  const char* name;
+  bool fast;
+};
+
+class ParityForward : public ::testing::TestWithParam<Case> {};
+
+TEST_P(ParityForward, EveryRecordedTensor) {
+  REQUIRE_FIXTURE();
+  torch::set_num_threads(2);
+  torch::NoGradGuard no_grad;
+  net::MoveDepthModel model = OfficialModel();
+  net::ForwardInputs in;
+  in.cur = LoadBin("input_cur_u8", {1, 3, 192, 640}, torch::kByte).to(torch::kFloat) / 255.0f;
+  in.prev = LoadBin("input_prev_u8", {1, 3, 192, 640}, torch::kByte).to(torch::kFloat) / 255.0f;
+  in.K_quarter = LoadBin("K_s2", {1, 4, 4});
+  in.invK_quarter = LoadBin("invK_s2", {1, 4, 4});
+  in.fast_inference = GetParam().fast;
+  const net::ForwardOutputs o = model->Forward(in);
+  const torch::Tensor aa = LoadBin("pose_axisangle", {1, 2, 1, 3}).index({0, 0, 0}).unsqueeze(0);
+  const torch::Tensor tr = LoadBin("pose_translation", {1, 2, 1, 3}).index({0, 0, 0}).unsqueeze(0);
+  const std::vector<std::tuple<std::string, torch::Tensor, torch::Tensor>> rows = {
+      {"disp_s0", o.disp[0], LoadBin("disp_s0", {1, 1, 192, 640})},
+      {"disp_s1", o.disp[1], LoadBin("disp_s1", {1, 1, 96, 320})},
+      {"disp_s2", o.disp[2], LoadBin("disp_s2", {1, 1, 48, 160})},
+      {"disp_s3", o.disp[3], LoadBin("disp_s3", {1, 1, 24, 80})},
+      {"pose_axisangle", o.axisangle, aa},
+      {"pose_translation", o.translation, tr},
+      {"T_0_to_m1", o.prev_from_cur, LoadBin("T_0_to_m1", {1, 4, 4})},
+      {"depth_prior_D0", o.prior, LoadBin("depth_prior_D0", {1, 1, 48, 160})},
+      {"depth_hypotheses", o.hypotheses, LoadBin("depth_hypotheses", {1, 16, 48, 160})},
+      {"cost_volume_meanG", o.cost_mean_g, LoadBin("cost_volume_meanG", {1, 16, 48, 160})},
+      {"unet_prob_P", o.prob, LoadBin("unet_prob_P", {1, 16, 48, 160})},
+      {"depth_mvs_quarter", o.depth_mvs_quarter, LoadBin("depth_mvs_quarter", {1, 48, 160})},
+      {"depth_mvs_full", o.depth_mvs, LoadBin("depth_mvs_full", {1, 192, 640})},
+      {"entropy", o.entropy, LoadBin("entropy", {1, 1, 48, 160})},
+      {"uncertainty_U", o.uncertainty, LoadBin("uncertainty_U", {1, 1, 48, 160})},
+      {"depth_fuse", o.depth_fuse, LoadBin("depth_fuse", {1, 1, 192, 640})},
+  };
+  std::printf("parity (%s path): max|ours - theirs| / max|theirs|\n", GetParam().name);
+  for (const auto& [name, ours, theirs] : rows) {
+    const double e = RelErr(ours, theirs);
+    std::printf("  %-20s %.3e\n", name.c_str(), e);
+    EXPECT_LE(e, 1e-4) << name;
+  }
+  EXPECT_NEAR(o.prev_from_cur[0][2][3].item<float>(), 0.0270268f, 1e-6);
+  EXPECT_NEAR(o.half_width[0].item<float>(), 0.243241f, 1e-5);
+}
+
+INSTANTIATE_TEST_SUITE_P(Paths, ParityForward,
+                         ::testing::Values(Case{"aten", false}, Case{"onednn", true}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+}  // namespace
+}  // namespace movedepth
