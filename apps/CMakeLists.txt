@@ -1,6 +1,7 @@
 # movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
 add_library(movedepth_commands
   src/groundtruth.cc
+  src/import_official.cc
   src/info.cc
   src/output_dir.cc
   src/reconstruct.cc
@@ -11,8 +12,10 @@ target_link_libraries(movedepth_commands
   PUBLIC movedepth_core
   PRIVATE movedepth_mapping movedepth_viz nlohmann_json::nlohmann_json spdlog::spdlog)
 
+if(MOVEDEPTH_WITH_TORCH)
+  target_link_libraries(movedepth_commands PUBLIC movedepth_net)
+endif()
+
 add_executable(movedepth main.cc)
 target_link_libraries(movedepth PRIVATE movedepth_commands CLI11::CLI11)
-if(MOVEDEPTH_WITH_TORCH)
-  target_link_libraries(movedepth PRIVATE movedepth_net)
-endif()
+

@@ -76,6 +76,12 @@ int main(int argc, char** argv) {
   sy->add_flag("--overwrite", syn.overwrite, "Allow writing into a non-empty output folder");
   sy->add_flag("!--no-progress", syn.progress, "Do not print progress");
 
+  movedepth::ImportOfficialOptions imp;
+  CLI::App* io = app.add_subcommand("import-official", "Convert the authors' .pth release into a movedepth checkpoint");
+  io->add_option("--dir", imp.dir, "Folder with mono_encoder.pth ... mask_cnn.pth")->required();
+  io->add_option("--out", imp.out, "Checkpoint to write")->required();
+  io->add_flag("--half", imp.half, "Store weights as float16");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -103,6 +109,7 @@ int main(int argc, char** argv) {
     return Report(movedepth::RunInfo(info, std::cout));
   }
   if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
+  if (io->parsed()) return Report(movedepth::RunImportOfficial(imp));
   if (sy->parsed()) {
     if (syn_w >= 0) syn.width = syn_w;
     if (syn_h >= 0) syn.height = syn_h;

@@ -26,6 +26,8 @@ target_link_libraries(movedepth_core
 # its public headers are torch-free.
 if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
+    net/checkpoint.cc
+    net/depth_estimator.cc
     net/movedepth_model.cc
     net/networks.cc
     net/pth_reader.cc
@@ -33,6 +35,6 @@ if(MOVEDEPTH_WITH_TORCH)
   )
   target_include_directories(movedepth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/net)
-  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES})
+  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc)
   target_compile_definitions(movedepth_net PUBLIC MOVEDEPTH_HAVE_TORCH=1)
 endif()

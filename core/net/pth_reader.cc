@@ -283,9 +283,9 @@ Result<NamedTensors> ReadStateDictPth(const std::string& path) {
   NamedTensors out;
   for (const auto& [k, v] : dict->items) {
     const auto* key = std::get_if<std::string>(&k->v);
-    const auto* t = std::get_if<torch::Tensor>(&v->v);
-    if (!key || !t) return ParseError(path + ": state dict entry is not name -> tensor");
-    out.emplace_back(*key, *t);
+    if (!key) return ParseError(path + ": state dict key is not a string");
+    // Monodepth2-style encoder files also store plain numbers (height, width, use_stereo).
+    if (const auto* t = std::get_if<torch::Tensor>(&v->v)) out.emplace_back(*key, *t);
   }
   return out;
 }

@@ -29,21 +29,24 @@ Result<ModelProfile> BuiltinModelProfile(const std::string& name) {
     p.strided_grouping = true;
     p.legacy_reversed_bins = true;
     p.one_source_weighting = true;
+    p.legacy_intrinsics = true;
     return p;
   }
   if (name == "lite") {
     p.width = 320;
     p.height = 96;
-    p.encoder_width = 0.5;
+    p.encoder_width = 0.375;
     p.decoder_width = 0.5;
     p.num_bins = 16;
+    p.num_groups = 8;
+    p.reg3d_base = 8;
     return p;
   }
   return InvalidArgument("unknown model profile '" + name + "' (official | paper | lite)");
 }
 
-Result<ModelProfile> LoadModelProfile(const std::string& path) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
+namespace {
+Result<ModelProfile> ProfileFromNode(const YAML::Node& root, const std::string& path) {
   YamlFields f(root, path);
   std::string base = "paper";
   MOVEDEPTH_RETURN_IF_ERROR(f.String("base", &base, {"official", "paper", "lite"}, true));
@@ -61,6 +64,7 @@ Result<ModelProfile> LoadModelProfile(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("strided_grouping", &p.strided_grouping));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("legacy_reversed_bins", &p.legacy_reversed_bins));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("one_source_weighting", &p.one_source_weighting));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("legacy_intrinsics", &p.legacy_intrinsics));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("min_depth", &p.min_depth, 1e-6, 1e6));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("max_depth", &p.max_depth, 1e-6, 1e6));
   std::string rule = p.velocity_rule == VelocityRule::kOfficial ? "official" : "paper";
@@ -74,6 +78,23 @@ Result<ModelProfile> LoadModelProfile(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());
   MOVEDEPTH_RETURN_IF_ERROR(p.Validate(path));
   return p;
+}
+}  // namespace
+
+Result<ModelProfile> LoadModelProfile(const std::string& path) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
+  return ProfileFromNode(root, path);
+}
+
+Result<ModelProfile> ParseModelProfile(const std::string& text, const std::string& where) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    return ParseError(where + ": profile YAML does not parse: " + e.msg);
+  }
+  if (!root.IsMap()) return ParseError(where + ": profile must be a mapping");
+  return ProfileFromNode(root, where);
 }
 
 std::string ModelProfileToYaml(const ModelProfile& p) {
@@ -95,6 +116,7 @@ std::string ModelProfileToYaml(const ModelProfile& p) {
   e << YAML::Key << "strided_grouping" << YAML::Value << p.strided_grouping;
   e << YAML::Key << "legacy_reversed_bins" << YAML::Value << p.legacy_reversed_bins;
   e << YAML::Key << "one_source_weighting" << YAML::Value << p.one_source_weighting;
+  e << YAML::Key << "legacy_intrinsics" << YAML::Value << p.legacy_intrinsics;
   e << YAML::Key << "min_depth" << YAML::Value << p.min_depth;
   e << YAML::Key << "max_depth" << YAML::Value << p.max_depth;
   e << YAML::Key << "velocity_rule" << YAML::Value

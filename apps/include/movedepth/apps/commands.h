@@ -60,4 +60,12 @@ struct SynthOptions {
 // Renders a synthetic driving sequence in the KITTI raw layout (see viz/synthetic_world.h).
 Status RunSynth(const SynthOptions& options);
 
+struct ImportOfficialOptions {
+  std::string dir;  // folder with the authors' eight .pth files
+  std::string out;  // movedepth checkpoint to write
+  bool half = false;
+};
+// Converts the authors' release into a movedepth checkpoint of the `official` profile.
+Status RunImportOfficial(const ImportOfficialOptions& options);
+
 }  // namespace movedepth

@@ -36,6 +36,9 @@ struct ModelProfile {
   bool strided_grouping = false;     // official: group g = mean of channels g, g + G
   bool legacy_reversed_bins = false;  // official: index 0 decodes to d_min
   bool one_source_weighting = false;  // official eval's (identity-up-to-1e-8) weighting
+  // official: quarter-resolution K = normalised K x (W/4, H/4) (no half-pixel shift), the
+  // convention the released weights were trained with; else exact pixel-centre rescaling.
+  bool legacy_intrinsics = false;
   // Depth range of the sigmoid-to-depth mapping (network units).
   double min_depth = 0.1;
   double max_depth = 100.0;
@@ -55,6 +58,8 @@ struct ModelProfile {
 Result<ModelProfile> BuiltinModelProfile(const std::string& name);
 // A profile YAML: `base: official|paper|lite` then any field above as an override.
 Result<ModelProfile> LoadModelProfile(const std::string& path);
+// The same from YAML text (a checkpoint's embedded profile); `where` names it in errors.
+Result<ModelProfile> ParseModelProfile(const std::string& yaml_text, const std::string& where);
 std::string ModelProfileToYaml(const ModelProfile& profile);
 
 }  // namespace movedepth

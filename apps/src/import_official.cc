@@ -1,0 +1,24 @@
+// `movedepth import-official`: the authors' .pth release -> a movedepth checkpoint.
+#include <cstdio>
+
+#include "movedepth/apps/commands.h"
+
+#ifdef MOVEDEPTH_HAVE_TORCH
+#include "movedepth/core/depth_estimator.h"
+#endif
+
+namespace movedepth {
+
+Status RunImportOfficial(const ImportOfficialOptions& o) {
+#ifdef MOVEDEPTH_HAVE_TORCH
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::ImportOfficial(o.dir));
+  MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
+  std::fprintf(stderr, "import-official: %lld parameters from %s -> %s (profile official)\n",
+               static_cast<long long>(est->num_parameters()), o.dir.c_str(), o.out.c_str());
+  return Status::Ok();
+#else
+  return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");
+#endif
+}
+
+}  // namespace movedepth

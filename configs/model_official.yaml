@@ -1,0 +1,2 @@
+# Bit-compatible with the authors' release (their checkpoints run unchanged).
+base: official

@@ -1,0 +1,77 @@
+// The MOVEDepth front end as a library: two frames in, depth (mono, multi-view, fused),
+// uncertainty and relative pose out. No torch type appears here.
+//
+// Units: depths are in *network units* (not metres; the mapping stage scales them), the pose
+// translation too. Frames: cam_prev_from_cam_cur maps a point in the current camera frame to the
+// previous one (x right, y down, z forward).
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+
+#include "movedepth/core/camera.h"
+#include "movedepth/core/model_profile.h"
+#include "movedepth/core/pose.h"
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+struct DepthEstimate {
+  // CV_32F at the input image size, network units.
+  cv::Mat depth_mono;
+  cv::Mat depth_mvs;
+  cv::Mat depth_fused;
+  cv::Mat uncertainty;  // U in [0, 1]: the weight of the monocular depth (1 = trust mono)
+  Pose3 cam_prev_from_cam_cur = Pose3::Identity();
+  double velocity = 0.0;          // what guided the range: official t_z; paper metres per frame
+  double range_half_width = 0.0;  // s: bins span D0 (1 -/+ s) (paper) or D0 / (1+s) .. D0 (1+s)
+  bool static_fallback = false;   // no previous frame: zero pose, all bins at the prior
+};
+
+struct EstimatorOptions {
+  int threads = 0;          // CPU threads (0 = all cores)
+  bool fast = true;         // oneDNN path for the 3-D UNet at batch 1
+  std::string device = "cpu";  // "cpu" or "cuda" (where LibTorch has CUDA)
+};
+
+class DepthEstimator {
+ public:
+  ~DepthEstimator();
+
+  // A model with random initialisation (seeded), for training from scratch.
+  static Result<std::unique_ptr<DepthEstimator>> Create(const ModelProfile& profile, uint64_t seed,
+                                                        const EstimatorOptions& options = {});
+  // Loads a movedepth checkpoint. With `expected_profile` non-empty, a checkpoint of another
+  // profile is an error naming both.
+  static Result<std::unique_ptr<DepthEstimator>> Load(const std::string& path,
+                                                      const EstimatorOptions& options = {},
+                                                      const std::string& expected_profile = "");
+  // Imports the authors' release: a folder with mono_encoder.pth, mono_depth.pth,
+  // pose_encoder.pth, pose.pth, mvs_encoder.pth, reg3d.pth, up.pth and mask_cnn.pth
+  // (torch.save state dicts), into the `official` profile.
+  static Result<std::unique_ptr<DepthEstimator>> ImportOfficial(const std::string& dir,
+                                                                const EstimatorOptions& options = {});
+
+  // Writes an inference checkpoint (weights + profile + format version), atomically.
+  // `half` stores weights as float16 (half the size; loaded back as float32).
+  Status Save(const std::string& path, bool half = false) const;
+
+  // `prev` = nullptr for the first frame of a sequence (static fall-back). Images are 8-bit BGR of
+  // any size (both the same); `k` are their intrinsics. `metric_translation_m` (paper rule): the
+  // camera's translation since `prev` in metres where known (speed x dt).
+  Result<DepthEstimate> Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                 std::optional<double> metric_translation_m = std::nullopt);
+
+  const ModelProfile& profile() const;
+  int64_t num_parameters() const;
+
+  struct Impl;
+
+ private:
+  explicit DepthEstimator(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace movedepth

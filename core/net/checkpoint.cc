@@ -1,0 +1,82 @@
+#include "checkpoint.h"
+
+#include <sstream>
+
+#include "movedepth/core/file_util.h"
+
+namespace movedepth::net {
+
+Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool half,
+                      const std::string& kind, const ArchiveWriter& extra) {
+  torch::serialize::OutputArchive archive;
+  archive.write("format", c10::IValue(std::string("movedepth-checkpoint")));
+  archive.write("version", c10::IValue(kCheckpointVersion));
+  archive.write("kind", c10::IValue(kind));
+  archive.write("profile", c10::IValue(ModelProfileToYaml(model.profile())));
+  for (const auto& kv : model.named_parameters(true)) {
+    torch::Tensor t = kv.value().detach().to(torch::kCPU);
+    archive.write("model/" + kv.key(), half ? t.to(torch::kHalf) : t);
+  }
+  for (const auto& kv : model.named_buffers(true)) {
+    torch::Tensor t = kv.value().detach().to(torch::kCPU);
+    archive.write("model/" + kv.key(), half && t.is_floating_point() ? t.to(torch::kHalf) : t, true);
+  }
+  if (extra) extra(archive);
+  std::ostringstream bytes;
+  try {
+    archive.save_to(bytes);
+  } catch (const c10::Error& e) {
+    return IoError(path + ": cannot serialise checkpoint: " + e.what_without_backtrace());
+  }
+  return WriteFileAtomically(path, bytes.str());
+}
+
+Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile,
+                                      const ArchiveReader& extra) {
+  if (!FileExists(path)) return NotFound(path + ": checkpoint does not exist");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path);
+  } catch (const c10::Error& e) {
+    return ParseError(path + ": not a movedepth checkpoint (cannot read the archive)");
+  }
+  c10::IValue format, version, profile_yaml;
+  if (!archive.try_read("format", format) || !format.isString() ||
+      format.toStringRef() != "movedepth-checkpoint") {
+    return ParseError(path + ": not a movedepth checkpoint (no 'format' record)");
+  }
+  if (!archive.try_read("version", version) || !version.isInt() || version.toInt() != kCheckpointVersion) {
+    return ParseError(path + ": checkpoint format version " +
+                      (version.isInt() ? std::to_string(version.toInt()) : std::string("?")) +
+                      " is not supported (this build reads version " + std::to_string(kCheckpointVersion) + ")");
+  }
+  if (!archive.try_read("profile", profile_yaml) || !profile_yaml.isString()) {
+    return ParseError(path + ": checkpoint has no model profile");
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(ModelProfile profile, ParseModelProfile(profile_yaml.toStringRef(), path + " (profile)"));
+  if (!expected_profile.empty() && profile.name != expected_profile) {
+    return InvalidArgument(path + ": model profile is '" + profile.name + "' but '" + expected_profile +
+                           "' was asked for");
+  }
+  MoveDepthModel model(profile);
+  torch::NoGradGuard no_grad;
+  auto load = [&](const std::string& key, torch::Tensor& dst, bool buffer) -> Status {
+    torch::Tensor t;
+    if (!archive.try_read("model/" + key, t, buffer)) {
+      return ParseError(path + ": weight '" + key + "' is missing");
+    }
+    if (t.sizes() != dst.sizes()) {
+      std::ostringstream s;
+      s << path << ": weight '" << key << "' has shape " << t.sizes() << ", the profile expects " << dst.sizes();
+      return ParseError(s.str());
+    }
+    dst.copy_(t.to(dst.scalar_type()));
+    return Status::Ok();
+  };
+  for (auto& kv : model->named_parameters(true)) MOVEDEPTH_RETURN_IF_ERROR(load(kv.key(), kv.value(), false));
+  for (auto& kv : model->named_buffers(true)) MOVEDEPTH_RETURN_IF_ERROR(load(kv.key(), kv.value(), true));
+  if (extra) MOVEDEPTH_RETURN_IF_ERROR(extra(archive));
+  return model;
+}
+
+}  // namespace movedepth::net

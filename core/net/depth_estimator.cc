@@ -1,0 +1,173 @@
+#include "movedepth/core/depth_estimator.h"
+
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "checkpoint.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/torch_runtime.h"
+#include "movedepth_model.h"
+#include "pth_reader.h"
+
+namespace movedepth {
+
+struct DepthEstimator::Impl {
+  net::MoveDepthModel model{nullptr};
+  torch::Device device = torch::kCPU;
+  EstimatorOptions options;
+};
+
+namespace {
+
+Result<torch::Device> PickDevice(const std::string& name) {
+  if (name == "cpu") return torch::Device(torch::kCPU);
+  if (name == "cuda") {
+    if (!torch::cuda::is_available()) return InvalidArgument("device 'cuda' asked for but this LibTorch has no usable CUDA device");
+    return torch::Device(torch::kCUDA);
+  }
+  return InvalidArgument("unknown device '" + name + "' (cpu | cuda)");
+}
+
+Result<std::unique_ptr<DepthEstimator::Impl>> MakeImpl(net::MoveDepthModel model, const EstimatorOptions& o) {
+  auto impl = std::make_unique<DepthEstimator::Impl>();
+  ConfigureTorchThreads(o.threads);
+  MOVEDEPTH_ASSIGN_OR_RETURN(impl->device, PickDevice(o.device));
+  model->to(impl->device);
+  model->eval();
+  impl->model = model;
+  impl->options = o;
+  return impl;
+}
+
+torch::Tensor ToInput(const cv::Mat& bgr, int w, int h, torch::Device device) {
+  cv::Mat resized, rgb;
+  const bool down = bgr.cols >= w && bgr.rows >= h;
+  cv::resize(bgr, resized, cv::Size(w, h), 0, 0, down ? cv::INTER_AREA : cv::INTER_LINEAR);
+  cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+  torch::Tensor t = torch::from_blob(rgb.data, {1, h, w, 3}, torch::kUInt8).clone();
+  return (t.permute({0, 3, 1, 2}).to(torch::kFloat) / 255.0f).contiguous().to(device);
+}
+
+// Quarter-resolution K (4x4) for the cost volume.
+torch::Tensor QuarterK(const Intrinsics& k, const ModelProfile& p) {
+  const int wq = p.width / 4, hq = p.height / 4;
+  double fx, fy, cx, cy;
+  if (p.legacy_intrinsics) {
+    fx = k.fx / k.width * wq;
+    fy = k.fy / k.height * hq;
+    cx = k.cx / k.width * wq;
+    cy = k.cy / k.height * hq;
+  } else {
+    const Intrinsics q = k.Resized(p.width, p.height).Resized(wq, hq);
+    fx = q.fx, fy = q.fy, cx = q.cx, cy = q.cy;
+  }
+  return torch::tensor({static_cast<float>(fx), 0.f, static_cast<float>(cx), 0.f, 0.f, static_cast<float>(fy),
+                        static_cast<float>(cy), 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 1.f})
+      .view({1, 4, 4});
+}
+
+cv::Mat ToMat(const torch::Tensor& t) {
+  torch::Tensor c = t.detach().to(torch::kCPU).to(torch::kFloat).contiguous();
+  const int64_t h = c.size(-2), w = c.size(-1);
+  return cv::Mat(static_cast<int>(h), static_cast<int>(w), CV_32F, c.data_ptr<float>()).clone();
+}
+
+// Resizes depth through inverse depth (bilinear), as the Eigen evaluation does.
+cv::Mat ResizeDepth(const cv::Mat& depth, cv::Size size) {
+  if (depth.size() == size) return depth;
+  cv::Mat inv, out;
+  cv::divide(1.0, depth, inv);
+  cv::resize(inv, out, size, 0, 0, cv::INTER_LINEAR);
+  cv::divide(1.0, out, out);
+  return out;
+}
+
+}  // namespace
+
+DepthEstimator::DepthEstimator(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+DepthEstimator::~DepthEstimator() = default;
+
+Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const ModelProfile& profile, uint64_t seed,
+                                                               const EstimatorOptions& o) {
+  MOVEDEPTH_RETURN_IF_ERROR(profile.Validate("profile '" + profile.name + "'"));
+  torch::manual_seed(seed);
+  MOVEDEPTH_ASSIGN_OR_RETURN(auto impl, MakeImpl(net::MoveDepthModel(profile), o));
+  return std::unique_ptr<DepthEstimator>(new DepthEstimator(std::move(impl)));
+}
+
+Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Load(const std::string& path, const EstimatorOptions& o,
+                                                             const std::string& expected_profile) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel model, net::LoadCheckpoint(path, expected_profile));
+  MOVEDEPTH_ASSIGN_OR_RETURN(auto impl, MakeImpl(model, o));
+  return std::unique_ptr<DepthEstimator>(new DepthEstimator(std::move(impl)));
+}
+
+Result<std::unique_ptr<DepthEstimator>> DepthEstimator::ImportOfficial(const std::string& dir,
+                                                                       const EstimatorOptions& o) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(ModelProfile profile, BuiltinModelProfile("official"));
+  net::MoveDepthModel model(profile);
+  for (const char* module : {"mono_encoder", "mono_depth", "pose_encoder", "pose", "mvs_encoder", "reg3d", "up",
+                             "mask_cnn"}) {
+    const std::string path = dir + "/" + module + ".pth";
+    if (!FileExists(path)) return NotFound(path + ": official checkpoint file is missing");
+    MOVEDEPTH_ASSIGN_OR_RETURN(net::NamedTensors tensors, net::ReadStateDictPth(path));
+    MOVEDEPTH_RETURN_IF_ERROR(net::LoadSubmoduleStateDict(*model, module, tensors, path));
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(auto impl, MakeImpl(model, o));
+  return std::unique_ptr<DepthEstimator>(new DepthEstimator(std::move(impl)));
+}
+
+Status DepthEstimator::Save(const std::string& path, bool half) const {
+  return net::SaveCheckpoint(path, *impl_->model, half);
+}
+
+const ModelProfile& DepthEstimator::profile() const { return impl_->model->profile(); }
+
+int64_t DepthEstimator::num_parameters() const {
+  int64_t n = 0;
+  for (const auto& p : impl_->model->parameters()) n += p.numel();
+  return n;
+}
+
+Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                               std::optional<double> metric_translation_m) {
+  if (cur.empty() || cur.type() != CV_8UC3) return InvalidArgument("current frame must be an 8-bit BGR image");
+  if (prev && (prev->size() != cur.size() || prev->type() != cur.type())) {
+    return InvalidArgument("previous and current frames differ in size or type");
+  }
+  if (k.width != cur.cols || k.height != cur.rows) {
+    return InvalidArgument("intrinsics are for " + std::to_string(k.width) + "x" + std::to_string(k.height) +
+                           " but the frame is " + std::to_string(cur.cols) + "x" + std::to_string(cur.rows));
+  }
+  MOVEDEPTH_RETURN_IF_ERROR(k.Validate());
+  const ModelProfile& p = profile();
+  torch::NoGradGuard no_grad;
+  net::ForwardInputs in;
+  in.cur = ToInput(cur, p.width, p.height, impl_->device);
+  in.prev = prev ? ToInput(*prev, p.width, p.height, impl_->device) : in.cur;
+  in.static_camera = prev == nullptr;
+  const torch::Tensor kq = QuarterK(k, p);
+  in.K_quarter = kq.to(impl_->device);
+  in.invK_quarter = torch::inverse(kq).to(impl_->device);
+  if (metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*metric_translation_m)});
+  in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
+  const net::ForwardOutputs o = impl_->model->Forward(in);
+
+  DepthEstimate e;
+  const cv::Size size = cur.size();
+  e.depth_mono = ResizeDepth(ToMat(o.depth_mono), size);
+  e.depth_mvs = ResizeDepth(ToMat(o.depth_mvs), size);
+  e.depth_fused = ResizeDepth(ToMat(o.depth_fuse), size);
+  cv::resize(ToMat(o.uncertainty_full), e.uncertainty, size, 0, 0, cv::INTER_LINEAR);
+  const torch::Tensor t = o.prev_from_cur[0].to(torch::kCPU).to(torch::kDouble).contiguous();
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = t[r][c].item<double>();
+  e.cam_prev_from_cam_cur = Orthonormalized(m);
+  e.velocity = o.velocity[0].item<double>();
+  e.range_half_width = o.half_width[0].item<double>();
+  e.static_fallback = prev == nullptr;
+  return e;
+}
+
+}  // namespace movedepth

@@ -1,0 +1,129 @@
+// The torch-free inference API, checkpoints and profiles.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "movedepth/core/depth_estimator.h"
+#include "test_util.h"
+
+namespace movedepth {
+namespace {
+
+using testing::TempDir;
+using testing::WriteText;
+
+std::string Sample(int i) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%010d.png", i);
+  return std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync/image_02/data/" + name;
+}
+
+Intrinsics SampleK(int w, int h) { return Intrinsics{0.58 * 640, 1.92 * 192, 319.5, 95.5, 640, 192}.Resized(w, h); }
+
+bool AllFinitePositive(const cv::Mat& m) {
+  return cv::checkRange(m, true, nullptr, 1e-9, 1e9);
+}
+
+std::unique_ptr<DepthEstimator> Lite(uint64_t seed = 3) {
+  auto e = DepthEstimator::Create(BuiltinModelProfile("lite").value(), seed, {2});
+  EXPECT_TRUE(e.ok()) << e.status().message();
+  return std::move(e).value();
+}
+
+TEST(Estimator, AnyInputSizeGivesOutputsAtThatSize) {
+  auto est = Lite();
+  for (const cv::Size size : {cv::Size(640, 192), cv::Size(517, 173)}) {
+    cv::Mat prev = cv::imread(Sample(3)), cur = cv::imread(Sample(4));
+    ASSERT_FALSE(cur.empty());
+    cv::resize(prev, prev, size);
+    cv::resize(cur, cur, size);
+    auto r = est->Estimate(&prev, cur, SampleK(size.width, size.height));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    for (const cv::Mat* m : {&r->depth_mono, &r->depth_mvs, &r->depth_fused}) {
+      EXPECT_EQ(m->size(), size);
+      EXPECT_EQ(m->type(), CV_32F);
+      EXPECT_TRUE(AllFinitePositive(*m));
+    }
+    EXPECT_EQ(r->uncertainty.size(), size);
+    double lo, hi;
+    cv::minMaxLoc(r->uncertainty, &lo, &hi);
+    EXPECT_GE(lo, 0.0);
+    EXPECT_LE(hi, 1.0);
+    EXPECT_FALSE(r->static_fallback);
+  }
+  cv::Mat cur = cv::imread(Sample(4));
+  EXPECT_FALSE(est->Estimate(nullptr, cur, SampleK(320, 96)).ok());  // intrinsics for another size
+}
+
+TEST(Estimator, FirstFrameFallsBackToTheMonocularPrior) {
+  auto est = Lite();
+  const cv::Mat cur = cv::imread(Sample(0));
+  auto r = est->Estimate(nullptr, cur, SampleK(640, 192));
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_TRUE(r->static_fallback);
+  EXPECT_TRUE(r->cam_prev_from_cam_cur.isApprox(Pose3::Identity()));
+  EXPECT_EQ(r->range_half_width, 0.0);
+  EXPECT_EQ(r->velocity, 0.0);
+  EXPECT_TRUE(AllFinitePositive(r->depth_mvs));
+}
+
+TEST(Estimator, CheckpointRoundTripAndMismatchErrors) {
+  TempDir dir;
+  auto est = Lite(5);
+  ASSERT_TRUE(est->Save(dir / "m.ckpt").ok());
+  ASSERT_TRUE(est->Save(dir / "m16.ckpt", true).ok());
+  auto back = DepthEstimator::Load(dir / "m.ckpt", {2}, "lite");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  auto half = DepthEstimator::Load(dir / "m16.ckpt", {2});
+  ASSERT_TRUE(half.ok()) << half.status().message();
+  const cv::Mat prev = cv::imread(Sample(5)), cur = cv::imread(Sample(6));
+  auto a = est->Estimate(&prev, cur, SampleK(640, 192));
+  auto b = (*back)->Estimate(&prev, cur, SampleK(640, 192));
+  auto c = (*half)->Estimate(&prev, cur, SampleK(640, 192));
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+  EXPECT_EQ(cv::norm(a->depth_fused, b->depth_fused, cv::NORM_INF), 0.0);
+  EXPECT_LT(cv::norm(a->depth_mono, c->depth_mono, cv::NORM_INF | cv::NORM_RELATIVE), 0.05);
+  const auto bytes = std::filesystem::file_size(dir / "m16.ckpt");
+  std::printf("lite: %lld parameters, fp16 checkpoint %.2f MB, fp32 %.2f MB\n",
+              static_cast<long long>(est->num_parameters()), bytes / 1e6,
+              std::filesystem::file_size(dir / "m.ckpt") / 1e6);
+  EXPECT_LE(bytes, 20u * 1000 * 1000);
+
+  auto wrong = DepthEstimator::Load(dir / "m.ckpt", {2}, "paper");
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("model profile is 'lite' but 'paper' was asked for"), std::string::npos)
+      << wrong.status().message();
+  WriteText(dir / "junk.ckpt", "not a checkpoint");
+  auto junk = DepthEstimator::Load(dir / "junk.ckpt");
+  ASSERT_FALSE(junk.ok());
+  EXPECT_NE(junk.status().message().find("junk.ckpt: not a movedepth checkpoint"), std::string::npos);
+  EXPECT_EQ(DepthEstimator::Load(dir / "none.ckpt").status().code(), StatusCode::kNotFound);
+}
+
+TEST(Estimator, ImportOfficialNamesTheMissingFile) {
+  TempDir dir;
+  auto r = DepthEstimator::ImportOfficial(dir.path());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("mono_encoder.pth: official checkpoint file is missing"), std::string::npos);
+}
+
+TEST(Profiles, ShippedAndBad) {
+  for (const char* name : {"official", "paper", "lite"}) {
+    auto p = LoadModelProfile(std::string(MOVEDEPTH_SOURCE_DIR) + "/configs/model_" + name + ".yaml");
+    ASSERT_TRUE(p.ok()) << p.status().message();
+    EXPECT_EQ(p->name, name);
+  }
+  TempDir dir;
+  WriteText(dir / "p.yaml", "base: paper\nnum_bins: 12\n");
+  auto bad = LoadModelProfile(dir / "p.yaml");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("'num_bins' must be a multiple of 8"), std::string::npos);
+  WriteText(dir / "p.yaml", "base: paper\nwidth: 300\n");
+  EXPECT_FALSE(LoadModelProfile(dir / "p.yaml").ok());
+  WriteText(dir / "p.yaml", "base: fancy\n");
+  EXPECT_FALSE(LoadModelProfile(dir / "p.yaml").ok());
+}
+
+}  // namespace
+}  // namespace movedepth
