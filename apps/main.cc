@@ -76,6 +76,14 @@ int main(int argc, char** argv) {
   sy->add_flag("--overwrite", syn.overwrite, "Allow writing into a non-empty output folder");
   sy->add_flag("!--no-progress", syn.progress, "Do not print progress");
 
+  movedepth::TrainOptions tr;
+  CLI::App* t = app.add_subcommand("train", "Self-supervised training (checkpoints, resumable)");
+  t->add_option("--config", tr.config_path, "Train YAML (configs/train_*.yaml)")->required();
+  t->add_option("--out", tr.out_dir, "Run folder (overrides the config's out_dir)");
+  t->add_flag("--resume", tr.resume, "Continue from <out>/last.ckpt");
+  t->add_option("--max-steps", tr.max_steps, "Stop after this many steps in this run");
+  t->add_flag("!--no-progress", tr.progress, "Do not print progress");
+
   movedepth::ImportOfficialOptions imp;
   CLI::App* io = app.add_subcommand("import-official", "Convert the authors' .pth release into a movedepth checkpoint");
   io->add_option("--dir", imp.dir, "Folder with mono_encoder.pth ... mask_cnn.pth")->required();
@@ -110,6 +118,7 @@ int main(int argc, char** argv) {
   }
   if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
   if (io->parsed()) return Report(movedepth::RunImportOfficial(imp));
+  if (t->parsed()) return Report(movedepth::RunTrain(tr));
   if (sy->parsed()) {
     if (syn_w >= 0) syn.width = syn_w;
     if (syn_h >= 0) syn.height = syn_h;

@@ -12,6 +12,7 @@ add_library(movedepth_core
   src/status.cc
   src/text_util.cc
   src/trajectory_io.cc
+  src/train_config.cc
   src/warp.cc
   src/yaml_fields.cc
 )
@@ -28,6 +29,8 @@ if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
     net/checkpoint.cc
     net/depth_estimator.cc
+    net/losses.cc
+    net/trainer.cc
     net/movedepth_model.cc
     net/networks.cc
     net/pth_reader.cc

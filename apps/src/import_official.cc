@@ -5,6 +5,7 @@
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/training.h"
 #endif
 
 namespace movedepth {
@@ -15,6 +16,19 @@ Status RunImportOfficial(const ImportOfficialOptions& o) {
   MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
   std::fprintf(stderr, "import-official: %lld parameters from %s -> %s (profile official)\n",
                static_cast<long long>(est->num_parameters()), o.dir.c_str(), o.out.c_str());
+  return Status::Ok();
+#else
+  return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");
+#endif
+}
+
+Status RunTrain(const TrainOptions& o) {
+#ifdef MOVEDEPTH_HAVE_TORCH
+  MOVEDEPTH_ASSIGN_OR_RETURN(TrainConfig config, LoadTrainConfig(o.config_path));
+  if (!o.out_dir.empty()) config.out_dir = o.out_dir;
+  MOVEDEPTH_ASSIGN_OR_RETURN(TrainSummary s, RunTraining(config, o.resume, o.max_steps, o.progress));
+  std::fprintf(stderr, "train: at step %d of %d after %.0f s, loss %.4f, checkpoint %s\n", s.steps_done,
+               config.steps, s.seconds, s.last_loss, s.checkpoint.c_str());
   return Status::Ok();
 #else
   return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");

@@ -52,26 +52,29 @@ torch::Tensor DispToDepth(const torch::Tensor& disp, double min_depth, double ma
   return torch::reciprocal(min_disp + (max_disp - min_disp) * disp);
 }
 
-torch::Tensor DepthHypotheses(const torch::Tensor& prior, const torch::Tensor& velocity, const ModelProfile& p,
-                              torch::Tensor* half_width) {
-  const int64_t b = prior.size(0);
-  torch::Tensor d_min, d_max, s;
+torch::Tensor HypothesesFromHalfWidth(const torch::Tensor& prior, const torch::Tensor& s, const ModelProfile& p) {
+  const torch::Tensor s4 = s.view({prior.size(0), 1, 1, 1});
+  torch::Tensor d_min, d_max;
   if (p.velocity_rule == VelocityRule::kOfficial) {
-    s = (velocity * p.z_scale) * p.depth_bin_fac;
-    const torch::Tensor s4 = s.view({b, 1, 1, 1});
     d_min = prior / (1 + s4);
     d_max = prior * (1 + s4);
   } else {
-    s = torch::clamp(p.beta * velocity, 0.0, p.s_max);
-    const torch::Tensor s4 = s.view({b, 1, 1, 1});
     d_min = prior * (1 - s4);
     d_max = prior * (1 + s4);
   }
-  if (half_width) *half_width = s;
   const torch::Tensor itv =
       (torch::arange(p.num_bins, prior.options()) / static_cast<double>(p.num_bins - 1)).view({1, -1, 1, 1});
   const torch::Tensor inv_max = torch::reciprocal(d_max), inv_min = torch::reciprocal(d_min);
   return torch::reciprocal(inv_max + (inv_min - inv_max) * itv);
+}
+
+torch::Tensor DepthHypotheses(const torch::Tensor& prior, const torch::Tensor& velocity, const ModelProfile& p,
+                              torch::Tensor* half_width) {
+  const torch::Tensor s = p.velocity_rule == VelocityRule::kOfficial
+                              ? (velocity * p.z_scale) * p.depth_bin_fac
+                              : torch::clamp(p.beta * velocity, 0.0, p.s_max);
+  if (half_width) *half_width = s;
+  return HypothesesFromHalfWidth(prior, s, p);
 }
 
 torch::Tensor CostVolume(const torch::Tensor& ref, const torch::Tensor& src, const torch::Tensor& hyp,
@@ -158,7 +161,12 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
       o.velocity = p.velocity_ratio * t.norm(2, {1});
     }
     o.prior = DispToDepth(o.disp[2].detach(), p.min_depth, p.max_depth);
-    o.hypotheses = DepthHypotheses(o.prior, o.velocity, p, &o.half_width);
+    if (in.fixed_half_width) {
+      o.half_width = torch::full({b}, *in.fixed_half_width, in.cur.options());
+      o.hypotheses = HypothesesFromHalfWidth(o.prior, o.half_width, p);
+    } else {
+      o.hypotheses = DepthHypotheses(o.prior, o.velocity, p, &o.half_width);
+    }
   }
   const auto [feat_cur, context] = mvs_encoder->forward(in.cur);
   const torch::Tensor feat_prev = mvs_encoder->forward(in.prev).first;

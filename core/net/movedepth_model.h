@@ -40,6 +40,8 @@ struct ForwardInputs {
   std::optional<torch::Tensor> metric_translation_m;  // B
   // Forces a zero pose and range (first frame of a sequence: the static fall-back).
   bool static_camera = false;
+  // A fixed range half-width instead of velocity guidance (warm-up, ablation).
+  std::optional<double> fixed_half_width;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
 };
 
@@ -70,6 +72,8 @@ torch::Tensor DispToDepth(const torch::Tensor& disp, double min_depth, double ma
 // Returns hypotheses B x D x H x W and writes s (B) to *half_width.
 torch::Tensor DepthHypotheses(const torch::Tensor& prior, const torch::Tensor& velocity, const ModelProfile& p,
                               torch::Tensor* half_width);
+// Hypotheses for a given half-width s (B): the range form of the profile's rule, inverse-uniform bins.
+torch::Tensor HypothesesFromHalfWidth(const torch::Tensor& prior, const torch::Tensor& s, const ModelProfile& p);
 // Group-correlation cost volume B x D x G x H x W of src features warped into ref.
 torch::Tensor CostVolume(const torch::Tensor& ref, const torch::Tensor& src, const torch::Tensor& hypotheses,
                          const torch::Tensor& K, const torch::Tensor& invK, const torch::Tensor& src_from_ref,

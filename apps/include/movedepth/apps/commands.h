@@ -60,6 +60,15 @@ struct SynthOptions {
 // Renders a synthetic driving sequence in the KITTI raw layout (see viz/synthetic_world.h).
 Status RunSynth(const SynthOptions& options);
 
+struct TrainOptions {
+  std::string config_path;  // train YAML (configs/train_*.yaml)
+  std::string out_dir;      // overrides the config's out_dir
+  bool resume = false;
+  int max_steps = 0;        // > 0: stop after this many steps in this run (resume later)
+  bool progress = true;
+};
+Status RunTrain(const TrainOptions& options);
+
 struct ImportOfficialOptions {
   std::string dir;  // folder with the authors' eight .pth files
   std::string out;  // movedepth checkpoint to write

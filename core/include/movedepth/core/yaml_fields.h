@@ -30,6 +30,9 @@ class YamlFields {
   // named "key[i]" in errors.
   Result<std::vector<YamlFields>> List(const std::string& key);
 
+  // Declares a key read by other means (so it is not reported as unknown).
+  void MarkKnown(const std::string& key) { known_.insert(key); }
+
   // Fails on the first key of this mapping that no accessor asked for.
   Status CheckNoUnknownKeys() const;
 

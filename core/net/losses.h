@@ -1,0 +1,19 @@
+// Internal: the self-supervised losses (spec §3.1).
+#pragma once
+
+#include <torch/torch.h>
+
+namespace movedepth::net {
+
+// clamp((1 - SSIM) / 2, 0, 1) per pixel and channel, 3x3 windows, reflection padding.
+torch::Tensor SsimTerm(const torch::Tensor& x, const torch::Tensor& y);
+// ssim_weight * mean_c(SSIM term) + (1 - ssim_weight) * mean_c(|x - y|): B x 1 x H x W.
+torch::Tensor Photometric(const torch::Tensor& pred, const torch::Tensor& target, double ssim_weight);
+// Edge-aware smoothness of mean-normalised disparity.
+torch::Tensor Smoothness(const torch::Tensor& disp, const torch::Tensor& image);
+// Samples `source` (B x C x H x W) at the projection of every target pixel with depth `depth`
+// (B x 1 x H x W) through source_from_target (B x 4 x 4), bilinear, border padding.
+torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& depth, const torch::Tensor& K,
+                             const torch::Tensor& invK, const torch::Tensor& source_from_target);
+
+}  // namespace movedepth::net

@@ -1,0 +1,477 @@
+// Self-supervised training loop (spec §0, §3, §4).
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <numeric>
+#include <fstream>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <sstream>
+
+#include "checkpoint.h"
+#include "losses.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/frame_source.h"
+#include "movedepth/core/kitti.h"
+#include "movedepth/core/progress.h"
+#include "movedepth/core/torch_runtime.h"
+#include "movedepth/core/training.h"
+#include "movedepth_model.h"
+
+namespace movedepth {
+namespace {
+
+namespace F = torch::nn::functional;
+using torch::indexing::Slice;
+using Clock = std::chrono::steady_clock;
+
+struct Sequence {
+  std::string path;
+  std::vector<cv::Mat> rgb;  // CV_8UC3 RGB at the network size
+  Intrinsics k;              // at the network size
+};
+
+struct SampleRef {
+  int seq, index;  // centre frame; index-1 and index+1 exist
+};
+
+Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p) {
+  FrameSourceOptions o;
+  o.path = path;
+  o.camera = camera;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> src, OpenFrameSource(o));
+  Sequence s;
+  s.path = path;
+  const Intrinsics& k = src->intrinsics();
+  if (p.legacy_intrinsics) {
+    s.k = Intrinsics{k.fx / k.width * p.width, k.fy / k.height * p.height, k.cx / k.width * p.width,
+                     k.cy / k.height * p.height, p.width, p.height};
+  } else {
+    s.k = k.Resized(p.width, p.height);
+  }
+  for (int i = 0; i < src->NumFrames(); ++i) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, src->Read(i));
+    cv::Mat small, rgb;
+    cv::resize(f.image, small, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
+    cv::cvtColor(small, rgb, cv::COLOR_BGR2RGB);
+    s.rgb.push_back(rgb);
+  }
+  if (s.rgb.size() < 3) return InvalidArgument(path + ": a training sequence needs at least 3 frames");
+  return s;
+}
+
+uint64_t Mix(uint64_t a, uint64_t b) {
+  uint64_t x = a * 0x9E3779B97F4A7C15ULL ^ (b + 0x632BE59BD9B4E019ULL + (a << 6) + (a >> 2));
+  x ^= x >> 31;
+  x *= 0xBF58476D1CE4E5B9ULL;
+  return x ^ (x >> 29);
+}
+
+struct Jitter {
+  bool on = false;
+  double brightness = 1, contrast = 1, saturation = 1, hue = 0;
+};
+
+Jitter DrawJitter(std::mt19937_64& rng, double prob) {
+  std::uniform_real_distribution<double> u(0, 1);
+  Jitter j;
+  j.on = u(rng) < prob;
+  j.brightness = 0.8 + 0.4 * u(rng);
+  j.contrast = 0.8 + 0.4 * u(rng);
+  j.saturation = 0.8 + 0.4 * u(rng);
+  j.hue = -0.1 + 0.2 * u(rng);
+  return j;
+}
+
+cv::Mat ApplyJitter(const cv::Mat& rgb, const Jitter& j) {
+  if (!j.on) return rgb;
+  cv::Mat f;
+  rgb.convertTo(f, CV_32FC3, 1.0 / 255);
+  f *= j.brightness;
+  cv::Mat gray;
+  cv::cvtColor(cv::min(f, 1.0), gray, cv::COLOR_RGB2GRAY);
+  const double m = cv::mean(gray)[0];
+  f = (f - m) * j.contrast + m;
+  f = cv::max(cv::min(f, 1.0), 0.0);
+  cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
+  cv::Mat gray3;
+  cv::cvtColor(gray, gray3, cv::COLOR_GRAY2RGB);
+  f = f * j.saturation + gray3 * (1 - j.saturation);
+  f = cv::max(cv::min(f, 1.0), 0.0);
+  cv::Mat hsv;
+  cv::cvtColor(f, hsv, cv::COLOR_RGB2HSV);  // H in degrees [0, 360)
+  std::vector<cv::Mat> ch;
+  cv::split(hsv, ch);
+  ch[0] += j.hue * 360.0;
+  for (int r = 0; r < ch[0].rows; ++r)
+    for (int c = 0; c < ch[0].cols; ++c) {
+      float& h = ch[0].at<float>(r, c);
+      h = std::fmod(h + 720.0f, 360.0f);
+    }
+  cv::merge(ch, hsv);
+  cv::cvtColor(hsv, f, cv::COLOR_HSV2RGB);
+  cv::Mat out;
+  f.convertTo(out, CV_8UC3, 255.0);
+  return out;
+}
+
+torch::Tensor ToTensor(const cv::Mat& rgb) {
+  return torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat) / 255.0f;
+}
+
+// K at `scale` of the network size: exact pixel-centre rescaling, or the authors' plain scaling.
+torch::Tensor K4(const Intrinsics& k, double scale, bool legacy) {
+  const double cx = legacy ? k.cx * scale : (k.cx + 0.5) * scale - 0.5;
+  const double cy = legacy ? k.cy * scale : (k.cy + 0.5) * scale - 0.5;
+  return torch::tensor({static_cast<float>(k.fx * scale), 0.f, static_cast<float>(cx), 0.f,
+                        0.f, static_cast<float>(k.fy * scale), static_cast<float>(cy), 0.f,
+                        0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 1.f})
+      .view({4, 4});
+}
+
+struct Batch {
+  torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
+  torch::Tensor K, invK, Kq, invKq;
+};
+
+Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
+                int64_t step, torch::Device dev, bool legacy) {
+  Batch b;
+  std::vector<torch::Tensor> raw[3], aug[3], ks, kqs;
+  std::uniform_real_distribution<double> u(0, 1);
+  const int n = static_cast<int>(samples.size());
+  const int64_t epoch_len = n;
+  for (int i = 0; i < c.batch_size; ++i) {
+    const int64_t g = step * c.batch_size + i;
+    const int64_t epoch = g / epoch_len;
+    // Epoch permutation from the seed: the data order depends only on (seed, step).
+    std::vector<int> perm(n);
+    std::iota(perm.begin(), perm.end(), 0);
+    std::mt19937_64 prng(Mix(c.seed, 1000003ULL + epoch));
+    std::shuffle(perm.begin(), perm.end(), prng);
+    const SampleRef& s = samples[perm[g % epoch_len]];
+    const Sequence& q = seqs[s.seq];
+    std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
+    const bool flip = u(rng) < c.flip_prob;
+    const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
+    Intrinsics k = q.k;
+    if (flip) k.cx = (legacy ? k.width : k.width - 1) - k.cx;
+    for (int f = 0; f < 3; ++f) {
+      // Flip into a new image: the cached frame must stay as it is.
+      cv::Mat img;
+      if (flip) {
+        cv::flip(q.rgb[s.index - 1 + f], img, 1);
+      } else {
+        img = q.rgb[s.index - 1 + f];
+      }
+      const Jitter j = c.shared_color_jitter ? shared : DrawJitter(rng, c.color_jitter_prob);
+      raw[f].push_back(ToTensor(img));
+      aug[f].push_back(ToTensor(ApplyJitter(img, j)));
+    }
+    ks.push_back(K4(k, 1.0, legacy));
+    kqs.push_back(K4(k, 0.25, legacy));
+  }
+  for (int f = 0; f < 3; ++f) {
+    b.raw[f] = torch::stack(raw[f]).to(dev);
+    b.aug[f] = torch::stack(aug[f]).to(dev);
+  }
+  b.K = torch::stack(ks).to(dev);
+  b.invK = torch::inverse(b.K);
+  b.Kq = torch::stack(kqs).to(dev);
+  b.invKq = torch::inverse(b.Kq);
+  return b;
+}
+
+struct Losses {
+  torch::Tensor total, mono, mvs, fuse, mask;
+};
+
+Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step) {
+  const ModelProfile& p = m.profile();
+  const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
+  Losses L;
+  // Poses: T_{0->-1} (inverted) and T_{0->+1}.
+  auto pose = [&](const torch::Tensor& a, const torch::Tensor& bb, bool invert) {
+    const torch::Tensor p6 = m.pose->forward(m.pose_encoder->forward(torch::cat({a, bb}, 1))[4]);
+    return net::TransformationFromParameters(p6.index({Slice(), Slice(0, 3)}), p6.index({Slice(), Slice(3, 6)}), invert);
+  };
+  const torch::Tensor t_m1 = pose(b.aug[0], b.aug[1], true);
+  const torch::Tensor t_p1 = pose(b.aug[1], b.aug[2], false);
+  const std::vector<torch::Tensor> disp = m.mono_depth->forward(m.mono_encoder->forward(b.aug[1]));
+  const torch::Tensor* targets[2] = {&b.raw[0], &b.raw[2]};
+  const torch::Tensor transforms[2] = {t_m1, t_p1};
+  // Identity reprojection for the auto-mask (same for all scales).
+  torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
+  const torch::Tensor id_loss =
+      torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
+      torch::randn({bs, 1, h, w}, gen).to(b.raw[1].device()) * 1e-5;
+  L.mono = torch::zeros({}, b.raw[1].options());
+  for (int s = 0; s < 4; ++s) {
+    const torch::Tensor up = F::interpolate(
+        disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
+    const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
+    torch::Tensor r;
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
+      const torch::Tensor pe = net::Photometric(warped, b.raw[1], c.ssim_weight);
+      r = k == 0 ? pe : torch::min(r, pe);
+    }
+    const torch::Tensor mask = (r <= id_loss).to(r.scalar_type()).detach();
+    const torch::Tensor lr = (mask * r).sum() / (mask.sum() + 1e-7);
+    const torch::Tensor img_s = s == 0 ? b.raw[1]
+                                       : F::interpolate(b.raw[1], F::InterpolateFuncOptions()
+                                                                      .size(std::vector<int64_t>{h >> s, w >> s})
+                                                                      .mode(torch::kArea));
+    const torch::Tensor ls = net::Smoothness(disp[s], img_s);
+    L.mono = L.mono + lr + c.smoothness_weight * ls / std::pow(2.0, s);
+  }
+  L.mono = L.mono / 4;
+
+  // MVS branch: detached prior and pose.
+  torch::Tensor hyp;
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor prior = net::DispToDepth(disp[2].detach(), p.min_depth, p.max_depth);
+    if (step < c.velocity_warmup_steps) {
+      hyp = net::HypothesesFromHalfWidth(prior, torch::full({bs}, p.depth_bin_fac, prior.options()), p);
+    } else {
+      const torch::Tensor t = t_m1.detach().index({Slice(), Slice(0, 3), 3});
+      const torch::Tensor v = p.velocity_rule == VelocityRule::kOfficial ? t.select(1, 2) : p.velocity_ratio * t.norm(2, {1});
+      hyp = net::DepthHypotheses(prior, v, p, nullptr);
+    }
+  }
+  const auto [feat0, ctx] = m.mvs_encoder->forward(b.aug[1]);
+  const torch::Tensor feat_m1 = m.mvs_encoder->forward(b.aug[0]).first;
+  const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
+  auto mvs_depth = [&](const torch::Tensor& f0) {
+    const torch::Tensor cost = net::CostVolume(f0, feat_m1, hyp, b.Kq, b.invKq, t_m1d, p.num_groups, p.strided_grouping);
+    const torch::Tensor prob = torch::softmax(m.reg3d->forward(cost.permute({0, 2, 1, 3, 4}), false), 1);
+    return std::make_pair(net::LocalMaxDepth(prob, hyp, p.legacy_reversed_bins), prob);
+  };
+  const auto [dq, prob] = mvs_depth(feat0);
+  const torch::Tensor dmvs = m.up->forward(dq, ctx).unsqueeze(1);
+  const torch::Tensor detached[2] = {t_m1d, t_p1d};
+  auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
+    torch::Tensor r;
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor pe = net::Photometric(net::WarpFromSource(*targets[k], depth, b.K, b.invK, detached[k]), b.raw[1], ssim_w);
+      r = k == 0 ? pe : torch::min(r, pe);
+    }
+    return r.mean();
+  };
+  L.mvs = min_reprojection(dmvs, c.ssim_weight);
+  const torch::Tensor u = m.mask_cnn->forward(net::Entropy(prob));
+  const torch::Tensor uu = F::interpolate(u, F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(true));
+  const torch::Tensor dmono = net::DispToDepth(disp[0], p.min_depth, p.max_depth).detach();
+  const torch::Tensor dfuse = uu * dmono + (1 - uu) * dmvs.detach();
+  L.fuse = min_reprojection(dfuse, c.fuse_ssim ? c.ssim_weight : 0.0);
+  L.total = L.mono + L.mvs + L.fuse;
+  L.mask = torch::zeros({}, L.total.options());
+  if (c.mask_loss) {
+    std::mt19937_64 rng(Mix(c.seed, 99991ULL + step));
+    const int mh = static_cast<int>(h / 3), mw = static_cast<int>(w / 3);
+    const int y0 = std::uniform_int_distribution<int>(0, static_cast<int>(h) - mh - 1)(rng);
+    const int x0 = std::uniform_int_distribution<int>(0, static_cast<int>(w) - mw - 1)(rng);
+    torch::Tensor keep = torch::ones({1, 1, h, w}, b.aug[1].options());
+    keep.index_put_({Slice(), Slice(), Slice(y0, y0 + mh), Slice(x0, x0 + mw)}, 0);
+    const torch::Tensor dq_aug = mvs_depth(m.mvs_encoder->forward(b.aug[1] * keep).first).first;
+    const torch::Tensor sel = F::interpolate(keep, F::InterpolateFuncOptions().size(std::vector<int64_t>{h / 4, w / 4})
+                                                       .mode(torch::kBilinear).align_corners(true)).squeeze(1) > 0;
+    const torch::Tensor selb = sel.expand_as(dq);
+    L.mask = F::smooth_l1_loss(dq_aug.masked_select(selb), dq.masked_select(selb));
+    L.total = L.total + 100.0 * L.mask;
+  }
+  return L;
+}
+
+void WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts) {
+  if (pts.size() < 2) return;
+  const int W = 800, H = 400, m = 50;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  double lo = 1e30, hi = -1e30;
+  for (const auto& q : pts) lo = std::min(lo, q.second), hi = std::max(hi, q.second);
+  if (hi <= lo) hi = lo + 1e-6;
+  const double x1 = pts.back().first, x0 = pts.front().first;
+  std::vector<cv::Point> line;
+  for (const auto& q : pts) {
+    const double x = m + (W - 2 * m) * (q.first - x0) / std::max(1.0, x1 - x0);
+    const double y = H - m - (H - 2 * m) * (q.second - lo) / (hi - lo);
+    line.emplace_back(static_cast<int>(x), static_cast<int>(y));
+  }
+  cv::rectangle(img, cv::Point(m, m), cv::Point(W - m, H - m), cv::Scalar(180, 180, 180));
+  cv::polylines(img, line, false, cv::Scalar(200, 80, 20), 2, cv::LINE_AA);
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), "total loss  %.4f .. %.4f   steps %d .. %d", lo, hi, pts.front().first, pts.back().first);
+  cv::putText(img, buf, cv::Point(m, m - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  (void)WriteImageAtomically(path, img);
+}
+
+}  // namespace
+
+Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
+  const auto t_start = Clock::now();
+  Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
+  if (!prof.ok()) prof = LoadModelProfile(c.profile);
+  if (!prof.ok()) return prof.status().WithContext("profile '" + c.profile + "'");
+  ModelProfile p = *prof;
+  ConfigureTorchThreads(c.threads);
+  torch::Device dev = torch::kCPU;
+  if (c.device == "cuda") {
+    if (!torch::cuda::is_available()) return InvalidArgument("device cuda asked for but LibTorch has no CUDA device");
+    dev = torch::kCUDA;
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(c.out_dir, ec);
+  if (ec) return IoError(c.out_dir + ": cannot create output folder (" + ec.message() + ")");
+
+  // Data, cached once.
+  std::vector<std::string> paths = c.sequences;
+  std::vector<std::vector<int>> wanted;  // per sequence: centre frame indices from the split (empty = all)
+  if (!c.split_file.empty()) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SplitEntry> split, ReadSplitFile(c.split_file));
+    std::map<std::string, int> index;
+    for (const SplitEntry& e : split) {
+      const std::string folder = c.split_root + "/" + e.folder;
+      if (!index.count(folder)) {
+        index[folder] = static_cast<int>(paths.size());
+        paths.push_back(folder);
+      }
+    }
+    wanted.resize(paths.size());
+    for (const SplitEntry& e : split) wanted[index[c.split_root + "/" + e.folder]].push_back(e.frame);
+  }
+  wanted.resize(paths.size());
+  std::vector<Sequence> seqs;
+  std::vector<SampleRef> samples;
+  for (size_t i = 0; i < paths.size(); ++i) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(Sequence s, LoadSequence(paths[i], c.camera, p));
+    const int n = static_cast<int>(s.rgb.size());
+    if (wanted[i].empty()) {
+      for (int f = 1; f + 1 < n; ++f) samples.push_back({static_cast<int>(i), f});
+    } else {
+      for (int f : wanted[i]) {
+        if (f < 1 || f + 1 >= n) {
+          return InvalidArgument(c.split_file + ": frame " + std::to_string(f) + " of " + paths[i] +
+                                 " has no neighbour frames (the sequence has " + std::to_string(n) + ")");
+        }
+        samples.push_back({static_cast<int>(i), f});
+      }
+    }
+    seqs.push_back(std::move(s));
+  }
+  if (samples.empty()) return InvalidArgument("no training samples");
+
+  // Model and optimiser, fresh or resumed.
+  const std::string ckpt = c.out_dir + "/last.ckpt";
+  torch::manual_seed(c.seed);
+  net::MoveDepthModel model(p);
+  int64_t step = 0;
+  std::unique_ptr<torch::optim::Adam> opt;
+  auto make_opt = [&]() {
+    opt = std::make_unique<torch::optim::Adam>(model->parameters(), torch::optim::AdamOptions(c.learning_rate));
+  };
+  if (resume) {
+    if (!FileExists(ckpt)) return NotFound(ckpt + ": nothing to resume from");
+    torch::serialize::InputArchive opt_state;
+    int64_t saved_step = -1;
+    MOVEDEPTH_ASSIGN_OR_RETURN(model, net::LoadCheckpoint(ckpt, p.name, [&](torch::serialize::InputArchive& a) -> Status {
+      c10::IValue s;
+      if (!a.try_read("train/step", s) || !s.isInt()) return ParseError(ckpt + ": not a training checkpoint (no step)");
+      saved_step = s.toInt();
+      if (!a.try_read("train/optimizer", opt_state)) return ParseError(ckpt + ": no optimiser state");
+      return Status::Ok();
+    }));
+    model->to(dev);
+    make_opt();
+    try {
+      opt->load(opt_state);
+    } catch (const c10::Error& e) {
+      return ParseError(ckpt + ": optimiser state does not match the model");
+    }
+    step = saved_step;
+  } else {
+    model->to(dev);
+    make_opt();
+  }
+  model->train();
+
+  // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.
+  const std::string csv_path = c.out_dir + "/train_log.csv";
+  std::string csv = "step,lr,loss,mono,mvs,fuse,mask,seconds\n";
+  std::vector<std::pair<int, double>> curve;
+  if (resume && FileExists(csv_path)) {
+    std::ifstream in(csv_path);
+    std::string line;
+    csv.clear();
+    while (std::getline(in, line)) {
+      int st = 0;
+      double lr = 0, loss = 0;
+      if (std::sscanf(line.c_str(), "%d,%lf,%lf", &st, &lr, &loss) == 3 && st > step) continue;  // after the checkpoint
+      csv += line + "\n";
+      if (std::sscanf(line.c_str(), "%d,%lf,%lf", &st, &lr, &loss) == 3) curve.push_back({st, loss});
+    }
+  }
+  (void)WriteFileAtomically(c.out_dir + "/train_config.yaml", TrainConfigToYaml(c));
+
+  TrainSummary sum;
+  const int64_t end = max_steps_this_run > 0 ? std::min<int64_t>(c.steps, step + max_steps_this_run) : c.steps;
+  Progress bar("train", static_cast<int>(end - step), "steps", 5.0);
+  bar.set_enabled(progress);
+  const int64_t first = step;
+  auto save = [&]() -> Status {
+    return net::SaveCheckpoint(ckpt, *model, false, "training", [&](torch::serialize::OutputArchive& a) {
+      a.write("train/step", c10::IValue(step));
+      torch::serialize::OutputArchive o;
+      opt->save(o);
+      a.write("train/optimizer", o);
+      a.write("train/config", c10::IValue(TrainConfigToYaml(c)));
+    });
+  };
+  while (step < end) {
+    const double lr = c.learning_rate * std::pow(c.lr_gamma, static_cast<double>(step / c.lr_step));
+    for (auto& g : opt->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+    const Batch batch = MakeBatch(seqs, samples, c, step, dev, p.legacy_intrinsics);
+    const Losses L = TrainingLosses(*model, batch, c, step);
+    const double loss = L.total.item<double>();
+    if (!std::isfinite(loss)) {
+      return InvalidArgument("training loss became non-finite at step " + std::to_string(step) +
+                             "; stopped, the last good checkpoint is " + (FileExists(ckpt) ? ckpt : "(none yet)"));
+    }
+    opt->zero_grad();
+    L.total.backward();
+    opt->step();
+    ++step;
+    sum.last_loss = loss;
+    if (step % c.log_every == 0 || step == end) {
+      char row[256];
+      std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.1f\n", static_cast<long long>(step), lr, loss,
+                    L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.mask.item<double>(),
+                    std::chrono::duration<double>(Clock::now() - t_start).count());
+      csv += row;
+      curve.push_back({static_cast<int>(step), loss});
+      (void)WriteFileAtomically(csv_path, csv);
+      if (progress) {
+        const double el = bar.ElapsedSeconds();
+        const double rate = el > 0 ? (step - first) / el : 0;
+        std::fprintf(stderr, "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f)  %.2f it/s  ETA %.0f s\n",
+                     static_cast<long long>(step), c.steps, loss, L.mono.item<double>(), L.mvs.item<double>(),
+                     L.fuse.item<double>(), rate, rate > 0 ? (end - step) / rate : 0.0);
+      }
+    }
+    if (step % c.checkpoint_every == 0 || step == end) {
+      MOVEDEPTH_RETURN_IF_ERROR(save());
+      WriteLossCurve(c.out_dir + "/loss_curve.png", curve);
+      sum.checkpoint = ckpt;
+    }
+  }
+  if (step >= c.steps) {
+    model->eval();
+    MOVEDEPTH_RETURN_IF_ERROR(net::SaveCheckpoint(c.out_dir + "/model.ckpt", *model, true));
+  }
+  sum.steps_done = static_cast<int>(step);
+  sum.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
+  return sum;
+}
+
+}  // namespace movedepth

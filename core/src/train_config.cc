@@ -1,0 +1,90 @@
+#include <yaml-cpp/yaml.h>
+
+#include "movedepth/core/training.h"
+#include "movedepth/core/yaml_fields.h"
+
+namespace movedepth {
+
+Result<TrainConfig> LoadTrainConfig(const std::string& path) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(YAML::Node root, LoadYamlFile(path));
+  YamlFields f(root, path);
+  TrainConfig c;
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("profile", &c.profile, {}));
+  f.MarkKnown("sequences");
+  {
+    // `sequences` is a list of folder names (relative to the config file's folder or absolute).
+    YAML::Node seq = root["sequences"];
+    if (seq.IsDefined() && !seq.IsNull()) {
+      if (!seq.IsSequence()) return InvalidArgument(path + ": key 'sequences' must be a list of folders");
+      for (size_t i = 0; i < seq.size(); ++i) {
+        if (!seq[i].IsScalar()) return InvalidArgument(path + ": 'sequences[" + std::to_string(i) + "]' must be a folder");
+        c.sequences.push_back(seq[i].as<std::string>());
+      }
+    }
+  }
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("split_file", &c.split_file, {}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("split_root", &c.split_root, {}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("camera", &c.camera, 0, 3));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("batch_size", &c.batch_size, 1, 1024));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("steps", &c.steps, 1, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("learning_rate", &c.learning_rate, 1e-9, 1.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("lr_step", &c.lr_step, 1, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("lr_gamma", &c.lr_gamma, 1e-6, 1.0));
+  int seed = static_cast<int>(c.seed);
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("seed", &seed, 0, 2000000000));
+  c.seed = static_cast<uint64_t>(seed);
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("threads", &c.threads, 0, 1024));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("device", &c.device, {"cpu", "cuda"}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("color_jitter_prob", &c.color_jitter_prob, 0, 1));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("shared_color_jitter", &c.shared_color_jitter));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("flip_prob", &c.flip_prob, 0, 1));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("ssim_weight", &c.ssim_weight, 0, 1));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("smoothness_weight", &c.smoothness_weight, 0, 10));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mask_loss", &c.mask_loss));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("out_dir", &c.out_dir, {}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("checkpoint_every", &c.checkpoint_every, 1, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("log_every", &c.log_every, 1, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());
+  if (c.sequences.empty() && c.split_file.empty()) {
+    return InvalidArgument(path + ": key 'sequences' (or 'split_file') is required: no training data");
+  }
+  return c;
+}
+
+std::string TrainConfigToYaml(const TrainConfig& c) {
+  YAML::Emitter e;
+  e.SetDoublePrecision(10);
+  e << YAML::BeginMap;
+  e << YAML::Key << "profile" << YAML::Value << c.profile;
+  e << YAML::Key << "sequences" << YAML::Value << YAML::BeginSeq;
+  for (const std::string& s : c.sequences) e << s;
+  e << YAML::EndSeq;
+  e << YAML::Key << "split_file" << YAML::Value << c.split_file;
+  e << YAML::Key << "split_root" << YAML::Value << c.split_root;
+  e << YAML::Key << "camera" << YAML::Value << c.camera;
+  e << YAML::Key << "batch_size" << YAML::Value << c.batch_size;
+  e << YAML::Key << "steps" << YAML::Value << c.steps;
+  e << YAML::Key << "learning_rate" << YAML::Value << c.learning_rate;
+  e << YAML::Key << "lr_step" << YAML::Value << c.lr_step;
+  e << YAML::Key << "lr_gamma" << YAML::Value << c.lr_gamma;
+  e << YAML::Key << "seed" << YAML::Value << c.seed;
+  e << YAML::Key << "threads" << YAML::Value << c.threads;
+  e << YAML::Key << "device" << YAML::Value << c.device;
+  e << YAML::Key << "color_jitter_prob" << YAML::Value << c.color_jitter_prob;
+  e << YAML::Key << "shared_color_jitter" << YAML::Value << c.shared_color_jitter;
+  e << YAML::Key << "flip_prob" << YAML::Value << c.flip_prob;
+  e << YAML::Key << "ssim_weight" << YAML::Value << c.ssim_weight;
+  e << YAML::Key << "smoothness_weight" << YAML::Value << c.smoothness_weight;
+  e << YAML::Key << "mask_loss" << YAML::Value << c.mask_loss;
+  e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
+  e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
+  e << YAML::Key << "out_dir" << YAML::Value << c.out_dir;
+  e << YAML::Key << "checkpoint_every" << YAML::Value << c.checkpoint_every;
+  e << YAML::Key << "log_every" << YAML::Value << c.log_every;
+  e << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
+}  // namespace movedepth

@@ -1,0 +1,119 @@
+// Training: a tiny run decreases nothing in particular but must be exactly resumable, write its
+// logs, and reject bad inputs with clear errors.
+#include <gtest/gtest.h>
+
+#include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/training.h"
+#include "movedepth/viz/synthetic_world.h"
+#include "test_util.h"
+
+namespace movedepth {
+namespace {
+
+using testing::TempDir;
+using testing::WriteText;
+
+// A tiny profile and two short synthetic sequences.
+struct Tiny {
+  TempDir dir;
+  TrainConfig config;
+  Tiny() {
+    WriteText(dir / "tiny.yaml",
+              "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+              "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
+    SynthConfig s;
+    s.width = 128;
+    s.height = 64;
+    s.speed_profile = {{8.0, 0.0, 5.0}};
+    for (int seed : {101, 102}) {
+      auto r = GenerateSyntheticSequence(s, seed, 6, dir / ("seq" + std::to_string(seed)));
+      EXPECT_TRUE(r.ok()) << r.status().message();
+      config.sequences.push_back(r->drive_dir);
+    }
+    config.profile = dir / "tiny.yaml";
+    config.batch_size = 2;
+    config.steps = 4;
+    config.lr_step = 3;
+    config.checkpoint_every = 2;
+    config.log_every = 1;
+    config.threads = 2;
+    config.mask_loss = true;
+    config.velocity_warmup_steps = 1;
+  }
+};
+
+std::vector<float> Weights(const std::string& ckpt) {
+  auto est = DepthEstimator::Load(ckpt);
+  EXPECT_TRUE(est.ok()) << est.status().message();
+  cv::Mat img(64, 128, CV_8UC3);
+  cv::RNG rng(7);  // fixed: the same input for every checkpoint compared
+  rng.fill(img, cv::RNG::UNIFORM, 0, 255);
+  auto r = (*est)->Estimate(&img, img, Intrinsics{74, 123, 63.5, 31.5, 128, 64});
+  EXPECT_TRUE(r.ok());
+  return std::vector<float>(r->depth_fused.begin<float>(), r->depth_fused.end<float>());
+}
+
+TEST(Train, InterruptedAndResumedEqualsUninterrupted) {
+  Tiny t;
+  TrainConfig a = t.config;
+  a.out_dir = t.dir / "a";
+  auto full = RunTraining(a, false, 0, false);
+  ASSERT_TRUE(full.ok()) << full.status().message();
+  EXPECT_EQ(full->steps_done, 4);
+  TrainConfig a2 = t.config;
+  a2.out_dir = t.dir / "a2";
+  auto again = RunTraining(a2, false, 0, false);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(full->last_loss, again->last_loss) << "training is not deterministic";
+  TrainConfig b = t.config;
+  b.out_dir = t.dir / "b";
+  auto first = RunTraining(b, false, 2, false);
+  ASSERT_TRUE(first.ok()) << first.status().message();
+  EXPECT_EQ(first->steps_done, 2);
+  auto second = RunTraining(b, true, 0, false);
+  ASSERT_TRUE(second.ok()) << second.status().message();
+  EXPECT_EQ(second->steps_done, 4);
+  EXPECT_EQ(Weights(a.out_dir + "/last.ckpt"), Weights(b.out_dir + "/last.ckpt"));
+  EXPECT_EQ(full->last_loss, second->last_loss);
+
+  for (const char* f : {"/train_log.csv", "/loss_curve.png", "/model.ckpt", "/train_config.yaml"}) {
+    EXPECT_TRUE(std::filesystem::exists(b.out_dir + f)) << f;
+  }
+  std::ifstream csv(b.out_dir + "/train_log.csv");
+  int lines = 0;
+  for (std::string l; std::getline(csv, l);) ++lines;
+  EXPECT_EQ(lines, 5);  // header + 4 steps, none duplicated by the resume
+}
+
+TEST(Train, BadInputsAreClearErrors) {
+  Tiny t;
+  TrainConfig c = t.config;
+  c.out_dir = t.dir / "bad";
+  WriteText(c.out_dir + "/last.ckpt", "truncated");
+  auto junk = RunTraining(c, true, 0, false);
+  ASSERT_FALSE(junk.ok());
+  EXPECT_NE(junk.status().message().find("last.ckpt: not a movedepth checkpoint"), std::string::npos)
+      << junk.status().message();
+  // A checkpoint of another profile.
+  auto lite = DepthEstimator::Create(BuiltinModelProfile("lite").value(), 1);
+  ASSERT_TRUE((*lite)->Save(c.out_dir + "/last.ckpt").ok());
+  auto other = RunTraining(c, true, 0, false);
+  ASSERT_FALSE(other.ok());
+  EXPECT_NE(other.status().message().find("'lite' but 'tiny'"), std::string::npos) << other.status().message();
+  // A split naming frames that do not exist.
+  WriteText(t.dir / "split.txt", "seq101/synth_sync 40 l\n");
+  c.sequences.clear();
+  c.split_file = t.dir / "split.txt";
+  c.split_root = t.dir.path();
+  auto split = RunTraining(c, false, 0, false);
+  ASSERT_FALSE(split.ok());
+  EXPECT_NE(split.status().message().find("frame 40"), std::string::npos) << split.status().message();
+  // Missing config key.
+  WriteText(t.dir / "t.yaml", "steps: 10\n");
+  auto cfg = LoadTrainConfig(t.dir / "t.yaml");
+  ASSERT_FALSE(cfg.ok());
+  EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace movedepth
