@@ -84,6 +84,20 @@ int main(int argc, char** argv) {
   t->add_option("--max-steps", tr.max_steps, "Stop after this many steps in this run");
   t->add_flag("!--no-progress", tr.progress, "Do not print progress");
 
+  movedepth::EvalCommandOptions ev;
+  CLI::App* e = app.add_subcommand("eval", "Evaluate depth (Eigen protocol): mono, MVS fixed range, MVS, fused");
+  e->add_option("--model", ev.model, "movedepth checkpoint")->required();
+  e->add_option("--input", ev.input, "KITTI raw drive (real or synthetic)")->required();
+  e->add_option("--split", ev.split, "Eigen split file: evaluate its frames of this drive");
+  e->add_option("--gt", ev.gt, "auto | dense | velodyne");
+  e->add_option("--convention", ev.convention, "velodyne GT depth: lidar_forward (published) | camera_z");
+  e->add_option("--crop", ev.crop, "auto | garg | none");
+  e->add_flag("!--no-median-scaling", ev.median_scaling, "Report without per-image median scaling");
+  e->add_option("--stride", ev.stride, "Evaluate every n-th frame (dense GT)");
+  e->add_option("--threads", ev.threads, "CPU threads");
+  e->add_option("--out", ev.out, "JSON report to write");
+  e->add_flag("!--no-progress", ev.progress, "Do not print progress");
+
   movedepth::ImportOfficialOptions imp;
   CLI::App* io = app.add_subcommand("import-official", "Convert the authors' .pth release into a movedepth checkpoint");
   io->add_option("--dir", imp.dir, "Folder with mono_encoder.pth ... mask_cnn.pth")->required();
@@ -119,6 +133,10 @@ int main(int argc, char** argv) {
   if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
   if (io->parsed()) return Report(movedepth::RunImportOfficial(imp));
   if (t->parsed()) return Report(movedepth::RunTrain(tr));
+  if (e->parsed()) {
+    for (int a = 0; a < argc; ++a) ev.command_line += (a ? " " : "") + std::string(argv[a]);
+    return Report(movedepth::RunEval(ev));
+  }
   if (sy->parsed()) {
     if (syn_w >= 0) syn.width = syn_w;
     if (syn_h >= 0) syn.height = syn_h;

@@ -2,6 +2,7 @@
 add_library(movedepth_core
   src/camera.cc
   src/config.cc
+  src/depth_metrics.cc
   src/file_util.cc
   src/frame_source.cc
   src/kitti.cc
@@ -29,6 +30,7 @@ if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
     net/checkpoint.cc
     net/depth_estimator.cc
+    net/evaluation.cc
     net/losses.cc
     net/trainer.cc
     net/movedepth_model.cc
@@ -38,6 +40,6 @@ if(MOVEDEPTH_WITH_TORCH)
   )
   target_include_directories(movedepth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/net)
-  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc)
+  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc nlohmann_json::nlohmann_json)
   target_compile_definitions(movedepth_net PUBLIC MOVEDEPTH_HAVE_TORCH=1)
 endif()

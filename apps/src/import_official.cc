@@ -5,6 +5,8 @@
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/evaluation.h"
+#include "movedepth/core/file_util.h"
 #include "movedepth/core/training.h"
 #endif
 
@@ -29,6 +31,29 @@ Status RunTrain(const TrainOptions& o) {
   MOVEDEPTH_ASSIGN_OR_RETURN(TrainSummary s, RunTraining(config, o.resume, o.max_steps, o.progress));
   std::fprintf(stderr, "train: at step %d of %d after %.0f s, loss %.4f, checkpoint %s\n", s.steps_done,
                config.steps, s.seconds, s.last_loss, s.checkpoint.c_str());
+  return Status::Ok();
+#else
+  return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");
+#endif
+}
+
+Status RunEval(const EvalCommandOptions& o) {
+#ifdef MOVEDEPTH_HAVE_TORCH
+  EvalOptions e;
+  e.model = o.model;
+  e.input = o.input;
+  e.split = o.split;
+  e.gt = o.gt;
+  MOVEDEPTH_ASSIGN_OR_RETURN(e.convention, ParseGtDepthConvention(o.convention));
+  e.crop = o.crop;
+  e.median_scaling = o.median_scaling;
+  e.stride = o.stride;
+  e.threads = o.threads;
+  e.progress = o.progress;
+  e.command_line = o.command_line;
+  MOVEDEPTH_ASSIGN_OR_RETURN(EvalReport r, EvaluateDepth(e));
+  if (!o.out.empty()) MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, r.json));
+  std::printf("%s", r.table.c_str());
   return Status::Ok();
 #else
   return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");

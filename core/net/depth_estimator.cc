@@ -130,7 +130,7 @@ int64_t DepthEstimator::num_parameters() const {
 }
 
 Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
-                                               std::optional<double> metric_translation_m) {
+                                               const EstimateOptions& eo) {
   if (cur.empty() || cur.type() != CV_8UC3) return InvalidArgument("current frame must be an 8-bit BGR image");
   if (prev && (prev->size() != cur.size() || prev->type() != cur.type())) {
     return InvalidArgument("previous and current frames differ in size or type");
@@ -149,7 +149,8 @@ Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Ma
   const torch::Tensor kq = QuarterK(k, p);
   in.K_quarter = kq.to(impl_->device);
   in.invK_quarter = torch::inverse(kq).to(impl_->device);
-  if (metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*metric_translation_m)});
+  if (eo.metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*eo.metric_translation_m)});
+  if (eo.fixed_half_width && prev) in.fixed_half_width = *eo.fixed_half_width;
   in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
   const net::ForwardOutputs o = impl_->model->Forward(in);
 

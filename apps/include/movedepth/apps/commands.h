@@ -69,6 +69,18 @@ struct TrainOptions {
 };
 Status RunTrain(const TrainOptions& options);
 
+struct EvalCommandOptions {
+  std::string model, input, split, out;
+  std::string gt = "auto", convention = "lidar_forward", crop = "auto";
+  bool median_scaling = true;
+  int stride = 1;
+  int threads = 2;
+  bool progress = true;
+  std::string command_line;
+};
+// Evaluates depth (Eigen protocol) and writes the JSON report to `out`; prints the table.
+Status RunEval(const EvalCommandOptions& options);
+
 struct ImportOfficialOptions {
   std::string dir;  // folder with the authors' eight .pth files
   std::string out;  // movedepth checkpoint to write

@@ -36,6 +36,14 @@ struct EstimatorOptions {
   std::string device = "cpu";  // "cpu" or "cuda" (where LibTorch has CUDA)
 };
 
+struct EstimateOptions {
+  // Paper rule: the camera's translation since the previous frame in metres where known
+  // (speed x dt); otherwise velocity_ratio x |t| of PoseNet.
+  std::optional<double> metric_translation_m;
+  // Ablation / warm-up: a fixed range half-width s instead of velocity guidance.
+  std::optional<double> fixed_half_width;
+};
+
 class DepthEstimator {
  public:
   ~DepthEstimator();
@@ -59,10 +67,9 @@ class DepthEstimator {
   Status Save(const std::string& path, bool half = false) const;
 
   // `prev` = nullptr for the first frame of a sequence (static fall-back). Images are 8-bit BGR of
-  // any size (both the same); `k` are their intrinsics. `metric_translation_m` (paper rule): the
-  // camera's translation since `prev` in metres where known (speed x dt).
+  // any size (both the same); `k` are their intrinsics.
   Result<DepthEstimate> Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
-                                 std::optional<double> metric_translation_m = std::nullopt);
+                                 const EstimateOptions& options = {});
 
   const ModelProfile& profile() const;
   int64_t num_parameters() const;

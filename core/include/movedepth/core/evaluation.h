@@ -1,0 +1,42 @@
+// Depth evaluation of a trained model on a KITTI-raw-layout drive: real KITTI (velodyne ground
+// truth by the Eigen protocol) or a synthetic sequence (dense ground truth, frame kinds, moving
+// objects). Reports mono, MVS with a fixed range, MVS with velocity guidance, and the learned
+// fusion side by side (never an oracle).
+#pragma once
+
+#include <map>
+#include <string>
+
+#include "movedepth/core/depth_metrics.h"
+#include "movedepth/core/kitti.h"
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+struct EvalOptions {
+  std::string model;  // movedepth checkpoint
+  std::string input;  // drive folder
+  std::string split;  // optional Eigen split file: evaluate only its frames of this drive
+  std::string gt = "auto";   // auto | velodyne | dense
+  GtDepthConvention convention = GtDepthConvention::kLidarForward;  // velodyne GT value
+  std::string crop = "auto";  // auto (garg for velodyne, none for dense) | garg | none
+  bool median_scaling = true;
+  double min_depth = 1e-3, max_depth = 80.0;
+  int stride = 1;                 // dense GT: every n-th frame
+  double fixed_half_width = 0.3;  // the fixed-range MVS ablation (s, profile's range form)
+  int threads = 2;
+  bool progress = true;
+  std::string command_line;  // recorded in the JSON
+};
+
+struct EvalReport {
+  // "<mode>/<group>" -> metrics averaged over images; modes mono, mvs_fixed, mvs, fused; groups
+  // all, cruising, slow_static, moving_frames, moving_pixels (synthetic only for the last four).
+  std::map<std::string, DepthMetrics> metrics;
+  std::string json;   // every number, the conventions and the command
+  std::string table;  // human-readable summary
+};
+
+Result<EvalReport> EvaluateDepth(const EvalOptions& options);
+
+}  // namespace movedepth

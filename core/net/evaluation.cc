@@ -1,0 +1,190 @@
+#include "movedepth/core/evaluation.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/progress.h"
+#include "movedepth/core/sources.h"
+
+namespace movedepth {
+namespace {
+
+struct Stats {
+  std::vector<double> ratios;
+  void Add(double r) { ratios.push_back(r); }
+  nlohmann::json Json() const {
+    if (ratios.empty()) return nullptr;
+    std::vector<double> v = ratios;
+    std::sort(v.begin(), v.end());
+    double mean = 0, sq = 0;
+    for (double x : v) mean += x;
+    mean /= v.size();
+    for (double x : v) sq += (x - mean) * (x - mean);
+    return {{"median", v[v.size() / 2]}, {"std", std::sqrt(sq / v.size())}, {"min", v.front()}, {"max", v.back()}};
+  }
+};
+
+nlohmann::json MetricsJson(const DepthMetrics& m) {
+  return {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
+          {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"images", m.count}};
+}
+
+}  // namespace
+
+Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<KittiRawSource> src, KittiRawSource::Open(o.input, 2));
+  EstimatorOptions eo;
+  eo.threads = o.threads;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.model, eo));
+  const std::string dense_dir = o.input + "/proj_depth/groundtruth/image_02";
+  std::string gt = o.gt;
+  if (gt == "auto") gt = IsDirectory(dense_dir) ? "dense" : "velodyne";
+  if (gt != "dense" && gt != "velodyne") return InvalidArgument("--gt must be auto, dense or velodyne");
+  const bool garg = o.crop == "auto" ? gt == "velodyne" : o.crop == "garg";
+  if (o.crop != "auto" && o.crop != "garg" && o.crop != "none") return InvalidArgument("--crop must be auto, garg or none");
+
+  // Frames to evaluate.
+  std::vector<int> frames;
+  if (!o.split.empty()) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SplitEntry> split, ReadSplitFile(o.split));
+    const std::string drive = std::filesystem::path(o.input).lexically_normal().filename().string();
+    for (const SplitEntry& e : split) {
+      if (std::filesystem::path(e.folder).filename().string() != drive) continue;
+      const int idx = src->IndexOfFrameNumber(e.frame);
+      if (idx < 0) return InvalidArgument(o.split + ": frame " + std::to_string(e.frame) + " is not in " + o.input);
+      frames.push_back(idx);
+    }
+    if (frames.empty()) return InvalidArgument(o.split + ": no entry names the drive " + drive);
+  } else {
+    for (int i = 0; i < src->NumFrames(); i += std::max(1, o.stride)) {
+      if (gt == "dense" || FileExists(src->VelodynePath(i))) frames.push_back(i);
+    }
+  }
+  if (frames.empty()) return InvalidArgument(o.input + ": no frame has ground truth");
+
+  // Synthetic frame kinds.
+  std::vector<double> speed(src->NumFrames(), -1.0);
+  std::vector<int> moving(src->NumFrames(), 0);
+  if (FileExists(o.input + "/synth.json")) {
+    std::ifstream in(o.input + "/synth.json");
+    try {
+      const nlohmann::json meta = nlohmann::json::parse(in);
+      for (const auto& f : meta.at("per_frame")) {
+        const int i = f.at("index").get<int>();
+        if (i >= 0 && i < src->NumFrames()) {
+          speed[i] = f.at("speed_mps").get<double>();
+          moving[i] = f.at("moving_pixels").get<int>();
+        }
+      }
+    } catch (const nlohmann::json::exception& e) {
+      return ParseError(o.input + "/synth.json: " + e.what());
+    }
+  }
+
+  const char* modes[4] = {"mono", "mvs_fixed", "mvs", "fused"};
+  std::map<std::string, DepthMetricsAccumulator> acc;
+  std::map<std::string, Stats> ratios;
+  VelodyneDepthOptions vo;
+  vo.convention = o.convention;
+  Progress progress("eval", static_cast<int>(frames.size()));
+  progress.set_enabled(o.progress);
+  nlohmann::json per_frame = nlohmann::json::array();
+  int done = 0;
+  for (int i : frames) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
+    std::optional<Frame> prev;
+    if (i > 0) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame p, src->Read(i - 1));
+      prev = p;
+    }
+    cv::Mat gt_depth, moving_mask;
+    if (gt == "dense") {
+      char name[32];
+      std::snprintf(name, sizeof(name), "/%010d.png", src->FrameNumber(i));
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, ReadDepthPng(dense_dir + name));
+      const std::string mask_path = o.input + "/moving_masks/image_02" + name;
+      if (FileExists(mask_path)) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat m, ReadColorImage(mask_path));
+        cv::extractChannel(m, moving_mask, 0);
+        moving_mask = moving_mask > 127;
+      }
+    } else {
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, src->GroundTruthDepth(i, vo));
+    }
+    if (gt_depth.size() != cur.image.size()) {
+      return InvalidArgument("ground truth of frame " + std::to_string(i) + " is not at the image size");
+    }
+    const cv::Mat* prev_img = prev ? &prev->image : nullptr;
+    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics()));
+    EstimateOptions fixed;
+    fixed.fixed_half_width = o.fixed_half_width;
+    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
+    const cv::Mat* preds[4] = {&guided.depth_mono, &fixed_est.depth_mvs, &guided.depth_mvs, &guided.depth_fused};
+    const cv::Mat mask = EvalMask(gt_depth, o.min_depth, o.max_depth, garg);
+    std::vector<std::string> groups = {"all"};
+    if (speed[i] >= 0) groups.push_back(speed[i] < 1.0 ? "slow_static" : "cruising");
+    if (moving[i] > 0) groups.push_back("moving_frames");
+    nlohmann::json fj = {{"index", i}, {"frame", src->FrameNumber(i)}, {"speed_mps", speed[i]},
+                         {"velocity", guided.velocity}, {"half_width", guided.range_half_width}};
+    for (int m = 0; m < 4; ++m) {
+      double ratio = 1.0;
+      const DepthMetrics dm = ImageDepthMetrics(gt_depth, *preds[m], mask, o.median_scaling, o.min_depth, o.max_depth, &ratio);
+      if (dm.count == 0) continue;
+      for (const std::string& g : groups) acc[std::string(modes[m]) + "/" + g].Add(dm);
+      ratios[modes[m]].Add(ratio);
+      fj[modes[m]] = {{"abs_rel", dm.abs_rel}, {"ratio", ratio}};
+      if (!moving_mask.empty()) {
+        const cv::Mat mm = EvalMask(gt_depth, o.min_depth, o.max_depth, garg, moving_mask);
+        if (cv::countNonZero(mm) >= 50) {
+          // Moving pixels alone, with the image's own ratio (the scale is a per-image quantity).
+          cv::Mat scaled = *preds[m] * ratio;
+          acc[std::string(modes[m]) + "/moving_pixels"].Add(
+              ImageDepthMetrics(gt_depth, scaled, mm, false, o.min_depth, o.max_depth));
+        }
+      }
+    }
+    per_frame.push_back(fj);
+    progress.Update(++done);
+  }
+  progress.Finish();
+
+  EvalReport report;
+  nlohmann::json results;
+  for (auto& [key, a] : acc) {
+    report.metrics[key] = a.Mean();
+    results[key] = MetricsJson(report.metrics[key]);
+  }
+  nlohmann::json ratio_json;
+  for (auto& [k, s] : ratios) ratio_json[k] = s.Json();
+  const nlohmann::json j = {
+      {"command", o.command_line},
+      {"model", o.model},
+      {"profile", est->profile().name},
+      {"input", o.input},
+      {"ground_truth", gt == "dense" ? "dense (camera z)" : std::string("velodyne, ") + GtDepthConventionName(o.convention)},
+      {"crop", garg ? "garg" : "none"},
+      {"depth_range_m", {o.min_depth, o.max_depth}},
+      {"median_scaling", o.median_scaling},
+      {"fixed_half_width", o.fixed_half_width},
+      {"frames", frames.size()},
+      {"results", results},
+      {"median_scaling_ratios", ratio_json},
+      {"per_frame", per_frame}};
+  report.json = j.dump(2) + "\n";
+  char line[256];
+  std::string t = "                         AbsRel  SqRel   RMSE   RMSElog  d1     d2     d3     images\n";
+  for (const auto& [key, m] : report.metrics) {
+    std::snprintf(line, sizeof(line), "%-24s %.4f  %.4f  %6.3f  %.4f  %.3f  %.3f  %.3f  %d\n", key.c_str(), m.abs_rel,
+                  m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3, m.count);
+    t += line;
+  }
+  report.table = t;
+  return report;
+}
+
+}  // namespace movedepth

@@ -1,0 +1,94 @@
+// Evaluation: the report's structure on a synthetic drive (dense GT, frame kinds) and on the real
+// KITTI drive (velodyne GT through a split), with a randomly initialised lite model: the numbers
+// are not the point here, the protocol is.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/depth_metrics.h"
+#include "movedepth/core/evaluation.h"
+#include "test_util.h"
+
+namespace movedepth {
+namespace {
+
+using testing::TempDir;
+using testing::WriteText;
+
+TEST(DepthMetrics, KnownValuesAndMedianScaling) {
+  cv::Mat gt(2, 2, CV_32F, cv::Scalar(10.0f)), pred(2, 2, CV_32F, cv::Scalar(5.0f));
+  gt.at<float>(0, 0) = 20;
+  const cv::Mat mask = EvalMask(gt, 1e-3, 80, false);
+  double ratio = 0;
+  const DepthMetrics unscaled = ImageDepthMetrics(gt, pred, mask, false, 1e-3, 80);
+  EXPECT_NEAR(unscaled.abs_rel, (0.75 + 3 * 0.5) / 4, 1e-12);
+  EXPECT_NEAR(unscaled.a1, 0.0, 1e-12);
+  const DepthMetrics scaled = ImageDepthMetrics(gt, pred, mask, true, 1e-3, 80, &ratio);
+  EXPECT_DOUBLE_EQ(ratio, 2.0);  // median(gt) 10 / median(pred) 5
+  EXPECT_NEAR(scaled.abs_rel, 0.5 / 4, 1e-12);
+  EXPECT_NEAR(scaled.a1, 0.75, 1e-12);
+  // Garg crop at 375 x 1242: rows 153..370, cols 44..1196.
+  cv::Mat big(375, 1242, CV_32F, cv::Scalar(5.0f));
+  const cv::Mat crop = EvalMask(big, 1e-3, 80, true);
+  EXPECT_EQ(cv::countNonZero(crop), (370 - 153 + 1) * (1196 - 44 + 1));
+}
+
+class EvalTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto est = DepthEstimator::Create(BuiltinModelProfile("lite").value(), 2, {2});
+    ASSERT_TRUE(est.ok());
+    ASSERT_TRUE((*est)->Save(dir_ / "m.ckpt").ok());
+  }
+  TempDir dir_;
+};
+
+TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
+  EvalOptions o;
+  o.model = dir_ / "m.ckpt";
+  o.input = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  o.stride = 7;
+  o.progress = false;
+  o.command_line = "test";
+  auto r = EvaluateDepth(o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  for (const char* m : {"mono", "mvs_fixed", "mvs", "fused"}) {
+    for (const char* g : {"all", "cruising", "slow_static", "moving_frames", "moving_pixels"}) {
+      const std::string key = std::string(m) + "/" + g;
+      ASSERT_TRUE(r->metrics.count(key)) << key;
+      EXPECT_GT(r->metrics.at(key).abs_rel, 0.0) << key;
+    }
+  }
+  EXPECT_EQ(r->metrics.at("mono/all").count, 6);  // frames 0, 7, ..., 35
+  const nlohmann::json j = nlohmann::json::parse(r->json);
+  EXPECT_EQ(j["command"], "test");
+  EXPECT_EQ(j["ground_truth"], "dense (camera z)");
+  EXPECT_TRUE(j["median_scaling_ratios"]["fused"].contains("median"));
+}
+
+TEST_F(EvalTest, RealKittiThroughASplit) {
+  MOVEDEPTH_REQUIRE_SHARED_DATA();
+  WriteText(dir_ / "split.txt",
+            "2011_09_26/2011_09_26_drive_0013_sync 5 l\n2011_09_26/2011_09_26_drive_0013_sync 90 l\n");
+  EvalOptions o;
+  o.model = dir_ / "m.ckpt";
+  o.input = testing::KittiDriveDir();
+  o.split = dir_ / "split.txt";
+  o.progress = false;
+  auto r = EvaluateDepth(o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->metrics.at("fused/all").count, 2);
+  EXPECT_EQ(r->metrics.count("fused/cruising"), 0u);  // no frame kinds on real data
+  const nlohmann::json j = nlohmann::json::parse(r->json);
+  EXPECT_EQ(j["ground_truth"], "velodyne, lidar_forward");
+  EXPECT_EQ(j["crop"], "garg");
+  WriteText(dir_ / "bad.txt", "2011_09_26/2011_09_26_drive_0013_sync 500 l\n");
+  o.split = dir_ / "bad.txt";
+  auto bad = EvaluateDepth(o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("frame 500"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace movedepth
