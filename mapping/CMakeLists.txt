@@ -1,6 +1,16 @@
-# movedepth_mapping: metric scale, pose graph, fusion, trajectory metrics. Ceres/PCL stay private.
+# movedepth_mapping: metric scale, Ceres pose graph, PCL fusion and export, trajectory metrics.
+# Ceres and PCL stay private: the public headers speak Eigen, OpenCV and std types.
+find_package(Ceres REQUIRED)
+find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_consensus)
+
 add_library(movedepth_mapping
   src/alignment.cc
+  src/fusion.cc
+  src/pose_graph.cc
+  src/scale.cc
 )
 target_include_directories(movedepth_mapping PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(movedepth_mapping PUBLIC movedepth_core)
+target_include_directories(movedepth_mapping SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(movedepth_mapping PRIVATE ${PCL_DEFINITIONS})
+target_link_libraries(movedepth_mapping PUBLIC movedepth_core opencv_core
+                                        PRIVATE Ceres::ceres ${PCL_LIBRARIES})

@@ -27,7 +27,7 @@ movedepth_test(core_tests
 )
 target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_imgproc opencv_videoio)
 
-movedepth_test(mapping_tests mapping/alignment_test.cc)
+movedepth_test(mapping_tests mapping/alignment_test.cc mapping/mapping_test.cc)
 target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
 
 movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)

@@ -1,0 +1,184 @@
+#define PCL_NO_PRECOMPILE
+#include "movedepth/mapping/fusion.h"
+
+#include <pcl/filters/statistical_outlier_removal.h>
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <unordered_map>
+
+namespace movedepth {
+namespace pcl_types {
+struct EIGEN_ALIGN16 PointXYZRGBC {
+  PCL_ADD_POINT4D;
+  PCL_ADD_RGB;
+  float confidence;
+  PCL_MAKE_ALIGNED_OPERATOR_NEW
+};
+}  // namespace pcl_types
+}  // namespace movedepth
+
+POINT_CLOUD_REGISTER_POINT_STRUCT(movedepth::pcl_types::PointXYZRGBC,
+                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb, rgb)(float, confidence, confidence))
+
+namespace movedepth {
+namespace {
+
+using Cloud = pcl::PointCloud<pcl_types::PointXYZRGBC>;
+
+struct Voxel {
+  double wx = 0, wy = 0, wz = 0, wr = 0, wg = 0, wb = 0, w = 0;
+};
+
+int64_t Key(int64_t x, int64_t y, int64_t z) {
+  const int64_t off = 1 << 20;  // +-1e6 voxels per axis (100 km at 10 cm)
+  return ((x + off) << 42) | ((y + off) << 21) | (z + off);
+}
+
+Cloud::Ptr ToCloud(const std::vector<MapPoint>& pts) {
+  Cloud::Ptr c(new Cloud);
+  c->reserve(pts.size());
+  for (const MapPoint& p : pts) {
+    pcl_types::PointXYZRGBC q;
+    q.x = p.position.x();
+    q.y = p.position.y();
+    q.z = p.position.z();
+    q.r = p.r;
+    q.g = p.g;
+    q.b = p.b;
+    q.a = 255;
+    q.confidence = p.confidence;
+    c->push_back(q);
+  }
+  return c;
+}
+
+std::vector<MapPoint> FromCloud(const Cloud& c) {
+  std::vector<MapPoint> out;
+  out.reserve(c.size());
+  for (const auto& q : c) out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
+  return out;
+}
+
+template <typename WriteFn>
+Status AtomicPcl(const std::string& path, WriteFn write) {
+  const std::string ext = path.substr(path.find_last_of('.'));
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + ext;
+  if (write(tmp) != 0) {
+    std::remove(tmp.c_str());
+    return IoError(path + ": cannot write point cloud");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return IoError(path + ": cannot rename point cloud into place");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+struct MapFuser::Impl {
+  FusionOptions o;
+  std::unordered_map<int64_t, Voxel> active;
+  std::vector<MapPoint> finished;
+  int frames = 0;
+
+  void Flush(const Eigen::Vector3d& cam, bool all) {
+    for (auto it = active.begin(); it != active.end();) {
+      const Voxel& v = it->second;
+      const Eigen::Vector3d p(v.wx / v.w, v.wy / v.w, v.wz / v.w);
+      if (all || (p - cam).norm() > o.flush_distance_m) {
+        finished.push_back({p.cast<float>(), static_cast<uint8_t>(std::lround(v.wr / v.w)),
+                            static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
+                            static_cast<float>(v.w)});
+        it = active.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+};
+
+MapFuser::MapFuser(const FusionOptions& o) : impl_(std::make_unique<Impl>()) { impl_->o = o; }
+MapFuser::~MapFuser() = default;
+size_t MapFuser::active_voxels() const { return impl_->active.size(); }
+
+Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Mat& bgr, const Intrinsics& k,
+                          const Pose3& world_from_cam) {
+  if (depth.type() != CV_32F || bgr.type() != CV_8UC3 || depth.size() != bgr.size() ||
+      (!unc.empty() && (unc.type() != CV_32F || unc.size() != depth.size()))) {
+    return InvalidArgument("fusion: depth (CV_32F), uncertainty (CV_32F) and colour (CV_8UC3) must match in size");
+  }
+  if (k.width != depth.cols || k.height != depth.rows) return InvalidArgument("fusion: intrinsics do not match the depth size");
+  const FusionOptions& o = impl_->o;
+  const double inv_voxel = 1.0 / o.voxel_m;
+  for (int v = 0; v < depth.rows; v += o.pixel_stride) {
+    for (int u = 0; u < depth.cols; u += o.pixel_stride) {
+      const float z = depth.at<float>(v, u);
+      if (!(z >= o.min_depth_m && z <= o.max_depth_m)) continue;
+      const float uu = unc.empty() ? 0.0f : unc.at<float>(v, u);
+      if (uu > o.max_uncertainty) continue;
+      const double w = o.confidence_weighting ? (1.0 - uu) / (static_cast<double>(z) * z) : 1.0;
+      if (!(w > 0)) continue;
+      const Eigen::Vector3d x = world_from_cam * k.Unproject(u, v, z);
+      const int64_t key = Key(static_cast<int64_t>(std::floor(x.x() * inv_voxel)),
+                              static_cast<int64_t>(std::floor(x.y() * inv_voxel)),
+                              static_cast<int64_t>(std::floor(x.z() * inv_voxel)));
+      Voxel& vx = impl_->active[key];
+      const cv::Vec3b c = bgr.at<cv::Vec3b>(v, u);
+      vx.wx += w * x.x();
+      vx.wy += w * x.y();
+      vx.wz += w * x.z();
+      vx.wb += w * c[0];
+      vx.wg += w * c[1];
+      vx.wr += w * c[2];
+      vx.w += w;
+    }
+  }
+  if (++impl_->frames % 10 == 0) impl_->Flush(world_from_cam.translation(), false);
+  return Status::Ok();
+}
+
+std::vector<MapPoint> MapFuser::Finalize() {
+  impl_->Flush(Eigen::Vector3d::Zero(), true);
+  std::vector<MapPoint> pts = std::move(impl_->finished);
+  impl_->finished.clear();
+  if (impl_->o.outlier_neighbours <= 0 || pts.size() < static_cast<size_t>(impl_->o.outlier_neighbours) + 1) return pts;
+  Cloud::Ptr cloud = ToCloud(pts);
+  Cloud filtered;
+  pcl::StatisticalOutlierRemoval<pcl_types::PointXYZRGBC> sor;
+  sor.setInputCloud(cloud);
+  sor.setMeanK(impl_->o.outlier_neighbours);
+  sor.setStddevMulThresh(impl_->o.outlier_std);
+  sor.filter(filtered);
+  return FromCloud(filtered);
+}
+
+Status WritePly(const std::string& path, const std::vector<MapPoint>& points) {
+  Cloud::Ptr c = ToCloud(points);
+  return AtomicPcl(path, [&](const std::string& tmp) { return pcl::io::savePLYFileBinary(tmp, *c); });
+}
+
+Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
+  Cloud::Ptr c = ToCloud(points);
+  return AtomicPcl(path, [&](const std::string& tmp) { return pcl::io::savePCDFileBinary(tmp, *c); });
+}
+
+Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
+  Cloud c;
+  if (pcl::io::loadPLYFile(path, c) != 0) return ParseError(path + ": cannot read PLY point cloud");
+  return FromCloud(c);
+}
+
+Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
+  Cloud c;
+  if (pcl::io::loadPCDFile(path, c) != 0) return ParseError(path + ": cannot read PCD point cloud");
+  return FromCloud(c);
+}
+
+}  // namespace movedepth

@@ -1,0 +1,79 @@
+#include "movedepth/mapping/scale.h"
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/sample_consensus/ransac.h>
+#include <pcl/sample_consensus/sac_model_plane.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace movedepth {
+
+Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, const GroundPlaneOptions& o) {
+  if (depth.type() != CV_32F) return InvalidArgument("ground plane: depth must be CV_32F");
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  const int r0 = static_cast<int>(depth.rows * (1.0 - o.lower_fraction));
+  std::vector<float> zs;
+  for (int v = r0; v < depth.rows; v += o.pixel_stride) {
+    for (int u = 0; u < depth.cols; u += o.pixel_stride) {
+      const float z = depth.at<float>(v, u);
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const Eigen::Vector3d x = k.Unproject(u, v, z);
+      cloud->push_back(pcl::PointXYZ(static_cast<float>(x.x()), static_cast<float>(x.y()), static_cast<float>(x.z())));
+      zs.push_back(z);
+    }
+  }
+  if (cloud->size() < 50) return NotFound("ground plane: too few points");
+  std::nth_element(zs.begin(), zs.begin() + zs.size() / 2, zs.end());
+  const double median_z = zs[zs.size() / 2];
+  pcl::SampleConsensusModelPlane<pcl::PointXYZ>::Ptr model(new pcl::SampleConsensusModelPlane<pcl::PointXYZ>(cloud));
+  pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(model);
+  ransac.setDistanceThreshold(o.inlier_threshold * median_z);
+  ransac.setMaxIterations(o.max_iterations);
+  if (!ransac.computeModel()) return NotFound("ground plane: RANSAC found no model");
+  std::vector<int> inliers;
+  ransac.getInliers(inliers);
+  Eigen::VectorXf coeffs;
+  ransac.getModelCoefficients(coeffs);
+  Eigen::VectorXf refined;
+  model->optimizeModelCoefficients(inliers, coeffs, refined);
+  Eigen::Vector3d n(refined[0], refined[1], refined[2]);
+  double d = refined[3];
+  const double norm = n.norm();
+  n /= norm;
+  d /= norm;
+  if (n.y() > 0) {  // make the normal point up (camera -y)
+    n = -n;
+    d = -d;
+  }
+  GroundPlane g;
+  g.normal = n;
+  g.height = std::abs(d);
+  g.inliers = static_cast<int>(inliers.size());
+  g.points = static_cast<int>(cloud->size());
+  const double tilt = std::acos(std::clamp(-n.y(), -1.0, 1.0)) * 180.0 / M_PI;
+  if (tilt > o.max_tilt_deg) return NotFound("ground plane: best plane is tilted " + std::to_string(tilt) + " deg");
+  if (g.inliers < o.min_inlier_ratio * g.points) return NotFound("ground plane: too few inliers");
+  return g;
+}
+
+std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double t_norm) {
+  if (!(t_norm > 1e-6) || !(speed_mps > 0.3) || !(dt_s > 0)) return std::nullopt;
+  return speed_mps * dt_s / t_norm;
+}
+
+void ScaleSmoother::Add(double s) {
+  if (!std::isfinite(s) || s <= 0) return;
+  values_.push_back(s);
+  if (static_cast<int>(values_.size()) > window_) values_.pop_front();
+}
+
+double ScaleSmoother::Current(double fallback) const {
+  if (values_.empty()) return fallback;
+  std::vector<double> v(values_.begin(), values_.end());
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace movedepth

@@ -1,0 +1,178 @@
+// Pose graph, scale, fusion and point-cloud export.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/sources.h"
+#include "movedepth/core/trajectory_io.h"
+#include "movedepth/mapping/alignment.h"
+#include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/pose_graph.h"
+#include "movedepth/mapping/scale.h"
+#include "test_util.h"
+
+namespace movedepth {
+namespace {
+
+using testing::TempDir;
+
+std::string SampleDrive() { return std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync"; }
+
+TEST(PoseGraph, LowersAteOfNoisyOdometryAndKeepsStopsStill) {
+  // Ground truth: drive 40 frames forward with a gentle turn, standing still for frames 15..24.
+  std::vector<Pose3> gt(1, Pose3::Identity());
+  for (int i = 1; i < 40; ++i) {
+    Pose3 step = Pose3::Identity();
+    const bool stopped = i >= 15 && i < 25;
+    step.translation() = Eigen::Vector3d(0, 0, stopped ? 0.0 : 1.0);
+    step.linear() = Eigen::AngleAxisd(stopped ? 0.0 : 0.01, Eigen::Vector3d::UnitY()).matrix();
+    gt.push_back(gt.back() * step);
+  }
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n01(0, 1);
+  auto noisy = [&](const Pose3& rel, double st, double sr) {
+    Pose3 r = rel;
+    r.translation() += st * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    r.linear() = r.linear() * Eigen::AngleAxisd(sr * n01(rng), Eigen::Vector3d(n01(rng), n01(rng), n01(rng)).normalized()).matrix();
+    return r;
+  };
+  std::vector<PoseGraphEdge> edges;
+  std::vector<Pose3> odom(1, Pose3::Identity());
+  for (int i = 1; i < 40; ++i) {
+    const Pose3 rel = noisy(gt[i - 1].inverse() * gt[i], 0.08, 0.01);
+    odom.push_back(odom.back() * rel);
+    edges.push_back({i - 1, i, rel, 0.08, 0.01});
+    if (i >= 2) edges.push_back({i - 2, i, noisy(gt[i - 2].inverse() * gt[i], 0.08, 0.01), 0.08, 0.01});
+    const bool stopped = i >= 15 && i < 25;
+    if (stopped && i > 15) edges.push_back({i - 1, i, Pose3::Identity(), 0.002, 0.0005});
+  }
+  const double before = ComputeAte(odom, gt, AlignmentKind::kNone)->rmse_m;
+  std::vector<Pose3> opt = odom;
+  auto s = OptimizePoseGraph(opt, edges);
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  const double after = ComputeAte(opt, gt, AlignmentKind::kNone)->rmse_m;
+  std::printf("pose graph: ATE %.3f m -> %.3f m, cost %.2f -> %.2f in %d iterations\n", before, after,
+              s->initial_cost, s->final_cost, s->iterations);
+  EXPECT_LT(after, before);
+  EXPECT_LT(s->final_cost, s->initial_cost);
+  double creep = 0;
+  for (int i = 16; i < 25; ++i) creep = std::max(creep, (opt[i].translation() - opt[15].translation()).norm());
+  EXPECT_LT(creep, 0.02);
+  EXPECT_TRUE(opt[0].isApprox(Pose3::Identity(), 1e-12));  // the first pose is fixed
+  EXPECT_FALSE(OptimizePoseGraph(opt, {{0, 99, Pose3::Identity(), 1, 1}}).ok());
+}
+
+TEST(Scale, GroundPlaneAndSpeed) {
+  const Intrinsics k{371.2, 368.6, 319.5, 95.5, 640, 192};
+  // A flat road 1.65 units below the camera (y down): depth z = 1.65 fy / (v - cy).
+  cv::Mat depth(192, 640, CV_32F, cv::Scalar(0));
+  for (int v = 100; v < 192; ++v)
+    for (int u = 0; u < 640; ++u) depth.at<float>(v, u) = static_cast<float>(1.65 * k.fy / (v - k.cy));
+  auto g = FitGroundPlane(depth, k);
+  ASSERT_TRUE(g.ok()) << g.status().message();
+  EXPECT_NEAR(g->height, 1.65, 1e-3);
+  EXPECT_NEAR(g->normal.y(), -1.0, 1e-3);
+  EXPECT_FALSE(FitGroundPlane(cv::Mat(192, 640, CV_32F, cv::Scalar(0)), k).ok());
+  EXPECT_NEAR(*ScaleFromSpeed(10.0, 0.1, 0.05), 20.0, 1e-12);
+  EXPECT_FALSE(ScaleFromSpeed(10.0, 0.1, 0.0).has_value());
+  ScaleSmoother sm(5);
+  for (double v : {2.0, 2.1, 50.0, 1.9, 2.0}) sm.Add(v);
+  EXPECT_DOUBLE_EQ(sm.Current(1.0), 2.0);  // the outlier does not move the median
+}
+
+// Projects map points into the GT depth of a frame and measures |z_point - z_gt|.
+double MedianSurfaceError(const std::vector<MapPoint>& pts, const cv::Mat& gt, const Intrinsics& k, const Pose3& world_from_cam) {
+  std::vector<double> err;
+  const Pose3 cam_from_world = world_from_cam.inverse();
+  for (const MapPoint& p : pts) {
+    const Eigen::Vector3d x = cam_from_world * p.position.cast<double>();
+    if (x.z() < 1.0 || x.z() > 30.0) continue;
+    const Eigen::Vector2d uv = k.Project(x);
+    const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+    if (u < 0 || v < 0 || u >= gt.cols || v >= gt.rows) continue;
+    const float z = gt.at<float>(v, u);
+    if (z > 0 && std::abs(z - x.z()) < 1.0) err.push_back(std::abs(z - x.z()));  // visible surface
+  }
+  if (err.empty()) return 1e9;
+  std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
+  return err[err.size() / 2];
+}
+
+TEST(Fusion, GroundTruthDepthLandsOnTheSurfacesAndConfidenceHelps) {
+  auto src = KittiRawSource::Open(SampleDrive(), 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const Intrinsics k = (*src)->intrinsics();
+  FusionOptions fo;
+  fo.voxel_m = 0.05;
+  MapFuser exact(fo), weighted(fo);
+  FusionOptions flat = fo;
+  flat.confidence_weighting = false;
+  flat.max_uncertainty = 1.0;
+  MapFuser unweighted(flat);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u01(0, 1);
+  cv::Mat gt_last;
+  for (int i = 0; i < 12; ++i) {
+    auto f = (*src)->Read(i);
+    ASSERT_TRUE(f.ok());
+    char name[32];
+    std::snprintf(name, sizeof(name), "/%010d.png", i);
+    auto gt = ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+    ASSERT_TRUE(gt.ok());
+    const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
+    ASSERT_TRUE(exact.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+    // Noisy depth: 30% of pixels get a large error and a matching high uncertainty.
+    cv::Mat noisy = gt->clone(), unc(gt->size(), CV_32F, cv::Scalar(0.05f));
+    for (int r = 0; r < noisy.rows; ++r)
+      for (int c = 0; c < noisy.cols; ++c)
+        if (u01(rng) < 0.3f) {
+          noisy.at<float>(r, c) *= 1.0f + 0.3f * (u01(rng) - 0.5f);
+          unc.at<float>(r, c) = 0.9f;
+        }
+    ASSERT_TRUE(weighted.AddFrame(noisy, unc, f->image, k, pose).ok());
+    ASSERT_TRUE(unweighted.AddFrame(noisy, unc, f->image, k, pose).ok());
+    if (i == 11) gt_last = *gt;
+  }
+  const Pose3 last = *(*src)->GroundTruthWorldFromCam(11);
+  const std::vector<MapPoint> e = exact.Finalize(), w = weighted.Finalize(), uw = unweighted.Finalize();
+  const double err_exact = MedianSurfaceError(e, gt_last, k, last);
+  const double err_w = MedianSurfaceError(w, gt_last, k, last);
+  const double err_uw = MedianSurfaceError(uw, gt_last, k, last);
+  std::printf("fusion: %zu points; median surface error GT %.4f m, noisy+confidence %.4f m, noisy unweighted %.4f m\n",
+              e.size(), err_exact, err_w, err_uw);
+  EXPECT_LT(err_exact, 0.02);
+  EXPECT_LT(err_w, err_uw);
+}
+
+TEST(Export, PlyAndPcdRoundTripAndPlyHeader) {
+  TempDir dir;
+  std::vector<MapPoint> pts;
+  for (int i = 0; i < 100; ++i) pts.push_back({Eigen::Vector3f(i * 0.1f, -i * 0.2f, 3.0f + i), static_cast<uint8_t>(i), 7, 200, 0.5f * i});
+  ASSERT_TRUE(WritePly(dir / "m.ply", pts).ok());
+  ASSERT_TRUE(WritePcd(dir / "m.pcd", pts).ok());
+  for (auto back : {ReadPly(dir / "m.ply"), ReadPcd(dir / "m.pcd")}) {
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    ASSERT_EQ(back->size(), pts.size());
+    for (size_t i = 0; i < pts.size(); ++i) {
+      EXPECT_EQ((*back)[i].position, pts[i].position);
+      EXPECT_EQ((*back)[i].r, pts[i].r);
+      EXPECT_EQ((*back)[i].b, pts[i].b);
+      EXPECT_FLOAT_EQ((*back)[i].confidence, pts[i].confidence);
+    }
+  }
+  std::ifstream in(dir / "m.ply", std::ios::binary);
+  std::string header, line;
+  while (std::getline(in, line) && line != "end_header") header += line + "\n";
+  EXPECT_EQ(header.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u) << header;
+  EXPECT_NE(header.find("element vertex 100"), std::string::npos) << header;
+  for (const char* p : {"property float x", "property float y", "property float z", "property uchar red",
+                        "property uchar green", "property uchar blue", "property float confidence"}) {
+    EXPECT_NE(header.find(p), std::string::npos) << p << "\n" << header;
+  }
+}
+
+}  // namespace
+}  // namespace movedepth
