@@ -32,7 +32,8 @@ int main(int argc, char** argv) {
   r->add_option("--input", rec.input, "KITTI raw drive, KITTI odometry sequence, image folder or video")
       ->required();
   r->add_option("--calib", rec.calib, "Intrinsics YAML (folders, videos) or KITTI calibration override");
-  r->add_option("--model", rec.model, "Network checkpoint");
+  r->add_option("--model", rec.model, "Network checkpoint (e.g. data_samples/model_lite.ckpt)");
+  r->add_option("--profile", rec.expected_profile, "Require a model of this profile (official|paper|lite)");
   r->add_option("--config", rec.config_path, "Reconstruction YAML (see configs/reconstruct.yaml)");
   r->add_option("--out", rec.out_dir, "Output folder")->required();
   r->add_flag("--overwrite", rec.overwrite, "Allow writing into a non-empty output folder");

@@ -1,10 +1,30 @@
-# movedepth reconstruct: settings of the stages in this build. Every key is optional; command-line
-# flags override these. Unknown keys are rejected.
+# movedepth reconstruct settings. Every key is optional; command-line flags override these.
+# Unknown keys are rejected.
 input:
   kind: auto            # auto | kitti_raw | kitti_odometry | image_folder | video
   camera: 2             # KITTI camera: raw 2 (left colour) | 3; odometry 0..3
   on_bad_frame: stop    # a frame that cannot be decoded: stop | skip (with a warning)
   first_frame: 0
   max_frames: 0         # 0 = all
+scale:
+  source: auto          # auto (known speed when the input has it, else camera height) | speed | camera_height
+  camera_height_m: 1.65
+  static_speed_mps: 0.3
+  smoothing_window: 15
+  fallback_ratio: 30    # metres per network unit before the first estimate
+mapping:
+  pose_graph: true
+  voxel_m: 0.10
+  min_depth_m: 1.0
+  max_depth_m: 40.0
+  max_uncertainty: 0.8  # fuse pixels with U (weight of mono depth) up to this
+  pixel_stride: 2
+render:
+  depth_video: true
+  flythrough: true
+  video_height: 192
+  flythrough_width: 640
+  flythrough_height: 360
+  point_size: 2.0
 threads: 2              # CPU threads for the compute stages
 gt_depth: lidar_forward # KITTI velodyne GT depth value: lidar_forward (published Eigen GT) | camera_z

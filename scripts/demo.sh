@@ -8,5 +8,6 @@ BUILD_DIR=${BUILD_DIR:-build}
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release
 cmake --build "$BUILD_DIR" -j "$(nproc)" --target movedepth
 "$BUILD_DIR/apps/movedepth" reconstruct --input data_samples/sample_drive/synth_sync \
-    --out out/sample --overwrite "$@"
-echo "outputs in out/sample (summary.json, run.log, config_effective.yaml)"
+    --model data_samples/model_lite.ckpt --out out/sample --overwrite "$@"
+echo "outputs in out/sample: trajectory_kitti.txt, trajectory_tum.txt, map.ply, map.pcd,"
+echo "  videos/depth.mp4, videos/map_flythrough.mp4, depth/, uncertainty/, summary.json, run.log"

@@ -34,7 +34,7 @@ movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_tes
 target_link_libraries(viz_tests PRIVATE movedepth_viz opencv_imgproc opencv_imgcodecs)
 
 movedepth_test(app_tests apps/cli_test.cc)
-target_link_libraries(app_tests PRIVATE movedepth_commands opencv_imgcodecs)
+target_link_libraries(app_tests PRIVATE movedepth_commands movedepth_mapping opencv_imgcodecs opencv_videoio)
 
 if(MOVEDEPTH_WITH_TORCH)
   movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc)

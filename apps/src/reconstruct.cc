@@ -1,6 +1,7 @@
-// `movedepth reconstruct`: the main job. Stages present in this build: input (open, decode and
-// validate every frame, streaming). The network, scale, pose graph, fusion and rendering stages
-// join here as they land; the summary lists which stages ran.
+// `movedepth reconstruct`: front end -> metric scale -> pose graph -> fusion -> rendering.
+// Streaming: per-frame depth goes to disk as it is made and is read back for fusion after the
+// pose graph, so memory does not grow with the drive. Every artefact is written under a temporary
+// name and renamed when complete.
 #include <spdlog/sinks/basic_file_sink.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -9,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_dir.h"
@@ -16,12 +18,25 @@
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/progress.h"
+#include "movedepth/core/trajectory_io.h"
+#include "movedepth/mapping/alignment.h"
+#include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/pose_graph.h"
+#include "movedepth/mapping/scale.h"
+#include "movedepth/viz/colormap.h"
+#include "movedepth/viz/renderer.h"
+#include "movedepth/viz/video.h"
+
+#ifdef MOVEDEPTH_HAVE_TORCH
+#include "movedepth/core/depth_estimator.h"
+#endif
 
 namespace movedepth {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+namespace fs = std::filesystem;
 
 Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& o) {
   ReconstructConfig c;
@@ -32,25 +47,46 @@ Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& o) {
   if (o.camera) c.input.camera = *o.camera;
   if (o.max_frames) c.input.max_frames = *o.max_frames;
   if (o.threads) c.threads = *o.threads;
-  MOVEDEPTH_ASSIGN_OR_RETURN(SourceKind kind, ParseSourceKind(c.input.kind));
-  (void)kind;
+  MOVEDEPTH_RETURN_IF_ERROR(ParseSourceKind(c.input.kind).status());
   if (c.input.camera < 0 || c.input.camera > 3) return InvalidArgument("--camera must be 0..3");
   if (c.input.max_frames < 0) return InvalidArgument("--max-frames must be >= 0");
   if (c.threads < 1) return InvalidArgument("--threads must be >= 1");
   return c;
 }
 
+std::string FrameName(int i, const char* ext) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%06d.%s", i, ext);
+  return b;
+}
+
+// uint16 PNG of U in [0, 1] scaled to 0..65535.
+Status WriteUncertaintyPng(const std::string& path, const cv::Mat& u) {
+  cv::Mat out;
+  u.convertTo(out, CV_16U, 65535.0);
+  return WriteImageAtomically(path, out);
+}
+
+Result<cv::Mat> ReadUncertaintyPng(const std::string& path) {
+  if (!FileExists(path)) return NotFound(path + ": missing");
+  MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(path));  // metres*256 decoding; undo below
+  cv::Mat u = d * (256.0 / 65535.0);
+  return u;
+}
+
 }  // namespace
 
 Status RunReconstruct(const ReconstructOptions& o) {
+#ifndef MOVEDEPTH_HAVE_TORCH
+  return Unimplemented("this build has no depth network (MOVEDEPTH_WITH_TORCH=OFF)");
+#else
   const auto t_start = Clock::now();
   if (o.input.empty()) return InvalidArgument("--input: no input given");
   MOVEDEPTH_ASSIGN_OR_RETURN(ReconstructConfig config, EffectiveConfig(o));
-  if (!o.model.empty()) {
-    return Unimplemented(o.model +
-                         ": this build has no depth network yet (model loading is not available)");
-  }
-  // ---- Stage: open (before the output folder is touched, so bad input leaves nothing behind)
+  nlohmann::json stages = nlohmann::json::array();
+  auto stage_done = [&](const char* name, Clock::time_point t) { stages.push_back({{"stage", name}, {"seconds", Seconds(t)}}); };
+
+  // ---- Open input and model before the output folder is touched (bad input leaves nothing).
   auto t = Clock::now();
   FrameSourceOptions so;
   so.path = o.input;
@@ -59,13 +95,14 @@ Status RunReconstruct(const ReconstructOptions& o) {
   so.camera = config.input.camera;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> opened, OpenFrameSource(so));
   FrameSource& source = *opened;
-  nlohmann::json stages = nlohmann::json::array();
-  stages.push_back({{"stage", "open"}, {"seconds", Seconds(t)}});
+  if (o.model.empty()) return InvalidArgument("--model: no network checkpoint given (the sample model is data_samples/model_lite.ckpt)");
+  EstimatorOptions eo;
+  eo.threads = config.threads;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.model, eo, o.expected_profile));
+  stage_done("open", t);
   MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputDir(o.out_dir, o.overwrite));
+  for (const char* sub : {"/depth", "/uncertainty", "/videos"}) fs::create_directories(o.out_dir + sub);
 
-  // The log is written under a temporary name and renamed at the end, so an interrupted run
-  // leaves no run.log that looks complete. Warnings also go to stderr; errors are returned (the
-  // CLI prints them once) and only logged to the file.
   const std::string log_tmp = o.out_dir + "/run.log.partial";
   auto file_sink = std::make_shared<spdlog::sinks::basic_file_sink_mt>(log_tmp, true);
   auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
@@ -78,89 +115,240 @@ Status RunReconstruct(const ReconstructOptions& o) {
   }
   log.info("input {} -> output {}", o.input, o.out_dir);
   log.info("{}", source.Describe());
+  log.info("model {} (profile {}, {} parameters)", o.model, est->profile().name, est->num_parameters());
   auto fail = [&](const Status& s) {
     file_log.error("{}", s.message());
     return s;
   };
 
-  // ---- Stage: input (decode and validate every frame, streaming)
+  // ---- Front end + metric scale, streaming.
   t = Clock::now();
   const int first = config.input.first_frame;
   if (first >= source.NumFrames()) {
-    return fail(InvalidArgument("input.first_frame = " + std::to_string(first) + " but " +
-                                o.input + " has " + std::to_string(source.NumFrames()) +
-                                " frames"));
+    return fail(InvalidArgument("input.first_frame = " + std::to_string(first) + " but " + o.input + " has " +
+                                std::to_string(source.NumFrames()) + " frames"));
   }
   int end = source.NumFrames();
   if (config.input.max_frames > 0) end = std::min(end, first + config.input.max_frames);
-  Progress progress("input", end - first);
+  const Intrinsics k = source.intrinsics();
+  Progress progress("depth", end - first);
   progress.set_enabled(o.progress);
-  int read = 0, skipped = 0;
-  double t_first = 0, t_last = 0;
-  nlohmann::json skipped_frames = nlohmann::json::array();
+  ScaleSmoother smoother(config.scale.smoothing_window);
+  std::vector<int> indices;          // source indices of the frames kept
+  std::vector<double> timestamps;
+  std::vector<Pose3> world_from_cam;  // chained odometry, metres
+  std::vector<PoseGraphEdge> edges;
+  std::vector<bool> is_static;
+  nlohmann::json skipped = nlohmann::json::array();
+  std::string scale_source_used = "fallback";
+  std::optional<Frame> prev;
+  int speed_estimates = 0, height_estimates = 0;
   for (int i = first; i < end; ++i) {
-    Result<Frame> frame = source.Read(i);
-    if (!frame.ok()) {
-      if (frame.status().code() == StatusCode::kOutOfRange) break;  // a video shorter than stated
-      if (config.input.on_bad_frame == BadFramePolicy::kStop) {
-        return fail(frame.status().WithContext("input.on_bad_frame = stop"));
-      }
-      log.warn("skipping bad frame: {}", frame.status().message());
-      skipped_frames.push_back({{"index", i}, {"error", frame.status().message()}});
-      ++skipped;
+    Result<Frame> fr = source.Read(i);
+    if (!fr.ok()) {
+      if (fr.status().code() == StatusCode::kOutOfRange) break;
+      if (config.input.on_bad_frame == BadFramePolicy::kStop) return fail(fr.status().WithContext("input.on_bad_frame = stop"));
+      log.warn("skipping bad frame: {}", fr.status().message());
+      skipped.push_back({{"index", i}, {"error", fr.status().message()}});
       continue;
     }
-    if (read == 0) t_first = frame->timestamp_s;
-    t_last = frame->timestamp_s;
-    ++read;
+    Frame& f = *fr;
+    const double dt = prev ? f.timestamp_s - prev->timestamp_s : 0.0;
+    const bool use_speed = config.scale.source != "camera_height" && f.speed_mps.has_value();
+    EstimateOptions opts;
+    if (use_speed && prev) opts.metric_translation_m = *f.speed_mps * dt;
+    Result<DepthEstimate> r = est->Estimate(prev ? &prev->image : nullptr, f.image, k, opts);
+    if (!r.ok()) return fail(r.status().WithContext("frame " + std::to_string(i)));
+    const double t_norm = r->cam_prev_from_cam_cur.translation().norm();
+    // Scale: known speed, else camera height over the fitted ground plane.
+    std::optional<double> s_frame;
+    if (use_speed && prev) s_frame = ScaleFromSpeed(*f.speed_mps, dt, t_norm);
+    if (s_frame) {
+      ++speed_estimates;
+    } else if (config.scale.source != "speed") {
+      cv::Mat small;
+      cv::resize(r->depth_fused, small, cv::Size(), 0.5, 0.5, cv::INTER_NEAREST);
+      auto g = FitGroundPlane(small, k.Resized(small.cols, small.rows));
+      if (g.ok() && g->height > 0) {
+        s_frame = config.scale.camera_height_m / g->height;
+        ++height_estimates;
+      }
+    }
+    if (s_frame) smoother.Add(*s_frame);
+    const double scale = smoother.Current(config.scale.fallback_ratio);
+    // Relative motion in metres; static frames (slow known speed, or tiny motion) are zero motion.
+    Pose3 prev_from_cur = r->cam_prev_from_cam_cur;
+    prev_from_cur.translation() *= scale;
+    const double speed_est = dt > 0 ? prev_from_cur.translation().norm() / dt : 0.0;
+    const bool stat = prev && (f.speed_mps ? *f.speed_mps < config.scale.static_speed_mps
+                                           : speed_est < config.scale.static_speed_mps);
+    if (stat) prev_from_cur = Pose3::Identity();
+    const int n = static_cast<int>(indices.size());
+    world_from_cam.push_back(n == 0 ? Pose3::Identity() : world_from_cam.back() * prev_from_cur);
+    if (n > 0) {
+      const double mean_u = cv::mean(r->uncertainty)[0];
+      edges.push_back({n - 1, n, prev_from_cur, stat ? 0.002 : 0.02 + 0.1 * prev_from_cur.translation().norm() * (0.5 + mean_u),
+                       stat ? 0.0005 : 0.004});
+    }
+    is_static.push_back(stat);
+    indices.push_back(i);
+    timestamps.push_back(f.timestamp_s);
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(o.out_dir + "/depth/" + FrameName(n, "png"), r->depth_fused * scale));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(n, "png"), r->uncertainty));
+    prev = std::move(f);
     progress.Update(i - first + 1);
   }
   progress.Finish();
-  const double input_s = Seconds(t);
-  stages.push_back({{"stage", "input"}, {"seconds", input_s}});
-  if (read == 0) return fail(InvalidArgument(o.input + ": no frame could be read"));
-  log.info("read {} frames ({} skipped) in {:.2f} s", read, skipped, input_s);
+  stage_done("depth_and_scale", t);
+  const int n = static_cast<int>(indices.size());
+  if (n == 0) return fail(InvalidArgument(o.input + ": no frame could be read"));
+  scale_source_used = speed_estimates > 0 ? "speed" : height_estimates > 0 ? "camera_height" : "fallback_ratio";
+  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates)", n, scale_source_used, speed_estimates,
+           height_estimates);
 
-  // ---- Outputs
-  MOVEDEPTH_RETURN_IF_ERROR(
-      WriteFileAtomically(o.out_dir + "/config_effective.yaml", ReconstructConfigToYaml(config)));
+  // ---- Pose graph.
+  t = Clock::now();
+  nlohmann::json pg = nullptr;
+  if (config.mapping.pose_graph && n > 2) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(PoseGraphSummary s, OptimizePoseGraph(world_from_cam, edges));
+    pg = {{"initial_cost", s.initial_cost}, {"final_cost", s.final_cost}, {"iterations", s.iterations}, {"seconds", s.seconds}};
+    log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", s.initial_cost, s.final_cost, s.iterations);
+  }
+  stage_done("pose_graph", t);
+  std::vector<TimedPose> timed;
+  for (int i = 0; i < n; ++i) timed.push_back({timestamps[i], world_from_cam[i]});
+  MOVEDEPTH_RETURN_IF_ERROR(WriteKittiTrajectory(o.out_dir + "/trajectory_kitti.txt", world_from_cam));
+  MOVEDEPTH_RETURN_IF_ERROR(WriteTumTrajectory(o.out_dir + "/trajectory_tum.txt", timed,
+      "movedepth reconstruct: world_from_cam of every frame\nunits: seconds, metres; world = the camera at the first frame "
+      "(x right, y down, z forward)\nformat: timestamp tx ty tz qx qy qz qw (Hamilton, x y z w)\nscale source: " + scale_source_used));
+
+  // ---- Fusion (depth read back from disk, optimised poses).
+  t = Clock::now();
+  FusionOptions fo;
+  fo.voxel_m = config.mapping.voxel_m;
+  fo.min_depth_m = config.mapping.min_depth_m;
+  fo.max_depth_m = config.mapping.max_depth_m;
+  fo.max_uncertainty = config.mapping.max_uncertainty;
+  fo.pixel_stride = config.mapping.pixel_stride;
+  MapFuser fuser(fo);
+  for (int j = 0; j < n; ++j) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameName(j, "png")));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(j, "png")));
+    MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, world_from_cam[j]));
+  }
+  const std::vector<MapPoint> map = fuser.Finalize();
+  MOVEDEPTH_RETURN_IF_ERROR(WritePly(o.out_dir + "/map.ply", map));
+  MOVEDEPTH_RETURN_IF_ERROR(WritePcd(o.out_dir + "/map.pcd", map));
+  stage_done("fusion", t);
+  log.info("map: {} points", map.size());
+
+  // ---- Videos.
+  t = Clock::now();
+  const double fps = n > 1 && timestamps.back() > timestamps.front() ? (n - 1) / (timestamps.back() - timestamps.front()) : 10.0;
+  if (config.render.depth_video) {
+    std::unique_ptr<Mp4Writer> video;
+    for (int j = 0; j < n; ++j) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameName(j, "png")));
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(j, "png")));
+      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
+      if (!video) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(video, Mp4Writer::Open(o.out_dir + "/videos/depth.mp4", fps, panel.size()));
+      }
+      MOVEDEPTH_RETURN_IF_ERROR(video->Write(panel));
+    }
+    MOVEDEPTH_RETURN_IF_ERROR(video->Close());
+  }
+  if (config.render.flythrough) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Renderer> renderer, CreateOsmesaRenderer());
+    std::vector<Eigen::Vector3f> pts, path;
+    std::vector<cv::Vec3b> cols;
+    for (const MapPoint& p : map) {
+      pts.push_back(p.position);
+      cols.emplace_back(p.b, p.g, p.r);
+    }
+    for (const Pose3& p : world_from_cam) path.push_back(p.translation().cast<float>());
+    if (!pts.empty()) MOVEDEPTH_RETURN_IF_ERROR(renderer->AddPoints(pts, cols, static_cast<float>(config.render.point_size)).status());
+    if (path.size() > 1) MOVEDEPTH_RETURN_IF_ERROR(renderer->AddPolyline(path, cv::Vec3b(40, 40, 230), 3.0f).status());
+    renderer->SetBackground(cv::Vec3b(30, 30, 30));
+    const int fw = config.render.flythrough_width & ~1, fh = config.render.flythrough_height & ~1;
+    RenderCamera cam;
+    cam.intrinsics = Intrinsics{0.6 * fw, 0.6 * fw, (fw - 1) / 2.0, (fh - 1) / 2.0, fw, fh};
+    cam.far_m = 2000;
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Mp4Writer> video, Mp4Writer::Open(o.out_dir + "/videos/map_flythrough.mp4", fps, cv::Size(fw, fh)));
+    // Follow camera: 8 m behind and 4 m above the car, looking slightly down.
+    Pose3 chase = Pose3::Identity();
+    chase.linear() = Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitX()).matrix();
+    chase.translation() = Eigen::Vector3d(0, -4.0, -8.0);
+    for (int j = 0; j < n; ++j) {
+      cam.cam_from_world = (world_from_cam[j] * chase).inverse();
+      MOVEDEPTH_ASSIGN_OR_RETURN(RenderOutput img, renderer->Render(cam));
+      MOVEDEPTH_RETURN_IF_ERROR(video->Write(img.color));
+    }
+    MOVEDEPTH_RETURN_IF_ERROR(video->Close());
+  }
+  stage_done("render", t);
+
+  // ---- Trajectory error against ground truth where the input has it.
+  nlohmann::json traj = nullptr;
+  std::vector<Pose3> gt;
+  for (int idx : indices) {
+    if (auto p = source.GroundTruthWorldFromCam(idx)) gt.push_back(*p);
+  }
+  if (gt.size() == static_cast<size_t>(n) && n > 2) {
+    // Ground truth relative to the first kept frame, like ours.
+    const Pose3 g0 = gt.front().inverse();
+    for (Pose3& p : gt) p = g0 * p;
+    auto none = ComputeAte(world_from_cam, gt, AlignmentKind::kNone);
+    auto se3 = ComputeAte(world_from_cam, gt, AlignmentKind::kSE3);
+    auto sim3 = ComputeAte(world_from_cam, gt, AlignmentKind::kSim3);
+    if (none.ok() && se3.ok() && sim3.ok()) {
+      traj = {{"ate_rmse_m_no_alignment", none->rmse_m}, {"ate_rmse_m_se3", se3->rmse_m},
+              {"ate_rmse_m_sim3", sim3->rmse_m}, {"sim3_scale", sim3->gt_from_est.scale},
+              {"scale_error", sim3->gt_from_est.scale - 1.0}, {"gt_distance_m", PathLengthM(gt)}};
+      log.info("trajectory vs ground truth: ATE {:.3f} m (no alignment), {:.3f} m (SE3), scale {:.3f}", none->rmse_m,
+               se3->rmse_m, sim3->gt_from_est.scale);
+    }
+  }
+
+  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out_dir + "/config_effective.yaml", ReconstructConfigToYaml(config)));
   const double total_s = Seconds(t_start);
-  nlohmann::json summary = {
-      {"input", {{"path", o.input},
-                 {"kind", SourceKindName(source.kind())},
-                 {"description", source.Describe()},
-                 {"frames_in_source", source.NumFrames()}}},
-      {"frames", read},
-      {"frames_skipped", skipped_frames},
-      {"time_span_s", t_last - t_first},
-      {"mean_frame_interval_s", read > 1 ? (t_last - t_first) / (read - 1) : 0.0},
+  const nlohmann::json summary = {
+      {"input", {{"path", o.input}, {"kind", SourceKindName(source.kind())}, {"description", source.Describe()}}},
+      {"model", {{"path", o.model}, {"profile", est->profile().name}}},
+      {"frames", n},
+      {"frames_skipped", skipped},
+      {"distance_m", PathLengthM(world_from_cam)},
+      {"scale_source", scale_source_used},
+      {"static_frames", std::count(is_static.begin(), is_static.end(), true)},
+      {"map_points", map.size()},
+      {"pose_graph", pg},
+      {"trajectory_error", traj},
       {"stages", stages},
-      {"stages_run", {"open", "input"}},
-      {"stages_not_in_this_build",
-       {"depth_network", "metric_scale", "pose_graph", "fusion", "rendering"}},
       {"total_seconds", total_s},
-      {"frames_per_second", total_s > 0 ? read / total_s : 0.0},
+      {"frames_per_second", total_s > 0 ? n / total_s : 0.0},
       {"threads", config.threads},
+      {"units", "metres; depth PNGs uint16 metres*256; uncertainty PNGs uint16 U*65535 (U = weight of mono depth)"},
   };
   MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out_dir + "/summary.json", summary.dump(2) + "\n"));
-
   std::string table = "stage timings:";
   for (const auto& s : stages) {
     char line[128];
-    std::snprintf(line, sizeof(line), "\n  %-8s %8.3f s", s["stage"].get<std::string>().c_str(),
-                  s["seconds"].get<double>());
+    std::snprintf(line, sizeof(line), "\n  %-16s %8.2f s", s["stage"].get<std::string>().c_str(), s["seconds"].get<double>());
     table += line;
   }
+  char tail[128];
+  std::snprintf(tail, sizeof(tail), "\n  %-16s %8.2f s (%.2f frames/s, %d threads)", "total", total_s, n / total_s, config.threads);
+  table += tail;
   log.info("{}", table);
   if (o.progress) std::fprintf(stderr, "%s\n", table.c_str());
-  log.info("done: {} frames in {:.2f} s; not in this build yet: depth network, scale, pose graph, "
-           "fusion, rendering", read, total_s);
   log.flush();
-  file_sink->flush();
   std::error_code ec;
-  std::filesystem::rename(log_tmp, o.out_dir + "/run.log", ec);
+  fs::rename(log_tmp, o.out_dir + "/run.log", ec);
   if (ec) return IoError(o.out_dir + "/run.log: cannot rename log into place (" + ec.message() + ")");
   return Status::Ok();
+#endif
 }
 
 }  // namespace movedepth

@@ -1,5 +1,6 @@
 #include "movedepth/mapping/scale.h"
 
+#include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/sample_consensus/ransac.h>
@@ -12,6 +13,9 @@ namespace movedepth {
 
 Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, const GroundPlaneOptions& o) {
   if (depth.type() != CV_32F) return InvalidArgument("ground plane: depth must be CV_32F");
+  // PCL reports degenerate samples on stderr; failures come back as a Status here instead.
+  static const bool quiet = (pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS), true);
+  (void)quiet;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   const int r0 = static_cast<int>(depth.rows * (1.0 - o.lower_fraction));
   std::vector<float> zs;

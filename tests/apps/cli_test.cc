@@ -5,8 +5,13 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 
+#include "movedepth/core/depth_estimator.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/trajectory_io.h"
+#include "movedepth/mapping/fusion.h"
 #include "test_util.h"
 
 namespace movedepth {
@@ -50,6 +55,19 @@ void WriteImageFolder(const std::string& dir, int n) {
   WriteText(dir + "/intrinsics.yaml", "fx: 92.8\nfy: 92.2\ncx: 79.5\ncy: 23.5\nwidth: 160\nheight: 48\n");
 }
 
+// A tiny randomly initialised model: the pipeline, not the depth quality, is under test here.
+std::string TinyModel(const TempDir& tmp) {
+  const std::string path = tmp / "tiny.ckpt";
+  if (std::filesystem::exists(path)) return path;
+  WriteText(tmp / "tiny.yaml",
+            "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+            "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
+  auto est = DepthEstimator::Create(LoadModelProfile(tmp / "tiny.yaml").value(), 1, {2});
+  EXPECT_TRUE(est.ok());
+  EXPECT_TRUE((*est)->Save(path).ok());
+  return path;
+}
+
 TEST(Cli, HelpListsSubcommands) {
   TempDir tmp;
   CliRun r = Movedepth("--help", tmp);
@@ -67,7 +85,8 @@ TEST(Cli, HelpListsSubcommands) {
 TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   TempDir tmp;
   WriteImageFolder(tmp / "seq", 6);
-  CliRun r = Movedepth("reconstruct --input " + (tmp / "seq") + " --out " + (tmp / "out"), tmp);
+  const std::string model = " --model " + TinyModel(tmp);
+  CliRun r = Movedepth("reconstruct --input " + (tmp / "seq") + model + " --out " + (tmp / "out"), tmp);
   ASSERT_EQ(r.code, 0) << r.err;
   std::ifstream in(tmp / "out/summary.json");
   const nlohmann::json s = nlohmann::json::parse(in);
@@ -77,12 +96,12 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_FALSE(std::filesystem::exists(tmp / "out/run.log.partial"));
   EXPECT_TRUE(std::filesystem::exists(tmp / "out/config_effective.yaml"));
   // Re-running into the now non-empty folder needs --overwrite.
-  CliRun again = Movedepth("reconstruct --input " + (tmp / "seq") + " --out " + (tmp / "out"), tmp);
+  CliRun again = Movedepth("reconstruct --input " + (tmp / "seq") + model + " --out " + (tmp / "out"), tmp);
   EXPECT_NE(again.code, 0);
   EXPECT_EQ(CountLines(again.err), 1) << again.err;
   EXPECT_NE(again.err.find("--overwrite"), std::string::npos);
   CliRun over = Movedepth("reconstruct --overwrite --no-progress --max-frames 3 --input " +
-                           (tmp / "seq") + " --out " + (tmp / "out"), tmp);
+                           (tmp / "seq") + model + " --out " + (tmp / "out"), tmp);
   EXPECT_EQ(over.code, 0) << over.err;
   std::ifstream in2(tmp / "out/summary.json");
   EXPECT_EQ(nlohmann::json::parse(in2)["frames"], 3);
@@ -111,24 +130,28 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
       {"--input " + (tmp / "good") + " --config " + (tmp / "bad.yaml") + " --out " + (tmp / "o5"),
        "'input.on_bad_frame' = 'explode'"},
       {"--input " + (tmp / "good") + " --model " + (tmp / "m.pt") + " --out " + (tmp / "o6"),
-       "no depth network"},
+       "m.pt: checkpoint does not exist"},
+      {"--input " + (tmp / "good") + " --model " + TinyModel(tmp) + " --profile paper --out " + (tmp / "o9"),
+       "model profile is 'tiny' but 'paper' was asked for"},
+      {"--input " + (tmp / "good") + " --out " + (tmp / "o10"), "--model"},
       {"--input " + (tmp / "good") + " --kind kitti_raw --out " + (tmp / "o7"),
        "calib_cam_to_cam.txt"},
   };
   for (const Case& c : cases) {
-    CliRun r = Movedepth("reconstruct --no-progress " + c.args, tmp);
+    const bool has_model = c.args.find("--model") != std::string::npos || c.expect == "--model";
+    CliRun r = Movedepth("reconstruct --no-progress " + c.args + (has_model ? "" : " --model " + TinyModel(tmp)), tmp);
     EXPECT_NE(r.code, 0) << c.args;
     EXPECT_EQ(CountLines(r.err), 1) << c.args << "\n" << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
   }
-  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7"}) {
+  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7", "o9", "o10"}) {
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/summary.json"))) << o;
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/run.log"))) << o;
   }
   // With on_bad_frame = skip the corrupt frame is skipped with a warning and the run completes.
   WriteText(tmp / "skip.yaml", "input:\n  on_bad_frame: skip\n");
   CliRun skip = Movedepth("reconstruct --no-progress --config " + (tmp / "skip.yaml") + " --input " +
-                           (tmp / "corrupt") + " --out " + (tmp / "o8"), tmp);
+                           (tmp / "corrupt") + " --model " + TinyModel(tmp) + " --out " + (tmp / "o8"), tmp);
   ASSERT_EQ(skip.code, 0) << skip.err;
   EXPECT_NE(skip.err.find("skipping bad frame"), std::string::npos);
   std::ifstream in(tmp / "o8/summary.json");
@@ -141,13 +164,42 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
 TEST(Cli, ReconstructsTheSample) {
   TempDir tmp;
   const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
-  CliRun r = Movedepth("reconstruct --no-progress --input " + sample + " --out " + (tmp / "out"), tmp);
+  CliRun r = Movedepth("reconstruct --no-progress --input " + sample + " --model " + TinyModel(tmp) +
+                           " --out " + (tmp / "out"), tmp);
   ASSERT_EQ(r.code, 0) << r.err;
   std::ifstream in(tmp / "out/summary.json");
   const nlohmann::json s = nlohmann::json::parse(in);
   EXPECT_EQ(s["frames"], 36);
   EXPECT_EQ(s["input"]["kind"], "kitti_raw");
-  EXPECT_NEAR(s["mean_frame_interval_s"].get<double>(), 0.1, 1e-6);
+  EXPECT_EQ(s["scale_source"], "speed");
+  EXPECT_GE(s["static_frames"].get<int>(), 5);  // the sample stands still for about a second
+  ASSERT_TRUE(s["trajectory_error"].is_object());
+  std::printf("sample (tiny random model): ATE %.3f m without alignment, %.3f m SE3\n",
+              s["trajectory_error"]["ate_rmse_m_no_alignment"].get<double>(),
+              s["trajectory_error"]["ate_rmse_m_se3"].get<double>());
+  // Every artefact exists and reads back.
+  auto traj = ReadKittiTrajectory(tmp / "out/trajectory_kitti.txt");
+  ASSERT_TRUE(traj.ok());
+  EXPECT_EQ(traj->size(), 36u);
+  auto tum = ReadTumTrajectory(tmp / "out/trajectory_tum.txt");
+  ASSERT_TRUE(tum.ok());
+  EXPECT_EQ(tum->size(), 36u);
+  auto depth = ReadDepthPng(tmp / "out/depth/000035.png");
+  ASSERT_TRUE(depth.ok());
+  EXPECT_EQ(depth->cols, 640);
+  EXPECT_TRUE(std::filesystem::exists(tmp / "out/uncertainty/000035.png"));
+  auto map = ReadPly(tmp / "out/map.ply");
+  ASSERT_TRUE(map.ok());
+  EXPECT_GT(map->size(), 1000u);
+  EXPECT_TRUE(ReadPcd(tmp / "out/map.pcd").ok());
+  for (const char* v : {"videos/depth.mp4", "videos/map_flythrough.mp4"}) {
+    cv::VideoCapture cap(tmp / ("out/" + std::string(v)));
+    ASSERT_TRUE(cap.isOpened()) << v;
+    cv::Mat frame;
+    EXPECT_TRUE(cap.read(frame)) << v;
+    EXPECT_FALSE(frame.empty());
+  }
+  for (const char* f : {"run.log", "config_effective.yaml"}) EXPECT_TRUE(std::filesystem::exists(tmp / ("out/" + std::string(f))));
 }
 
 TEST(Cli, SynthWritesASequence) {

@@ -15,6 +15,7 @@ struct ReconstructOptions {
   std::string input;        // drive folder, sequence folder, image folder or video file
   std::string calib;        // intrinsics YAML / KITTI calibration override
   std::string model;        // network checkpoint
+  std::string expected_profile;  // non-empty: a model of another profile is an error
   std::string config_path;  // reconstruct YAML (configs/reconstruct.yaml)
   std::string out_dir;
   bool overwrite = false;

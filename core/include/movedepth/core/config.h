@@ -34,8 +34,36 @@ struct InputConfig {
   int max_frames = 0;         // 0 = all
 };
 
+struct ScaleConfig {
+  std::string source = "auto";  // auto (speed when the input has it, else camera height) | speed | camera_height
+  double camera_height_m = 1.65;
+  double static_speed_mps = 0.3;  // below this the camera counts as static
+  int smoothing_window = 15;      // frames in the scale's running median
+  double fallback_ratio = 30.0;   // metres per network unit before any estimate
+};
+
+struct MappingConfig {
+  bool pose_graph = true;
+  double voxel_m = 0.10;
+  double min_depth_m = 1.0;
+  double max_depth_m = 40.0;
+  double max_uncertainty = 0.8;
+  int pixel_stride = 2;
+};
+
+struct RenderConfig {
+  bool depth_video = true;
+  bool flythrough = true;
+  int video_height = 192;   // panel height of depth.mp4
+  int flythrough_width = 640, flythrough_height = 360;
+  double point_size = 2.0;
+};
+
 struct ReconstructConfig {
   InputConfig input;
+  ScaleConfig scale;
+  MappingConfig mapping;
+  RenderConfig render;
   int threads = 2;  // CPU threads for the compute stages
   GtDepthConvention gt_depth = GtDepthConvention::kLidarForward;  // KITTI velodyne GT, evaluation
 };
