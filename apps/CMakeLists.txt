@@ -1,7 +1,7 @@
 # movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
 add_library(movedepth_commands
   src/groundtruth.cc
-  src/import_official.cc
+  src/net_commands.cc
   src/info.cc
   src/output_dir.cc
   src/reconstruct.cc

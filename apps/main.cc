@@ -99,6 +99,12 @@ int main(int argc, char** argv) {
   e->add_option("--out", ev.out, "JSON report to write");
   e->add_flag("!--no-progress", ev.progress, "Do not print progress");
 
+  movedepth::ExportModelOptions exm;
+  CLI::App* xm = app.add_subcommand("export-model", "Turn a (training) checkpoint into an inference checkpoint");
+  xm->add_option("--in", exm.in, "Checkpoint to read")->required();
+  xm->add_option("--out", exm.out, "Inference checkpoint to write")->required();
+  xm->add_flag("!--fp32", exm.half, "Keep float32 weights (default float16)");
+
   movedepth::ImportOfficialOptions imp;
   CLI::App* io = app.add_subcommand("import-official", "Convert the authors' .pth release into a movedepth checkpoint");
   io->add_option("--dir", imp.dir, "Folder with mono_encoder.pth ... mask_cnn.pth")->required();
@@ -134,6 +140,7 @@ int main(int argc, char** argv) {
   if (g->parsed()) return Report(movedepth::RunGroundTruth(gt));
   if (io->parsed()) return Report(movedepth::RunImportOfficial(imp));
   if (t->parsed()) return Report(movedepth::RunTrain(tr));
+  if (xm->parsed()) return Report(movedepth::RunExportModel(exm));
   if (e->parsed()) {
     for (int a = 0; a < argc; ++a) ev.command_line += (a ? " " : "") + std::string(argv[a]);
     return Report(movedepth::RunEval(ev));

@@ -12,5 +12,11 @@ add_library(movedepth_mapping
 target_include_directories(movedepth_mapping PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(movedepth_mapping SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(movedepth_mapping PRIVATE ${PCL_DEFINITIONS})
+if(MOVEDEPTH_SANITIZE)
+  # Under ASan, Eigen switches to its own aligned malloc, while the (unsanitized) PCL and Ceres
+  # libraries allocate with plain malloc: Eigen objects crossing that boundary would be freed by
+  # the wrong allocator. glibc/ASan malloc are 16-byte aligned, so keep Eigen on plain malloc.
+  target_compile_definitions(movedepth_mapping PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
 target_link_libraries(movedepth_mapping PUBLIC movedepth_core opencv_core
                                         PRIVATE Ceres::ceres ${PCL_LIBRARIES})

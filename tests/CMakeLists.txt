@@ -10,11 +10,16 @@ target_compile_definitions(movedepth_test_support INTERFACE
 target_include_directories(movedepth_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(movedepth_test_support INTERFACE GTest::gtest GTest::gtest_main)
 
+set(MOVEDEPTH_TEST_ENV "")
+if(MOVEDEPTH_SANITIZE)
+  set(MOVEDEPTH_TEST_ENV "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+endif()
+
 function(movedepth_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE movedepth_test_support)
   add_dependencies(${name} movedepth)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${MOVEDEPTH_TEST_ENV}")
 endfunction()
 
 movedepth_test(core_tests
@@ -37,7 +42,7 @@ movedepth_test(app_tests apps/cli_test.cc)
 target_link_libraries(app_tests PRIVATE movedepth_commands movedepth_mapping opencv_imgcodecs opencv_videoio)
 
 if(MOVEDEPTH_WITH_TORCH)
-  movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc)
+  movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc net/fast_conv_test.cc)
   target_link_libraries(net_tests PRIVATE movedepth_net movedepth_viz ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
   target_include_directories(net_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/net)
 endif()

@@ -82,6 +82,13 @@ struct EvalCommandOptions {
 // Evaluates depth (Eigen protocol) and writes the JSON report to `out`; prints the table.
 Status RunEval(const EvalCommandOptions& options);
 
+struct ExportModelOptions {
+  std::string in, out;  // a training or inference checkpoint -> an inference checkpoint
+  bool half = true;     // float16 weights (half the size)
+};
+// Writes the weights and profile of `in` as an inference checkpoint (no optimiser state).
+Status RunExportModel(const ExportModelOptions& options);
+
 struct ImportOfficialOptions {
   std::string dir;  // folder with the authors' eight .pth files
   std::string out;  // movedepth checkpoint to write

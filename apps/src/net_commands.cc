@@ -1,4 +1,4 @@
-// `movedepth import-official`: the authors' .pth release -> a movedepth checkpoint.
+// The network commands: import-official, export-model, train, eval (need LibTorch).
 #include <cstdio>
 
 #include "movedepth/apps/commands.h"
@@ -18,6 +18,18 @@ Status RunImportOfficial(const ImportOfficialOptions& o) {
   MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
   std::fprintf(stderr, "import-official: %lld parameters from %s -> %s (profile official)\n",
                static_cast<long long>(est->num_parameters()), o.dir.c_str(), o.out.c_str());
+  return Status::Ok();
+#else
+  return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");
+#endif
+}
+
+Status RunExportModel(const ExportModelOptions& o) {
+#ifdef MOVEDEPTH_HAVE_TORCH
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.in));
+  MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
+  std::fprintf(stderr, "export-model: %s (profile %s, %lld parameters) -> %s%s\n", o.in.c_str(), est->profile().name.c_str(),
+               static_cast<long long>(est->num_parameters()), o.out.c_str(), o.half ? " (float16)" : "");
   return Status::Ok();
 #else
   return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");

@@ -1,0 +1,32 @@
+profile: lite
+sequences:
+  - runs/synth_train/s1001/synth_sync
+  - runs/synth_train/s1002/synth_sync
+  - runs/synth_train/s1003/synth_sync
+  - runs/synth_train/s1004/synth_sync
+  - runs/synth_train/s1005/synth_sync
+  - runs/synth_train/s1006/synth_sync
+  - runs/synth_train/s1007/synth_sync
+  - runs/synth_train/s1008/synth_sync
+split_file: ""
+split_root: ""
+camera: 2
+batch_size: 4
+steps: 7000
+learning_rate: 0.0002
+lr_step: 5500
+lr_gamma: 0.1
+seed: 1
+threads: 2
+device: cpu
+color_jitter_prob: 0.5
+shared_color_jitter: true
+flip_prob: 0.5
+ssim_weight: 0.85
+smoothness_weight: 0.001
+mask_loss: false
+fuse_ssim: false
+velocity_warmup_steps: 1500
+out_dir: runs/train_lite
+checkpoint_every: 250
+log_every: 25
