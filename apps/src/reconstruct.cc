@@ -178,7 +178,12 @@ Status RunReconstruct(const ReconstructOptions& o) {
     const double scale = smoother.Current(config.scale.fallback_ratio);
     // Relative motion in metres; static frames (slow known speed, or tiny motion) are zero motion.
     Pose3 prev_from_cur = r->cam_prev_from_cam_cur;
-    prev_from_cur.translation() *= scale;
+    if (use_speed && prev && t_norm > 1e-9) {
+      // Velocity-scaled: the network gives the direction, the known speed the length.
+      prev_from_cur.translation() *= (*f.speed_mps * dt) / t_norm;
+    } else {
+      prev_from_cur.translation() *= scale;
+    }
     const double speed_est = dt > 0 ? prev_from_cur.translation().norm() / dt : 0.0;
     const bool stat = prev && (f.speed_mps ? *f.speed_mps < config.scale.static_speed_mps
                                            : speed_est < config.scale.static_speed_mps);
