@@ -227,7 +227,7 @@ Status RunReconstruct(const ReconstructOptions& o) {
       "movedepth reconstruct: world_from_cam of every frame\nunits: seconds, metres; world = the camera at the first frame "
       "(x right, y down, z forward)\nformat: timestamp tx ty tz qx qy qz qw (Hamilton, x y z w)\nscale source: " + scale_source_used));
 
-  // ---- Fusion (depth read back from disk, optimised poses).
+  // ---- Fusion and the depth video in one pass (depth read back from disk, optimised poses).
   t = Clock::now();
   FusionOptions fo;
   fo.voxel_m = config.mapping.voxel_m;
@@ -236,35 +236,30 @@ Status RunReconstruct(const ReconstructOptions& o) {
   fo.max_uncertainty = config.mapping.max_uncertainty;
   fo.pixel_stride = config.mapping.pixel_stride;
   MapFuser fuser(fo);
+  const double fps = n > 1 && timestamps.back() > timestamps.front() ? (n - 1) / (timestamps.back() - timestamps.front()) : 10.0;
+  std::unique_ptr<Mp4Writer> depth_video;
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameName(j, "png")));
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(j, "png")));
     MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, world_from_cam[j]));
+    if (config.render.depth_video) {
+      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
+      if (!depth_video) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(depth_video, Mp4Writer::Open(o.out_dir + "/videos/depth.mp4", fps, panel.size()));
+      }
+      MOVEDEPTH_RETURN_IF_ERROR(depth_video->Write(panel));
+    }
   }
+  if (depth_video) MOVEDEPTH_RETURN_IF_ERROR(depth_video->Close());
   const std::vector<MapPoint> map = fuser.Finalize();
   MOVEDEPTH_RETURN_IF_ERROR(WritePly(o.out_dir + "/map.ply", map));
   MOVEDEPTH_RETURN_IF_ERROR(WritePcd(o.out_dir + "/map.pcd", map));
-  stage_done("fusion", t);
+  stage_done("fusion_and_depth_video", t);
   log.info("map: {} points", map.size());
 
-  // ---- Videos.
+  // ---- Fly-through.
   t = Clock::now();
-  const double fps = n > 1 && timestamps.back() > timestamps.front() ? (n - 1) / (timestamps.back() - timestamps.front()) : 10.0;
-  if (config.render.depth_video) {
-    std::unique_ptr<Mp4Writer> video;
-    for (int j = 0; j < n; ++j) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
-      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameName(j, "png")));
-      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(j, "png")));
-      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
-      if (!video) {
-        MOVEDEPTH_ASSIGN_OR_RETURN(video, Mp4Writer::Open(o.out_dir + "/videos/depth.mp4", fps, panel.size()));
-      }
-      MOVEDEPTH_RETURN_IF_ERROR(video->Write(panel));
-    }
-    MOVEDEPTH_RETURN_IF_ERROR(video->Close());
-  }
   if (config.render.flythrough) {
     MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Renderer> renderer, CreateOsmesaRenderer());
     std::vector<Eigen::Vector3f> pts, path;
@@ -293,7 +288,7 @@ Status RunReconstruct(const ReconstructOptions& o) {
     }
     MOVEDEPTH_RETURN_IF_ERROR(video->Close());
   }
-  stage_done("render", t);
+  stage_done("flythrough", t);
 
   // ---- Trajectory error against ground truth where the input has it.
   nlohmann::json traj = nullptr;

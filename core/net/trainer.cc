@@ -142,14 +142,19 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
   std::uniform_real_distribution<double> u(0, 1);
   const int n = static_cast<int>(samples.size());
   const int64_t epoch_len = n;
+  // Epoch permutation from the seed: the data order depends only on (seed, step). Built once per
+  // epoch that this batch touches (at most two).
+  int64_t perm_epoch = -1;
+  std::vector<int> perm(n);
   for (int i = 0; i < c.batch_size; ++i) {
     const int64_t g = step * c.batch_size + i;
     const int64_t epoch = g / epoch_len;
-    // Epoch permutation from the seed: the data order depends only on (seed, step).
-    std::vector<int> perm(n);
-    std::iota(perm.begin(), perm.end(), 0);
-    std::mt19937_64 prng(Mix(c.seed, 1000003ULL + epoch));
-    std::shuffle(perm.begin(), perm.end(), prng);
+    if (epoch != perm_epoch) {
+      std::iota(perm.begin(), perm.end(), 0);
+      std::mt19937_64 prng(Mix(c.seed, 1000003ULL + epoch));
+      std::shuffle(perm.begin(), perm.end(), prng);
+      perm_epoch = epoch;
+    }
     const SampleRef& s = samples[perm[g % epoch_len]];
     const Sequence& q = seqs[s.seq];
     std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
