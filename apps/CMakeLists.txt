@@ -1,10 +1,14 @@
 # movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
 add_library(movedepth_commands
+  src/eval_traj.cc
   src/groundtruth.cc
   src/net_commands.cc
+  src/export.cc
   src/info.cc
+  src/map_video.cc
   src/output_dir.cc
   src/reconstruct.cc
+  src/render.cc
   src/synth.cc
 )
 target_include_directories(movedepth_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

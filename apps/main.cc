@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
   r->add_option("--camera", rec_camera, "KITTI camera index (raw 2|3, odometry 0..3)");
   r->add_option("--max-frames", rec_max, "Use at most this many frames (0 = all)");
   r->add_option("--threads", rec_threads, "CPU threads");
+  std::string rec_speed;
+  r->add_option("--speed-csv", rec_speed, "Speed log 'timestamp_s,speed_mps' for the metric scale");
   r->add_flag("!--no-progress", rec.progress, "Do not print progress");
 
   movedepth::InfoOptions info;
@@ -111,6 +113,44 @@ int main(int argc, char** argv) {
   io->add_option("--out", imp.out, "Checkpoint to write")->required();
   io->add_flag("--half", imp.half, "Store weights as float16");
 
+  movedepth::EvalTrajOptions et;
+  CLI::App* etc = app.add_subcommand("eval-traj", "Trajectory metrics: ATE, RPE, KITTI segment errors");
+  etc->add_option("--est", et.est, "Estimated trajectory (KITTI or TUM file)")->required();
+  etc->add_option("--gt", et.gt, "Ground-truth trajectory (KITTI or TUM file)")->required();
+  etc->add_option("--format", et.format, "auto | kitti | tum (default auto: 12 or 8 numbers per line)");
+  etc->add_option("--origin", et.origin, "first (both relative to their first pose, default) | as_is");
+  etc->add_flag("--correct-scale", et.correct_scale, "RPE and segment errors after the Sim(3) scale");
+  etc->add_option("--t-max-diff", et.t_max_diff_s, "TUM association tolerance, seconds (default 0.01)");
+  etc->add_option("--t-offset", et.t_offset_s, "Seconds added to the estimated timestamps (default 0)");
+  etc->add_option("--step", et.step_frames, "First-frame stride of the segment errors (default 10)");
+  etc->add_option("--out", et.out, "JSON report to write");
+
+  movedepth::RenderOptions ren;
+  CLI::App* rn = app.add_subcommand("render", "Re-render the videos of a reconstruct output folder");
+  rn->add_option("dir", ren.dir, "Output folder of movedepth reconstruct")->required();
+  rn->add_option("--video", ren.video, "map (fused map along the trajectory, default) | depth (RGB | depth | uncertainty)");
+  rn->add_option("--camera", ren.camera, "map camera path: follow (default) | birdseye | orbit");
+  rn->add_option("--width", ren.width, "map frame width (default 640)");
+  rn->add_option("--height", ren.height, "map frame height / depth panel height (default 360)");
+  rn->add_option("--point-size", ren.point_size, "map splat size in pixels (default 2)");
+  rn->add_option("--color", ren.color, "map colouring: rgb (default) | height | depth | uncertainty");
+  rn->add_option("--first", ren.first, "first frame (default 0)");
+  rn->add_option("--last", ren.last, "last frame, inclusive (default: the last)");
+  rn->add_option("--format", ren.format, "mp4 (default) | png (a folder of frames)");
+  rn->add_option("--out", ren.out, "video file or PNG folder (default under DIR/videos)");
+  rn->add_flag("--overwrite", ren.overwrite, "Replace an existing output");
+  rn->add_flag("!--no-progress", ren.progress, "Do not print progress");
+
+  movedepth::ExportOptions exo;
+  CLI::App* ex = app.add_subcommand("export", "Export the map (PLY/PCD, voxel grid, crop) and trajectory (KITTI/TUM)");
+  ex->add_option("dir", exo.dir, "Output folder of movedepth reconstruct")->required();
+  ex->add_option("--cloud", exo.cloud, "Point cloud to write (.ply or .pcd)");
+  ex->add_option("--voxel", exo.voxel_m, "Voxel-downsample the map to this size, metres");
+  ex->add_option("--crop", exo.crop, "Crop box: xmin ymin zmin xmax ymax zmax (world frame, metres)")->expected(6);
+  ex->add_option("--trajectory", exo.trajectory, "Trajectory file to write");
+  ex->add_option("--trajectory-format", exo.trajectory_format, "kitti | tum (default tum)");
+  ex->add_flag("--overwrite", exo.overwrite, "Replace existing files");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -122,6 +162,7 @@ int main(int argc, char** argv) {
     if (rec_camera >= 0) rec.camera = rec_camera;
     if (rec_max >= 0) rec.max_frames = rec_max;
     if (rec_threads >= 0) rec.threads = rec_threads;
+    if (!rec_speed.empty()) rec.speed_csv = rec_speed;
     return Report(movedepth::RunReconstruct(rec));
   }
   if (i->parsed()) {
@@ -144,6 +185,12 @@ int main(int argc, char** argv) {
   if (e->parsed()) {
     for (int a = 0; a < argc; ++a) ev.command_line += (a ? " " : "") + std::string(argv[a]);
     return Report(movedepth::RunEval(ev));
+  }
+  if (rn->parsed()) return Report(movedepth::RunRender(ren));
+  if (ex->parsed()) return Report(movedepth::RunExport(exo, std::cout));
+  if (etc->parsed()) {
+    for (int a = 0; a < argc; ++a) et.command_line += (a ? " " : "") + std::string(argv[a]);
+    return Report(movedepth::RunEvalTraj(et, std::cout));
   }
   if (sy->parsed()) {
     if (syn_w >= 0) syn.width = syn_w;

@@ -12,8 +12,10 @@ scale:
   static_speed_mps: 0.3
   smoothing_window: 15
   fallback_ratio: 30    # metres per network unit before the first estimate
+  speed_csv: ""         # optional speed log: lines "timestamp_s,speed_mps" on the frames' clock
 mapping:
   pose_graph: true
+  skip_edges: true      # also (t-2, t) edges from the pose network
   voxel_m: 0.10
   min_depth_m: 1.0
   max_depth_m: 40.0

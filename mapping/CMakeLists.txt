@@ -8,6 +8,7 @@ add_library(movedepth_mapping
   src/fusion.cc
   src/pose_graph.cc
   src/scale.cc
+  src/trajectory_metrics.cc
 )
 target_include_directories(movedepth_mapping PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(movedepth_mapping SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -32,7 +32,7 @@ movedepth_test(core_tests
 )
 target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_imgproc opencv_videoio)
 
-movedepth_test(mapping_tests mapping/alignment_test.cc mapping/mapping_test.cc)
+movedepth_test(mapping_tests mapping/alignment_test.cc mapping/mapping_test.cc mapping/trajectory_metrics_test.cc)
 target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
 
 movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)
@@ -51,6 +51,8 @@ if(MOVEDEPTH_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(synth_bench bench/synth_bench.cc)
   target_link_libraries(synth_bench PRIVATE movedepth_viz benchmark::benchmark)
+  add_executable(mapping_bench bench/mapping_bench.cc)
+  target_link_libraries(mapping_bench PRIVATE movedepth_mapping benchmark::benchmark)
   if(MOVEDEPTH_WITH_TORCH)
     add_executable(net_bench bench/net_bench.cc)
     target_link_libraries(net_bench PRIVATE movedepth_net benchmark::benchmark opencv_imgproc)

@@ -29,4 +29,10 @@ Status PrepareOutputDir(const std::string& dir, bool overwrite) {
   return Status::Ok();
 }
 
+std::string FrameFileName(int index, const char* ext) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%06d.%s", index, ext);
+  return b;
+}
+
 }  // namespace movedepth

@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "movedepth/apps/commands.h"
+#include "map_video.h"
 #include "movedepth/apps/output_dir.h"
 #include "movedepth/core/config.h"
 #include "movedepth/core/file_util.h"
@@ -24,7 +25,6 @@
 #include "movedepth/mapping/pose_graph.h"
 #include "movedepth/mapping/scale.h"
 #include "movedepth/viz/colormap.h"
-#include "movedepth/viz/renderer.h"
 #include "movedepth/viz/video.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
@@ -47,6 +47,7 @@ Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& o) {
   if (o.camera) c.input.camera = *o.camera;
   if (o.max_frames) c.input.max_frames = *o.max_frames;
   if (o.threads) c.threads = *o.threads;
+  if (o.speed_csv) c.scale.speed_csv = *o.speed_csv;
   MOVEDEPTH_RETURN_IF_ERROR(ParseSourceKind(c.input.kind).status());
   if (c.input.camera < 0 || c.input.camera > 3) return InvalidArgument("--camera must be 0..3");
   if (c.input.max_frames < 0) return InvalidArgument("--max-frames must be >= 0");
@@ -54,25 +55,6 @@ Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& o) {
   return c;
 }
 
-std::string FrameName(int i, const char* ext) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%06d.%s", i, ext);
-  return b;
-}
-
-// uint16 PNG of U in [0, 1] scaled to 0..65535.
-Status WriteUncertaintyPng(const std::string& path, const cv::Mat& u) {
-  cv::Mat out;
-  u.convertTo(out, CV_16U, 65535.0);
-  return WriteImageAtomically(path, out);
-}
-
-Result<cv::Mat> ReadUncertaintyPng(const std::string& path) {
-  if (!FileExists(path)) return NotFound(path + ": missing");
-  MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(path));  // metres*256 decoding; undo below
-  cv::Mat u = d * (256.0 / 65535.0);
-  return u;
-}
 
 }  // namespace
 
@@ -99,6 +81,12 @@ Status RunReconstruct(const ReconstructOptions& o) {
   EstimatorOptions eo;
   eo.threads = config.threads;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.model, eo, o.expected_profile));
+  std::optional<SpeedLog> speed_log;
+  if (!config.scale.speed_csv.empty()) {
+    Result<SpeedLog> sl = SpeedLog::Load(config.scale.speed_csv);
+    if (!sl.ok()) return sl.status().WithContext("scale.speed_csv");
+    speed_log = std::move(sl).value();
+  }
   stage_done("open", t);
   MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputDir(o.out_dir, o.overwrite));
   for (const char* sub : {"/depth", "/uncertainty", "/videos"}) fs::create_directories(o.out_dir + sub);
@@ -141,8 +129,10 @@ Status RunReconstruct(const ReconstructOptions& o) {
   std::vector<bool> is_static;
   nlohmann::json skipped = nlohmann::json::array();
   std::string scale_source_used = "fallback";
-  std::optional<Frame> prev;
-  int speed_estimates = 0, height_estimates = 0;
+  std::optional<Frame> prev, prev2;
+  bool prev_edge_static = true;
+  double prev_edge_m = 0.0;  // metric length of the last consecutive edge
+  int speed_estimates = 0, height_estimates = 0, skip_edges = 0;
   for (int i = first; i < end; ++i) {
     Result<Frame> fr = source.Read(i);
     if (!fr.ok()) {
@@ -153,6 +143,7 @@ Status RunReconstruct(const ReconstructOptions& o) {
       continue;
     }
     Frame& f = *fr;
+    if (speed_log) f.speed_mps = speed_log->At(f.timestamp_s);  // the user's log replaces the input's
     const double dt = prev ? f.timestamp_s - prev->timestamp_s : 0.0;
     const bool use_speed = config.scale.source != "camera_height" && f.speed_mps.has_value();
     EstimateOptions opts;
@@ -190,16 +181,33 @@ Status RunReconstruct(const ReconstructOptions& o) {
     if (stat) prev_from_cur = Pose3::Identity();
     const int n = static_cast<int>(indices.size());
     world_from_cam.push_back(n == 0 ? Pose3::Identity() : world_from_cam.back() * prev_from_cur);
+    const double mean_u = cv::mean(r->uncertainty)[0];
+    const double step_m = prev_from_cur.translation().norm();
     if (n > 0) {
-      const double mean_u = cv::mean(r->uncertainty)[0];
-      edges.push_back({n - 1, n, prev_from_cur, stat ? 0.002 : 0.02 + 0.1 * prev_from_cur.translation().norm() * (0.5 + mean_u),
-                       stat ? 0.0005 : 0.004});
+      edges.push_back({n - 1, n, prev_from_cur, stat ? 0.002 : 0.02 + 0.1 * step_m * (0.5 + mean_u), stat ? 0.0005 : 0.004});
     }
+    if (config.mapping.skip_edges && n > 1 && prev2 && !stat && !prev_edge_static) {
+      // Skip edge (t-2, t): rotation and direction from the pose network on that pair, length the
+      // sum of the two metric steps (the network never saw two-frame gaps in training).
+      Result<Pose3> skip = est->EstimatePose(prev2->image, f.image);
+      if (!skip.ok()) return fail(skip.status().WithContext("frame " + std::to_string(i)));
+      Pose3 p2_from_cur = *skip;
+      const double norm = p2_from_cur.translation().norm();
+      if (norm > 1e-9) {
+        const double len = prev_edge_m + step_m;
+        p2_from_cur.translation() *= len / norm;
+        edges.push_back({n - 2, n, p2_from_cur, 0.03 + 0.1 * len * (0.5 + mean_u), 0.006});
+        ++skip_edges;
+      }
+    }
+    prev_edge_static = stat || n == 0;
+    prev_edge_m = step_m;
     is_static.push_back(stat);
     indices.push_back(i);
     timestamps.push_back(f.timestamp_s);
-    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(o.out_dir + "/depth/" + FrameName(n, "png"), r->depth_fused * scale));
-    MOVEDEPTH_RETURN_IF_ERROR(WriteUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(n, "png"), r->uncertainty));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(o.out_dir + "/depth/" + FrameFileName(n, "png"), r->depth_fused * scale));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(o.out_dir + "/uncertainty/" + FrameFileName(n, "png"), r->uncertainty));
+    prev2 = std::move(prev);
     prev = std::move(f);
     progress.Update(i - first + 1);
   }
@@ -208,15 +216,16 @@ Status RunReconstruct(const ReconstructOptions& o) {
   const int n = static_cast<int>(indices.size());
   if (n == 0) return fail(InvalidArgument(o.input + ": no frame could be read"));
   scale_source_used = speed_estimates > 0 ? "speed" : height_estimates > 0 ? "camera_height" : "fallback_ratio";
-  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates)", n, scale_source_used, speed_estimates,
-           height_estimates);
+  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)", n,
+           scale_source_used, speed_estimates, height_estimates, edges.size(), skip_edges);
 
   // ---- Pose graph.
   t = Clock::now();
   nlohmann::json pg = nullptr;
   if (config.mapping.pose_graph && n > 2) {
     MOVEDEPTH_ASSIGN_OR_RETURN(PoseGraphSummary s, OptimizePoseGraph(world_from_cam, edges));
-    pg = {{"initial_cost", s.initial_cost}, {"final_cost", s.final_cost}, {"iterations", s.iterations}, {"seconds", s.seconds}};
+    pg = {{"initial_cost", s.initial_cost}, {"final_cost", s.final_cost}, {"iterations", s.iterations},
+          {"seconds", s.seconds}, {"edges", edges.size()}, {"skip_edges", skip_edges}};
     log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", s.initial_cost, s.final_cost, s.iterations);
   }
   stage_done("pose_graph", t);
@@ -240,8 +249,8 @@ Status RunReconstruct(const ReconstructOptions& o) {
   std::unique_ptr<Mp4Writer> depth_video;
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameName(j, "png")));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUncertaintyPng(o.out_dir + "/uncertainty/" + FrameName(j, "png")));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameFileName(j, "png")));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(o.out_dir + "/uncertainty/" + FrameFileName(j, "png")));
     MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, world_from_cam[j]));
     if (config.render.depth_video) {
       const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
@@ -260,32 +269,15 @@ Status RunReconstruct(const ReconstructOptions& o) {
 
   // ---- Fly-through.
   t = Clock::now();
-  if (config.render.flythrough) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Renderer> renderer, CreateOsmesaRenderer());
-    std::vector<Eigen::Vector3f> pts, path;
-    std::vector<cv::Vec3b> cols;
-    for (const MapPoint& p : map) {
-      pts.push_back(p.position);
-      cols.emplace_back(p.b, p.g, p.r);
-    }
-    for (const Pose3& p : world_from_cam) path.push_back(p.translation().cast<float>());
-    if (!pts.empty()) MOVEDEPTH_RETURN_IF_ERROR(renderer->AddPoints(pts, cols, static_cast<float>(config.render.point_size)).status());
-    if (path.size() > 1) MOVEDEPTH_RETURN_IF_ERROR(renderer->AddPolyline(path, cv::Vec3b(40, 40, 230), 3.0f).status());
-    renderer->SetBackground(cv::Vec3b(30, 30, 30));
-    const int fw = config.render.flythrough_width & ~1, fh = config.render.flythrough_height & ~1;
-    RenderCamera cam;
-    cam.intrinsics = Intrinsics{0.6 * fw, 0.6 * fw, (fw - 1) / 2.0, (fh - 1) / 2.0, fw, fh};
-    cam.far_m = 2000;
-    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Mp4Writer> video, Mp4Writer::Open(o.out_dir + "/videos/map_flythrough.mp4", fps, cv::Size(fw, fh)));
-    // Follow camera: 8 m behind and 4 m above the car, looking slightly down.
-    Pose3 chase = Pose3::Identity();
-    chase.linear() = Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitX()).matrix();
-    chase.translation() = Eigen::Vector3d(0, -4.0, -8.0);
-    for (int j = 0; j < n; ++j) {
-      cam.cam_from_world = (world_from_cam[j] * chase).inverse();
-      MOVEDEPTH_ASSIGN_OR_RETURN(RenderOutput img, renderer->Render(cam));
-      MOVEDEPTH_RETURN_IF_ERROR(video->Write(img.color));
-    }
+  if (config.render.flythrough && !map.empty()) {
+    MapVideoOptions mv;
+    mv.width = config.render.flythrough_width;
+    mv.height = config.render.flythrough_height;
+    mv.point_size = config.render.point_size;
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Mp4Writer> video,
+                               Mp4Writer::Open(o.out_dir + "/videos/map_flythrough.mp4", fps,
+                                               cv::Size(mv.width & ~1, mv.height & ~1)));
+    MOVEDEPTH_RETURN_IF_ERROR(RenderMapVideo(map, world_from_cam, mv, [&](int, const cv::Mat& img) { return video->Write(img); }));
     MOVEDEPTH_RETURN_IF_ERROR(video->Close());
   }
   stage_done("flythrough", t);
@@ -315,7 +307,10 @@ Status RunReconstruct(const ReconstructOptions& o) {
   MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out_dir + "/config_effective.yaml", ReconstructConfigToYaml(config)));
   const double total_s = Seconds(t_start);
   const nlohmann::json summary = {
-      {"input", {{"path", o.input}, {"kind", SourceKindName(source.kind())}, {"description", source.Describe()}}},
+      {"input", {{"path", o.input}, {"kind", SourceKindName(source.kind())}, {"calib", o.calib},
+                 {"camera", config.input.camera}, {"description", source.Describe()}}},
+      {"source_indices", indices},
+      {"fps", fps},
       {"model", {{"path", o.model}, {"profile", est->profile().name}}},
       {"frames", n},
       {"frames_skipped", skipped},

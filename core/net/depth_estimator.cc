@@ -48,6 +48,14 @@ torch::Tensor ToInput(const cv::Mat& bgr, int w, int h, torch::Device device) {
   return (t.permute({0, 3, 1, 2}).to(torch::kFloat) / 255.0f).contiguous().to(device);
 }
 
+Pose3 ToPose(const torch::Tensor& m4) {
+  const torch::Tensor t = m4.to(torch::kCPU).to(torch::kDouble).contiguous();
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = t[r][c].item<double>();
+  return Orthonormalized(m);
+}
+
 // Quarter-resolution K (4x4) for the cost volume.
 torch::Tensor QuarterK(const Intrinsics& k, const ModelProfile& p) {
   const int wq = p.width / 4, hq = p.height / 4;
@@ -129,6 +137,22 @@ int64_t DepthEstimator::num_parameters() const {
   return n;
 }
 
+Result<Pose3> DepthEstimator::EstimatePose(const cv::Mat& a, const cv::Mat& b) {
+  if (a.empty() || a.type() != CV_8UC3 || b.size() != a.size() || b.type() != a.type()) {
+    return InvalidArgument("pose estimation needs two 8-bit BGR images of the same size");
+  }
+  const ModelProfile& p = profile();
+  torch::NoGradGuard no_grad;
+  net::MoveDepthModel& m = impl_->model;
+  const torch::Tensor ta = ToInput(a, p.width, p.height, impl_->device);
+  const torch::Tensor tb = ToInput(b, p.width, p.height, impl_->device);
+  const torch::Tensor pose6 = m->pose->forward(m->pose_encoder->forward(torch::cat({ta, tb}, 1))[4]);
+  const torch::Tensor a_from_b = net::TransformationFromParameters(
+      pose6.index({torch::indexing::Slice(), torch::indexing::Slice(0, 3)}),
+      pose6.index({torch::indexing::Slice(), torch::indexing::Slice(3, 6)}), true);
+  return ToPose(a_from_b[0]);
+}
+
 Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
                                                const EstimateOptions& eo) {
   if (cur.empty() || cur.type() != CV_8UC3) return InvalidArgument("current frame must be an 8-bit BGR image");
@@ -160,11 +184,7 @@ Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Ma
   e.depth_mvs = ResizeDepth(ToMat(o.depth_mvs), size);
   e.depth_fused = ResizeDepth(ToMat(o.depth_fuse), size);
   cv::resize(ToMat(o.uncertainty_full), e.uncertainty, size, 0, 0, cv::INTER_LINEAR);
-  const torch::Tensor t = o.prev_from_cur[0].to(torch::kCPU).to(torch::kDouble).contiguous();
-  Eigen::Matrix4d m;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = t[r][c].item<double>();
-  e.cam_prev_from_cam_cur = Orthonormalized(m);
+  e.cam_prev_from_cam_cur = ToPose(o.prev_from_cur[0]);
   e.velocity = o.velocity[0].item<double>();
   e.range_half_width = o.half_width[0].item<double>();
   e.static_fallback = prev == nullptr;

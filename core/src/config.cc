@@ -64,9 +64,11 @@ Result<ReconstructConfig> LoadReconstructConfig(const std::string& path) {
     MOVEDEPTH_RETURN_IF_ERROR(sc.Double("static_speed_mps", &c.scale.static_speed_mps, 0, 5));
     MOVEDEPTH_RETURN_IF_ERROR(sc.Int("smoothing_window", &c.scale.smoothing_window, 1, 1000));
     MOVEDEPTH_RETURN_IF_ERROR(sc.Double("fallback_ratio", &c.scale.fallback_ratio, 1e-6, 1e6));
+    MOVEDEPTH_RETURN_IF_ERROR(sc.String("speed_csv", &c.scale.speed_csv, {}));
     MOVEDEPTH_RETURN_IF_ERROR(sc.CheckNoUnknownKeys());
     MOVEDEPTH_ASSIGN_OR_RETURN(YamlFields m, top.Child("mapping"));
     MOVEDEPTH_RETURN_IF_ERROR(m.Bool("pose_graph", &c.mapping.pose_graph));
+    MOVEDEPTH_RETURN_IF_ERROR(m.Bool("skip_edges", &c.mapping.skip_edges));
     MOVEDEPTH_RETURN_IF_ERROR(m.Double("voxel_m", &c.mapping.voxel_m, 0.005, 10));
     MOVEDEPTH_RETURN_IF_ERROR(m.Double("min_depth_m", &c.mapping.min_depth_m, 0, 1000));
     MOVEDEPTH_RETURN_IF_ERROR(m.Double("max_depth_m", &c.mapping.max_depth_m, 0.1, 1000));
@@ -107,9 +109,11 @@ std::string ReconstructConfigToYaml(const ReconstructConfig& c) {
   e << YAML::Key << "static_speed_mps" << YAML::Value << c.scale.static_speed_mps;
   e << YAML::Key << "smoothing_window" << YAML::Value << c.scale.smoothing_window;
   e << YAML::Key << "fallback_ratio" << YAML::Value << c.scale.fallback_ratio;
+  e << YAML::Key << "speed_csv" << YAML::Value << c.scale.speed_csv;
   e << YAML::EndMap;
   e << YAML::Key << "mapping" << YAML::Value << YAML::BeginMap;
   e << YAML::Key << "pose_graph" << YAML::Value << c.mapping.pose_graph;
+  e << YAML::Key << "skip_edges" << YAML::Value << c.mapping.skip_edges;
   e << YAML::Key << "voxel_m" << YAML::Value << c.mapping.voxel_m;
   e << YAML::Key << "min_depth_m" << YAML::Value << c.mapping.min_depth_m;
   e << YAML::Key << "max_depth_m" << YAML::Value << c.mapping.max_depth_m;

@@ -72,6 +72,23 @@ Result<cv::Mat> ReadDepthPng(const std::string& path) {
   return depth;
 }
 
+Status WriteUnitPng(const std::string& path, const cv::Mat& values) {
+  if (values.type() != CV_32F) return InvalidArgument(path + ": unit-interval PNG needs CV_32F values");
+  cv::Mat out;
+  values.convertTo(out, CV_16U, 65535.0);  // saturating
+  return WriteImageAtomically(path, out);
+}
+
+Result<cv::Mat> ReadUnitPng(const std::string& path) {
+  if (!FileExists(path)) return NotFound(path + ": PNG does not exist");
+  cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+  if (raw.empty()) return ParseError(path + ": cannot decode PNG");
+  if (raw.type() != CV_16U) return ParseError(path + ": expected a 16-bit single-channel PNG");
+  cv::Mat v;
+  raw.convertTo(v, CV_32F, 1.0 / 65535.0);
+  return v;
+}
+
 Result<cv::Mat> ReadColorImage(const std::string& path) {
   if (!FileExists(path)) return NotFound(path + ": image does not exist");
   cv::Mat img;

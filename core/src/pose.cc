@@ -45,8 +45,12 @@ Pose3 Orthonormalized(const Eigen::Matrix4d& m) {
 }
 
 double RotationAngleRad(const Pose3& pose) {
-  const double c = std::clamp((pose.linear().trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c);
+  // atan2(sin, cos) rather than acos(cos): acos loses all precision near 0 (a trace off by 1e-6,
+  // e.g. from calibration matrices printed with 6 digits, would read as 1e-3 rad).
+  const Eigen::Matrix3d& r = pose.linear();
+  const double s = 0.5 * Eigen::Vector3d(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1)).norm();
+  const double c = 0.5 * (r.trace() - 1.0);
+  return std::atan2(s, c);
 }
 
 }  // namespace movedepth

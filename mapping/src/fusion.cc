@@ -144,6 +144,48 @@ Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Ma
   return Status::Ok();
 }
 
+Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points, double voxel_m) {
+  if (!(voxel_m > 0)) return InvalidArgument("voxel size must be > 0 m, got " + std::to_string(voxel_m));
+  const double inv = 1.0 / voxel_m;
+  std::unordered_map<int64_t, Voxel> voxels;
+  voxels.reserve(points.size() / 4 + 1);
+  std::vector<int64_t> order;  // first-seen order keeps the output deterministic
+  for (const MapPoint& p : points) {
+    const int64_t key = Key(static_cast<int64_t>(std::floor(p.position.x() * inv)),
+                            static_cast<int64_t>(std::floor(p.position.y() * inv)),
+                            static_cast<int64_t>(std::floor(p.position.z() * inv)));
+    auto [it, fresh] = voxels.try_emplace(key);
+    if (fresh) order.push_back(key);
+    Voxel& v = it->second;
+    const double w = p.confidence > 0 ? p.confidence : 1e-12;
+    v.wx += w * p.position.x();
+    v.wy += w * p.position.y();
+    v.wz += w * p.position.z();
+    v.wr += w * p.r;
+    v.wg += w * p.g;
+    v.wb += w * p.b;
+    v.w += w;
+  }
+  std::vector<MapPoint> out;
+  out.reserve(order.size());
+  for (int64_t key : order) {
+    const Voxel& v = voxels[key];
+    out.push_back({Eigen::Vector3f(v.wx / v.w, v.wy / v.w, v.wz / v.w), static_cast<uint8_t>(std::lround(v.wr / v.w)),
+                   static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
+                   static_cast<float>(v.w)});
+  }
+  return out;
+}
+
+std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::Vector3f& min,
+                              const Eigen::Vector3f& max) {
+  std::vector<MapPoint> out;
+  for (const MapPoint& p : points) {
+    if ((p.position.array() >= min.array()).all() && (p.position.array() <= max.array()).all()) out.push_back(p);
+  }
+  return out;
+}
+
 std::vector<MapPoint> MapFuser::Finalize() {
   impl_->Flush(Eigen::Vector3d::Zero(), true);
   std::vector<MapPoint> pts = std::move(impl_->finished);

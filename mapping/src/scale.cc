@@ -7,7 +7,11 @@
 #include <pcl/sample_consensus/sac_model_plane.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
 
 namespace movedepth {
 
@@ -78,6 +82,61 @@ double ScaleSmoother::Current(double fallback) const {
   std::vector<double> v(values_.begin(), values_.end());
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
+}
+
+}  // namespace movedepth
+
+namespace movedepth {
+
+Result<SpeedLog> SpeedLog::Load(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return NotFound(path + ": cannot open speed log");
+  SpeedLog log;
+  int line_no = 0;
+  bool header_seen = false;
+  for (std::string line; std::getline(in, line);) {
+    ++line_no;
+    const std::string where = path + ":" + std::to_string(line_no);
+    const size_t p = line.find_first_not_of(" \t\r");
+    if (p == std::string::npos || line[p] == '#') continue;
+    for (char& c : line) {
+      if (c == ',' || c == ';' || c == '\t') c = ' ';
+    }
+    std::istringstream s(line);
+    std::vector<std::string> tok;
+    for (std::string t; s >> t;) tok.push_back(t);
+    double v[2];
+    bool numeric = tok.size() == 2;
+    for (size_t i = 0; numeric && i < 2; ++i) {
+      char* end = nullptr;
+      v[i] = std::strtod(tok[i].c_str(), &end);
+      numeric = end && *end == '\0' && std::isfinite(v[i]);
+    }
+    const char c0 = tok.empty() ? '0' : tok[0][0];
+    const bool looks_numeric = std::isdigit(static_cast<unsigned char>(c0)) || c0 == '-' || c0 == '+' || c0 == '.';
+    if (!numeric && !looks_numeric && log.t_.empty() && !header_seen) {
+      header_seen = true;  // one header line before the first sample (e.g. "timestamp_s,speed_mps")
+      continue;
+    }
+    if (!numeric) {
+      return ParseError(where + ": expected 'timestamp_s,speed_mps' (two finite numbers), got '" +
+                        line.substr(p) + "'");
+    }
+    if (v[1] < 0) return ParseError(where + ": speed " + tok[1] + " m/s is negative");
+    if (!log.t_.empty() && !(v[0] > log.t_.back())) return ParseError(where + ": timestamps must increase");
+    log.t_.push_back(v[0]);
+    log.v_.push_back(v[1]);
+  }
+  if (log.t_.size() < 2) return ParseError(path + ": a speed log needs at least 2 samples");
+  return log;
+}
+
+std::optional<double> SpeedLog::At(double t) const {
+  if (t_.empty() || t < t_.front() || t > t_.back()) return std::nullopt;
+  const size_t j = std::upper_bound(t_.begin(), t_.end(), t) - t_.begin();
+  if (j >= t_.size()) return v_.back();
+  const double a = (t - t_[j - 1]) / (t_[j] - t_[j - 1]);
+  return v_[j - 1] + a * (v_[j] - v_[j - 1]);
 }
 
 }  // namespace movedepth

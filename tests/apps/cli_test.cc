@@ -72,12 +72,13 @@ TEST(Cli, HelpListsSubcommands) {
   TempDir tmp;
   CliRun r = Movedepth("--help", tmp);
   EXPECT_EQ(r.code, 0);
-  for (const char* sub : {"reconstruct", "info", "groundtruth", "synth"}) {
+  for (const char* sub : {"reconstruct", "info", "groundtruth", "synth", "render", "export", "eval-traj"}) {
     EXPECT_NE(r.out.find(sub), std::string::npos) << sub;
     CliRun h = Movedepth(std::string(sub) + " --help", tmp);
     EXPECT_EQ(h.code, 0) << sub;
     EXPECT_NE(h.out.find(sub), std::string::npos) << sub;
-    EXPECT_NE(h.out.find(std::string(sub) == "info" ? "--input" : "--out"), std::string::npos) << sub;
+    const std::string flag = std::string(sub) == "info" ? "--input" : std::string(sub) == "export" ? "--cloud" : "--out";
+    EXPECT_NE(h.out.find(flag), std::string::npos) << sub;
   }
   EXPECT_NE(Movedepth("", tmp).code, 0);  // a subcommand is required
 }
@@ -105,6 +106,22 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_EQ(over.code, 0) << over.err;
   std::ifstream in2(tmp / "out/summary.json");
   EXPECT_EQ(nlohmann::json::parse(in2)["frames"], 3);
+  // A user speed log gives the folder (which has no speed of its own) a metric scale: 5 m/s over
+  // the 0.5 s of six frames at 10 frames/s is 2.5 m.
+  WriteText(tmp / "speed.csv", "timestamp_s,speed_mps\n0.0,5.0\n1.0,5.0\n");
+  CliRun sp = Movedepth("reconstruct --no-progress --speed-csv " + (tmp / "speed.csv") + " --input " + (tmp / "seq") +
+                            model + " --out " + (tmp / "out_speed"), tmp);
+  ASSERT_EQ(sp.code, 0) << sp.err;
+  std::ifstream in3(tmp / "out_speed/summary.json");
+  const nlohmann::json s3 = nlohmann::json::parse(in3);
+  EXPECT_EQ(s3["scale_source"], "speed");
+  EXPECT_NEAR(s3["distance_m"].get<double>(), 2.5, 0.1);
+  WriteText(tmp / "bad_speed.csv", "0.0,5.0\n0.5,-1\n");
+  CliRun bs = Movedepth("reconstruct --no-progress --speed-csv " + (tmp / "bad_speed.csv") + " --input " +
+                            (tmp / "seq") + model + " --out " + (tmp / "out_bad_speed"), tmp);
+  EXPECT_NE(bs.code, 0);
+  EXPECT_NE(bs.err.find("bad_speed.csv:2: speed -1 m/s is negative"), std::string::npos) << bs.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "out_bad_speed/summary.json"));
 }
 
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no
@@ -200,6 +217,129 @@ TEST(Cli, ReconstructsTheSample) {
     EXPECT_FALSE(frame.empty());
   }
   for (const char* f : {"run.log", "config_effective.yaml"}) EXPECT_TRUE(std::filesystem::exists(tmp / ("out/" + std::string(f))));
+  // The pose graph got skip edges (t-2, t) while the car moves.
+  EXPECT_GT(s["pose_graph"]["skip_edges"].get<int>(), 10);
+
+  // export: crop + voxel grid to PCD, the trajectory to KITTI.
+  CliRun ex = Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/small.pcd") +
+                            " --voxel 0.5 --crop -20 -10 0 20 10 30 --trajectory " + (tmp / "x/t.txt") +
+                            " --trajectory-format kitti", tmp);
+  ASSERT_EQ(ex.code, 0) << ex.err;
+  auto small = ReadPcd(tmp / "x/small.pcd");
+  ASSERT_TRUE(small.ok()) << small.status().message();
+  EXPECT_GT(small->size(), 10u);
+  EXPECT_LT(small->size(), map->size());
+  for (const MapPoint& p : *small) {
+    EXPECT_GE(p.position.z(), 0.0f);
+    EXPECT_LE(p.position.z(), 30.0f);
+  }
+  auto t2 = ReadKittiTrajectory(tmp / "x/t.txt");
+  ASSERT_TRUE(t2.ok());
+  ASSERT_EQ(t2->size(), 36u);
+  EXPECT_TRUE((*t2)[35].isApprox((*traj)[35], 1e-9));
+  EXPECT_NE(Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/small.pcd"), tmp).code, 0);  // exists
+  CliRun badcrop = Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/c.ply") + " --crop 1 1 1 0 0 0", tmp);
+  EXPECT_NE(badcrop.code, 0);
+  EXPECT_NE(badcrop.err.find("minimum must be <="), std::string::npos) << badcrop.err;
+
+  // render: bird's-eye PNG frames coloured by height, a frame range, a small size.
+  CliRun bev = Movedepth("render " + (tmp / "out") + " --no-progress --camera birdseye --color height --width 160 "
+                             "--height 96 --format png --first 2 --last 5 --out " + (tmp / "bev"), tmp);
+  ASSERT_EQ(bev.code, 0) << bev.err;
+  for (int f = 0; f < 4; ++f) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "bev/%06d.png", f);
+    const cv::Mat img = cv::imread(tmp / name);
+    ASSERT_FALSE(img.empty()) << name;
+    EXPECT_EQ(img.size(), cv::Size(160, 96));
+    EXPECT_GT(cv::countNonZero(img.reshape(1) != 30), 100) << "only background in " << name;
+  }
+  EXPECT_FALSE(std::filesystem::exists(tmp / "bev/000004.png"));
+  // Orbit coloured by depth and the depth video at another height, as MP4s.
+  CliRun orbit = Movedepth("render " + (tmp / "out") + " --no-progress --camera orbit --color depth --width 128 "
+                               "--height 96 --last 9", tmp);
+  ASSERT_EQ(orbit.code, 0) << orbit.err;
+  CliRun dv = Movedepth("render " + (tmp / "out") + " --no-progress --video depth --height 96 --last 4", tmp);
+  ASSERT_EQ(dv.code, 0) << dv.err;
+  for (const char* v : {"videos/map_orbit_depth.mp4", "videos/depth_h96.mp4"}) {
+    cv::VideoCapture cap(tmp / ("out/" + std::string(v)));
+    ASSERT_TRUE(cap.isOpened()) << v;
+    EXPECT_EQ(static_cast<int>(cap.get(cv::CAP_PROP_FRAME_COUNT)), std::string(v).find("orbit") != std::string::npos ? 10 : 5) << v;
+  }
+  CliRun badcam = Movedepth("render " + (tmp / "out") + " --camera drone", tmp);
+  EXPECT_NE(badcam.code, 0);
+  EXPECT_EQ(CountLines(badcam.err), 1) << badcam.err;
+  EXPECT_NE(badcam.err.find("'drone' is not one of follow, birdseye, orbit"), std::string::npos) << badcam.err;
+  CliRun notdir = Movedepth("render " + (tmp / "x"), tmp);
+  EXPECT_NE(notdir.code, 0);
+  EXPECT_NE(notdir.err.find("summary.json: not found"), std::string::npos) << notdir.err;
+}
+
+// eval-traj on files with a known error: a 2% scale drift on a straight 300 m drive.
+TEST(Cli, EvalTrajReportsKnownDrift) {
+  TempDir tmp;
+  std::vector<Pose3> gt, est;
+  std::vector<TimedPose> gt_tum, est_tum;
+  for (int i = 0; i < 301; ++i) {
+    Pose3 g = Pose3::Identity();
+    g.translation() = Eigen::Vector3d(0, 0, 1.0 * i);
+    Pose3 e = g;
+    e.translation() *= 1.02;
+    gt.push_back(g);
+    est.push_back(e);
+    gt_tum.push_back({1000.0 + 0.1 * i, g});
+    est_tum.push_back({1000.003 + 0.1 * i, e});
+  }
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt.txt", gt).ok());
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "est.txt", est).ok());
+  ASSERT_TRUE(WriteTumTrajectory(tmp / "gt.tum", gt_tum).ok());
+  ASSERT_TRUE(WriteTumTrajectory(tmp / "est.tum", est_tum).ok());
+  for (const std::string ext : {"txt", "tum"}) {
+    CliRun r = Movedepth("eval-traj --est " + (tmp / ("est." + ext)) + " --gt " + (tmp / ("gt." + ext)) +
+                             " --out " + (tmp / "r.json"), tmp);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("KITTI segments 100..800 m"), std::string::npos) << r.out;
+    std::ifstream in(tmp / "r.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["matched_poses"], 301);
+    EXPECT_EQ(j["matching"].get<std::string>().rfind(ext == "tum" ? "timestamps" : "index", 0), 0u);
+    // Segments end one frame (1 m) past their length: t_err = 2% x (L + 1) / L.
+    const auto& per = j["kitti_segments"]["per_length"];
+    EXPECT_NEAR(per[0]["t_err_pct"].get<double>(), 2.0 * 101 / 100, 1e-6);
+    EXPECT_NEAR(per[1]["t_err_pct"].get<double>(), 2.0 * 201 / 200, 1e-6);
+    EXPECT_EQ(per[2]["segments"], 0);  // 300 m segments need more than 300 m of path
+    EXPECT_NEAR(j["short_segments"]["per_length"][0]["t_err_pct"].get<double>(), 2.0 * 11 / 10, 1e-6);
+    EXPECT_NEAR(j["ate"]["sim3"]["scale"].get<double>(), 1 / 1.02, 1e-9);
+    EXPECT_NEAR(j["rpe"]["1_frames"]["translation_m"]["rmse"].get<double>(), 0.02, 1e-9);
+  }
+  // With --correct-scale the drift is gone.
+  CliRun c = Movedepth("eval-traj --correct-scale --est " + (tmp / "est.txt") + " --gt " + (tmp / "gt.txt") +
+                           " --out " + (tmp / "c.json"), tmp);
+  ASSERT_EQ(c.code, 0) << c.err;
+  std::ifstream in(tmp / "c.json");
+  EXPECT_LT(nlohmann::json::parse(in)["kitti_segments"]["t_err_pct"].get<double>(), 1e-6);
+  // Bad input: 11 numbers, NaN, time going back, an empty file, mismatched counts.
+  WriteText(tmp / "bad11.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1\n");
+  WriteText(tmp / "nan.txt", "1 0 0 nan 0 1 0 0 0 0 1 0\n");
+  WriteText(tmp / "back.tum", "2.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n");
+  WriteText(tmp / "empty.txt", "");
+  struct Case {
+    std::string est, expect;
+  } cases[] = {{"bad11.txt", "bad11.txt:2: 11 numbers"},
+               {"nan.txt", "nan.txt:1:"},
+               {"back.tum", "back.tum:2: timestamps must increase"},
+               {"empty.txt", "empty.txt: no poses"},
+               {"missing.txt", "missing.txt"}};
+  for (const Case& k : cases) {
+    CliRun r = Movedepth("eval-traj --est " + (tmp / k.est) + " --gt " + (tmp / "gt.txt"), tmp);
+    EXPECT_NE(r.code, 0) << k.est;
+    EXPECT_EQ(CountLines(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(k.expect), std::string::npos) << r.err;
+  }
+  WriteKittiTrajectory(tmp / "short.txt", std::vector<Pose3>(est.begin(), est.begin() + 100));
+  CliRun m = Movedepth("eval-traj --est " + (tmp / "short.txt") + " --gt " + (tmp / "gt.txt"), tmp);
+  EXPECT_NE(m.code, 0);
+  EXPECT_NE(m.err.find("correspond by index"), std::string::npos) << m.err;
 }
 
 TEST(Cli, SynthWritesASequence) {

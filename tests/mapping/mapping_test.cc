@@ -174,5 +174,55 @@ TEST(Export, PlyAndPcdRoundTripAndPlyHeader) {
   }
 }
 
+TEST(Scale, SpeedLogInterpolatesAndRejectsBadLines) {
+  TempDir dir;
+  testing::WriteText(dir / "s.csv", "timestamp_s,speed_mps\n# a comment\n10.0,2.0\n10.5, 4.0\n11.0\t4.0\n");
+  auto log = SpeedLog::Load(dir / "s.csv");
+  ASSERT_TRUE(log.ok()) << log.status().message();
+  EXPECT_EQ(log->size(), 3u);
+  EXPECT_DOUBLE_EQ(*log->At(10.0), 2.0);
+  EXPECT_DOUBLE_EQ(*log->At(10.25), 3.0);
+  EXPECT_DOUBLE_EQ(*log->At(11.0), 4.0);
+  EXPECT_FALSE(log->At(9.99).has_value());   // outside the logged span: unknown
+  EXPECT_FALSE(log->At(11.01).has_value());
+  struct Case {
+    std::string text, expect;
+  } cases[] = {{"0,1\n1,x\n", "s.csv:2: expected 'timestamp_s,speed_mps'"},
+               {"0,1\n0,2\n", "s.csv:2: timestamps must increase"},
+               {"0,1\n1,-2\n", "s.csv:2: speed -2 m/s is negative"},
+               {"0,1\n1,nan\n", "s.csv:2:"},
+               {"0,1,2\n1,1\n", "s.csv:1:"},
+               {"0,1\n", "at least 2 samples"},
+               {"", "at least 2 samples"}};
+  for (const Case& c : cases) {
+    testing::WriteText(dir / "s.csv", c.text);
+    auto bad = SpeedLog::Load(dir / "s.csv");
+    ASSERT_FALSE(bad.ok()) << c.text;
+    EXPECT_NE(bad.status().message().find(c.expect), std::string::npos) << bad.status().message();
+  }
+  EXPECT_EQ(SpeedLog::Load(dir / "none.csv").status().code(), StatusCode::kNotFound);
+}
+
+TEST(Fusion, DownsampleAndCrop) {
+  std::vector<MapPoint> pts;
+  // Two points per 1 m voxel: (i + 0.25, 0.5, 0.5) with confidence 1 and (i + 0.75, ...) with 3.
+  for (int i = 0; i < 10; ++i) {
+    pts.push_back({Eigen::Vector3f(i + 0.25f, 0.5f, 0.5f), 0, 0, 0, 1.0f});
+    pts.push_back({Eigen::Vector3f(i + 0.75f, 0.5f, 0.5f), 200, 100, 40, 3.0f});
+  }
+  auto d = DownsampleMap(pts, 1.0);
+  ASSERT_TRUE(d.ok());
+  ASSERT_EQ(d->size(), 10u);
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_NEAR((*d)[i].position.x(), i + 0.625f, 1e-5);  // confidence-weighted mean
+    EXPECT_EQ((*d)[i].r, 150);
+    EXPECT_FLOAT_EQ((*d)[i].confidence, 4.0f);
+  }
+  EXPECT_FALSE(DownsampleMap(pts, 0.0).ok());
+  const auto c = CropMap(pts, Eigen::Vector3f(2, 0, 0), Eigen::Vector3f(4, 1, 1));
+  EXPECT_EQ(c.size(), 4u);  // 2.25, 2.75, 3.25, 3.75
+  for (const MapPoint& p : c) EXPECT_TRUE(p.position.x() >= 2 && p.position.x() <= 4);
+}
+
 }  // namespace
 }  // namespace movedepth

@@ -6,6 +6,7 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "movedepth/core/status.h"
 
@@ -23,6 +24,7 @@ struct ReconstructOptions {
   std::optional<int> camera;        // overrides input.camera
   std::optional<int> max_frames;    // overrides input.max_frames
   std::optional<int> threads;       // overrides threads
+  std::optional<std::string> speed_csv;  // overrides scale.speed_csv
   bool progress = true;
 };
 Status RunReconstruct(const ReconstructOptions& options);
@@ -96,5 +98,50 @@ struct ImportOfficialOptions {
 };
 // Converts the authors' release into a movedepth checkpoint of the `official` profile.
 Status RunImportOfficial(const ImportOfficialOptions& options);
+
+struct EvalTrajOptions {
+  std::string est, gt;             // trajectory files (world_from_cam, metres)
+  std::string format = "auto";     // auto (by the count of numbers per line) | kitti | tum
+  std::string origin = "first";    // first: both expressed relative to their first matched pose | as_is
+  bool correct_scale = false;      // RPE and segment errors after applying the Sim(3) scale
+  double t_max_diff_s = 0.01;      // TUM association tolerance
+  double t_offset_s = 0.0;         // added to the estimated timestamps before association
+  int step_frames = 10;            // first-frame stride of the segment errors (devkit: 10)
+  std::string out;                 // JSON report (optional)
+  std::string command_line;
+};
+// ATE (no alignment, SE3, Sim3), RPE over 1 and 10 frames, KITTI segment errors (100..800 m) and
+// the short-segment variant (10/20/50 m). Two TUM files are associated by timestamp; otherwise
+// poses correspond by index (equal counts required). Prints a table to `out`.
+Status RunEvalTraj(const EvalTrajOptions& options, std::ostream& out);
+
+struct RenderOptions {
+  std::string dir;                 // a `reconstruct` output folder
+  std::string video = "map";       // map (the fused map along the trajectory) | depth (RGB | depth | U)
+  std::string camera = "follow";   // map: follow | birdseye | orbit
+  int width = 640, height = 360;   // map: frame size; depth: `height` is the panel height
+  double point_size = 2.0;
+  std::string color = "rgb";       // map: rgb | height | depth | uncertainty
+  int first = 0, last = -1;        // frame range (inclusive; -1 = the last)
+  std::string format = "mp4";      // mp4 | png (a folder of NNNNNN.png)
+  std::string out;                 // default DIR/videos/<video>_<camera>_<color>.mp4 (or a folder)
+  bool overwrite = false;
+  bool progress = true;
+};
+// Re-renders the videos of an output folder with other settings. The depth video re-reads the
+// input frames named in DIR/summary.json.
+Status RunRender(const RenderOptions& options);
+
+struct ExportOptions {
+  std::string dir;                 // a `reconstruct` output folder
+  std::string cloud;               // write the map here: .ply or .pcd (by extension)
+  double voxel_m = 0;              // > 0: voxel-downsample the map first (metres)
+  std::vector<double> crop;        // empty or 6 numbers: xmin ymin zmin xmax ymax zmax (world, metres)
+  std::string trajectory;          // write the trajectory here
+  std::string trajectory_format = "tum";  // kitti | tum
+  bool overwrite = false;
+};
+// Point-cloud format conversion with voxel downsampling and a crop box; trajectory conversion.
+Status RunExport(const ExportOptions& options, std::ostream& out);
 
 }  // namespace movedepth

@@ -13,4 +13,7 @@ namespace movedepth {
 // written.
 Status PrepareOutputDir(const std::string& dir, bool overwrite);
 
+// "000042.png": the per-frame file names of an output folder (depth/, uncertainty/, frames).
+std::string FrameFileName(int index, const char* ext);
+
 }  // namespace movedepth

@@ -40,10 +40,12 @@ struct ScaleConfig {
   double static_speed_mps = 0.3;  // below this the camera counts as static
   int smoothing_window = 15;      // frames in the scale's running median
   double fallback_ratio = 30.0;   // metres per network unit before any estimate
+  std::string speed_csv;          // user speed log "timestamp_s,speed_mps" (overrides the input's speed)
 };
 
 struct MappingConfig {
   bool pose_graph = true;
+  bool skip_edges = true;   // pose-graph edges (t-2, t) from the pose network, besides (t-1, t)
   double voxel_m = 0.10;
   double min_depth_m = 1.0;
   double max_depth_m = 40.0;

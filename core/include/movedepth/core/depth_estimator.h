@@ -71,6 +71,10 @@ class DepthEstimator {
   Result<DepthEstimate> Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
                                  const EstimateOptions& options = {});
 
+  // The pose network alone on two frames (any pair, e.g. t-2 and t for pose-graph skip edges):
+  // cam_a_from_cam_b with the translation in network units. Same image rules as Estimate.
+  Result<Pose3> EstimatePose(const cv::Mat& a, const cv::Mat& b);
+
   const ModelProfile& profile() const;
   int64_t num_parameters() const;
 

@@ -23,6 +23,11 @@ Status WriteDepthPng(const std::string& path, const cv::Mat& depth_m);
 // Returns CV_32F metres (0 where the PNG holds 0). Fails on a non-16-bit or unreadable file.
 Result<cv::Mat> ReadDepthPng(const std::string& path);
 
+// Values in [0, 1] (e.g. the uncertainty U) as a uint16 PNG: round(v * 65535), clamped.
+Status WriteUnitPng(const std::string& path, const cv::Mat& values);
+// Returns CV_32F in [0, 1]. Fails, naming the file, if missing, undecodable or not 16-bit.
+Result<cv::Mat> ReadUnitPng(const std::string& path);
+
 // Reads an 8-bit colour image (BGR). Fails, naming the file, if missing or undecodable.
 Result<cv::Mat> ReadColorImage(const std::string& path);
 

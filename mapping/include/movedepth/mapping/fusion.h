@@ -53,6 +53,15 @@ class MapFuser {
   std::unique_ptr<Impl> impl_;
 };
 
+// Voxel downsampling of a map: points in the same voxel (metres, world axes) become one point at
+// their confidence-weighted mean position and colour, with the summed confidence (the fusion's
+// own rule; PCL's VoxelGrid neither weights nor keeps the confidence). Fails on voxel_m <= 0.
+Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points, double voxel_m);
+
+// Keeps the points inside the axis-aligned box [min, max] (world frame, metres, inclusive).
+std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::Vector3f& min,
+                              const Eigen::Vector3f& max);
+
 // Binary little-endian PLY (x y z float, red green blue uchar, confidence float) and binary PCD,
 // written atomically through PCL.
 Status WritePly(const std::string& path, const std::vector<MapPoint>& points);

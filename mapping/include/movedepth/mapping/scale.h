@@ -8,6 +8,8 @@
 
 #include <deque>
 #include <optional>
+#include <string>
+#include <vector>
 #include <opencv2/core.hpp>
 
 #include "movedepth/core/camera.h"
@@ -36,6 +38,22 @@ Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, co
 
 // metres per network unit from a known speed; nullopt when |t| is ~0 (static) or speed unknown.
 std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double translation_norm_units);
+
+// A user's speed log: CSV lines "timestamp_s,speed_mps" (seconds on the frames' clock, metres per
+// second; a header line and '#' comments are skipped). Speeds are interpolated linearly between
+// samples; outside the logged time span there is no speed. Errors name the file and line
+// (non-numeric or negative values, timestamps that do not increase, fewer than 2 samples).
+class SpeedLog {
+ public:
+  static Result<SpeedLog> Load(const std::string& path);
+  std::optional<double> At(double timestamp_s) const;
+  size_t size() const { return t_.size(); }
+  double first_s() const { return t_.front(); }
+  double last_s() const { return t_.back(); }
+
+ private:
+  std::vector<double> t_, v_;
+};
 
 class ScaleSmoother {
  public:
