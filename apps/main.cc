@@ -133,6 +133,7 @@ int main(int argc, char** argv) {
   rn->add_option("--width", ren.width, "map frame width (default 640)");
   rn->add_option("--height", ren.height, "map frame height / depth panel height (default 360)");
   rn->add_option("--point-size", ren.point_size, "map splat size in pixels (default 2)");
+  rn->add_option("--max-points", ren.max_points, "map: thin larger maps to about this many points (default 2000000)");
   rn->add_option("--color", ren.color, "map colouring: rgb (default) | height | depth | uncertainty");
   rn->add_option("--first", ren.first, "first frame (default 0)");
   rn->add_option("--last", ren.last, "last frame, inclusive (default: the last)");

@@ -15,9 +15,9 @@ sequences:
   - runs/synth_train/s1007/synth_sync
   - runs/synth_train/s1008/synth_sync
 batch_size: 4
-steps: 7000
+steps: 5000              # 5000 x ~1.2 s/step alone on 2 cores = ~1.7 h
 learning_rate: 2.0e-4
-lr_step: 5500
+lr_step: 4000
 lr_gamma: 0.1
 seed: 1
 threads: 2

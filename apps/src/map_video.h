@@ -21,7 +21,7 @@ struct MapVideoOptions {
   double point_size = 2.0;        // splat size, pixels
   std::string color = "rgb";      // rgb | height | depth | uncertainty (1 / fused confidence)
   int first = 0, last = -1;       // trajectory frames to follow (inclusive; -1 = the last)
-  size_t max_points = 3000000;    // larger maps are thinned (every k-th point) for speed
+  size_t max_points = 2000000;    // larger maps are thinned (every k-th point) for speed
   bool show_trajectory = true;
 };
 

@@ -247,11 +247,17 @@ Status RunReconstruct(const ReconstructOptions& o) {
   MapFuser fuser(fo);
   const double fps = n > 1 && timestamps.back() > timestamps.front() ? (n - 1) / (timestamps.back() - timestamps.front()) : 10.0;
   std::unique_ptr<Mp4Writer> depth_video;
+  double read_s = 0, add_s = 0, video_s = 0;
   for (int j = 0; j < n; ++j) {
+    auto tj = Clock::now();
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source.Read(indices[j]));
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.out_dir + "/depth/" + FrameFileName(j, "png")));
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(o.out_dir + "/uncertainty/" + FrameFileName(j, "png")));
+    read_s += Seconds(tj);
+    tj = Clock::now();
     MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, world_from_cam[j]));
+    add_s += Seconds(tj);
+    tj = Clock::now();
     if (config.render.depth_video) {
       const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
       if (!depth_video) {
@@ -259,12 +265,22 @@ Status RunReconstruct(const ReconstructOptions& o) {
       }
       MOVEDEPTH_RETURN_IF_ERROR(depth_video->Write(panel));
     }
+    video_s += Seconds(tj);
   }
   if (depth_video) MOVEDEPTH_RETURN_IF_ERROR(depth_video->Close());
+  auto tf = Clock::now();
   const std::vector<MapPoint> map = fuser.Finalize();
+  const double finalize_s = Seconds(tf);
+  tf = Clock::now();
   MOVEDEPTH_RETURN_IF_ERROR(WritePly(o.out_dir + "/map.ply", map));
   MOVEDEPTH_RETURN_IF_ERROR(WritePcd(o.out_dir + "/map.pcd", map));
+  const double write_s = Seconds(tf);
   stage_done("fusion_and_depth_video", t);
+  stages.back()["breakdown_seconds"] = {{"read_frames_and_depth", read_s}, {"fuse_frames", add_s},
+                                        {"depth_video", video_s}, {"finalize_and_outlier_removal", finalize_s},
+                                        {"write_ply_pcd", write_s}};
+  log.info("fusion: read {:.1f} s, fuse {:.1f} s, depth video {:.1f} s, finalize + outlier removal {:.1f} s, PLY+PCD {:.1f} s",
+           read_s, add_s, video_s, finalize_s, write_s);
   log.info("map: {} points", map.size());
 
   // ---- Fly-through.

@@ -104,6 +104,8 @@ Status RunRender(const RenderOptions& o) {
   mv.width = o.width;
   mv.height = o.height;
   mv.point_size = o.point_size;
+  if (o.max_points < 1) return InvalidArgument("--max-points must be >= 1");
+  mv.max_points = static_cast<size_t>(o.max_points);
   mv.color = o.color;
   mv.first = o.first;
   mv.last = o.last;

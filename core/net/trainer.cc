@@ -1,13 +1,17 @@
 // Self-supervised training loop (spec §0, §3, §4).
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <future>
 #include <map>
 #include <numeric>
-#include <fstream>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "checkpoint.h"
 #include "losses.h"
@@ -347,10 +351,23 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
     for (const SplitEntry& e : split) wanted[index[c.split_root + "/" + e.folder]].push_back(e.frame);
   }
   wanted.resize(paths.size());
+  // Decode every sequence into the cache, `loader_threads` at a time; errors in sequence order.
+  std::vector<std::optional<Result<Sequence>>> loaded(paths.size());
+  {
+    std::atomic<size_t> next{0};
+    auto work = [&]() {
+      for (size_t i; (i = next++) < paths.size();) loaded[i] = LoadSequence(paths[i], c.camera, p);
+    };
+    std::vector<std::thread> pool;
+    const size_t nt = std::min<size_t>(std::max(1, c.loader_threads), paths.size());
+    for (size_t t = 1; t < nt; ++t) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
+  }
   std::vector<Sequence> seqs;
   std::vector<SampleRef> samples;
   for (size_t i = 0; i < paths.size(); ++i) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(Sequence s, LoadSequence(paths[i], c.camera, p));
+    MOVEDEPTH_ASSIGN_OR_RETURN(Sequence s, std::move(*loaded[i]));
     const int n = static_cast<int>(s.rgb.size());
     if (wanted[i].empty()) {
       for (int f = 1; f + 1 < n; ++f) samples.push_back({static_cast<int>(i), f});
@@ -433,10 +450,14 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
       a.write("train/config", c10::IValue(TrainConfigToYaml(c)));
     });
   };
+  // The next batch is built on a background thread while this step runs (a pure function of step).
+  auto make = [&](int64_t s) { return MakeBatch(seqs, samples, c, s, dev, p.legacy_intrinsics); };
+  std::future<Batch> next_batch;
   while (step < end) {
     const double lr = c.learning_rate * std::pow(c.lr_gamma, static_cast<double>(step / c.lr_step));
     for (auto& g : opt->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
-    const Batch batch = MakeBatch(seqs, samples, c, step, dev, p.legacy_intrinsics);
+    const Batch batch = next_batch.valid() ? next_batch.get() : make(step);
+    if (c.prefetch && step + 1 < end) next_batch = std::async(std::launch::async, make, step + 1);
     const Losses L = TrainingLosses(*model, batch, c, step);
     const double loss = L.total.item<double>();
     if (!std::isfinite(loss)) {

@@ -34,6 +34,8 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("seed", &seed, 0, 2000000000));
   c.seed = static_cast<uint64_t>(seed);
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("threads", &c.threads, 0, 1024));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("loader_threads", &c.loader_threads, 1, 64));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("prefetch", &c.prefetch));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("device", &c.device, {"cpu", "cuda"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("color_jitter_prob", &c.color_jitter_prob, 0, 1));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("shared_color_jitter", &c.shared_color_jitter));
@@ -71,6 +73,8 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "lr_gamma" << YAML::Value << c.lr_gamma;
   e << YAML::Key << "seed" << YAML::Value << c.seed;
   e << YAML::Key << "threads" << YAML::Value << c.threads;
+  e << YAML::Key << "loader_threads" << YAML::Value << c.loader_threads;
+  e << YAML::Key << "prefetch" << YAML::Value << c.prefetch;
   e << YAML::Key << "device" << YAML::Value << c.device;
   e << YAML::Key << "color_jitter_prob" << YAML::Value << c.color_jitter_prob;
   e << YAML::Key << "shared_color_jitter" << YAML::Value << c.shared_color_jitter;

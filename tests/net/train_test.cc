@@ -62,6 +62,8 @@ TEST(Train, InterruptedAndResumedEqualsUninterrupted) {
   EXPECT_EQ(full->steps_done, 4);
   TrainConfig a2 = t.config;
   a2.out_dir = t.dir / "a2";
+  a2.prefetch = false;     // one loader thread, no prefetching: the same result
+  a2.loader_threads = 1;
   auto again = RunTraining(a2, false, 0, false);
   ASSERT_TRUE(again.ok());
   EXPECT_EQ(full->last_loss, again->last_loss) << "training is not deterministic";

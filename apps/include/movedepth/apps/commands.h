@@ -121,6 +121,7 @@ struct RenderOptions {
   std::string camera = "follow";   // map: follow | birdseye | orbit
   int width = 640, height = 360;   // map: frame size; depth: `height` is the panel height
   double point_size = 2.0;
+  int max_points = 2000000;        // map: thin larger maps (every k-th point) for speed
   std::string color = "rgb";       // map: rgb | height | depth | uncertainty
   int first = 0, last = -1;        // frame range (inclusive; -1 = the last)
   std::string format = "mp4";      // mp4 | png (a folder of NNNNNN.png)

@@ -29,6 +29,11 @@ struct TrainConfig {
   uint64_t seed = 1;
   int threads = 2;
   std::string device = "cpu";
+  // Loading: sequences are decoded into the frame cache by `loader_threads` threads, and with
+  // `prefetch` the next batch is assembled (augmented) on a background thread while the current
+  // step runs. A batch depends only on (seed, step), so neither changes the result.
+  int loader_threads = 2;
+  bool prefetch = true;
   // Augmentation.
   double color_jitter_prob = 0.5;  // brightness/contrast/saturation in [0.8, 1.2], hue +-0.1
   bool shared_color_jitter = true;  // one draw per sample (Monodepth2); false = per frame (the authors' code)
