@@ -127,6 +127,11 @@ Status RunReconstruct(const ReconstructOptions& o) {
   std::vector<Pose3> world_from_cam;  // chained odometry, metres
   std::vector<PoseGraphEdge> edges;
   std::vector<bool> is_static;
+  struct FrameRecord {
+    std::optional<double> known_speed_mps;
+    double front_end_speed_mps = 0, metres_per_unit = 0, mean_uncertainty = 0, range_half_width = 0;
+  };
+  std::vector<FrameRecord> records;
   nlohmann::json skipped = nlohmann::json::array();
   std::string scale_source_used = "fallback";
   std::optional<Frame> prev, prev2;
@@ -203,6 +208,7 @@ Status RunReconstruct(const ReconstructOptions& o) {
     prev_edge_static = stat || n == 0;
     prev_edge_m = step_m;
     is_static.push_back(stat);
+    records.push_back({f.speed_mps, speed_est, scale, mean_u, r->range_half_width});
     indices.push_back(i);
     timestamps.push_back(f.timestamp_s);
     MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(o.out_dir + "/depth/" + FrameFileName(n, "png"), r->depth_fused * scale));
@@ -229,6 +235,23 @@ Status RunReconstruct(const ReconstructOptions& o) {
     log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", s.initial_cost, s.final_cost, s.iterations);
   }
   stage_done("pose_graph", t);
+  // Per-frame velocity and scale: what the front end measured and the optimised trajectory's speed.
+  std::string csv =
+      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = metric scale of the network depth;\n"
+      "# known_speed_mps empty where the input has none; velocity_mps from the optimised trajectory\n"
+      "frame,source_index,timestamp_s,known_speed_mps,front_end_speed_mps,velocity_mps,metres_per_unit,static,"
+      "mean_uncertainty,range_half_width\n";
+  for (int j = 0; j < n; ++j) {
+    const double dt = j > 0 ? timestamps[j] - timestamps[j - 1] : 0.0;
+    const double v = dt > 0 ? (world_from_cam[j].translation() - world_from_cam[j - 1].translation()).norm() / dt : 0.0;
+    const FrameRecord& rec = records[j];
+    char row[320];
+    std::snprintf(row, sizeof(row), "%d,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f\n", j, indices[j], timestamps[j],
+                  rec.known_speed_mps ? std::to_string(*rec.known_speed_mps).c_str() : "", rec.front_end_speed_mps, v,
+                  rec.metres_per_unit, is_static[j] ? 1 : 0, rec.mean_uncertainty, rec.range_half_width);
+    csv += row;
+  }
+  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out_dir + "/frames.csv", csv));
   std::vector<TimedPose> timed;
   for (int i = 0; i < n; ++i) timed.push_back({timestamps[i], world_from_cam[i]});
   MOVEDEPTH_RETURN_IF_ERROR(WriteKittiTrajectory(o.out_dir + "/trajectory_kitti.txt", world_from_cam));

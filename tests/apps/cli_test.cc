@@ -217,6 +217,22 @@ TEST(Cli, ReconstructsTheSample) {
     EXPECT_FALSE(frame.empty());
   }
   for (const char* f : {"run.log", "config_effective.yaml"}) EXPECT_TRUE(std::filesystem::exists(tmp / ("out/" + std::string(f))));
+  // Per-frame velocity, scale and static flags: a header and 36 rows; the sample stands still for
+  // a while, flagged in the `static` column.
+  std::ifstream fcsv(tmp / "out/frames.csv");
+  int rows = 0, statics = 0;
+  for (std::string l; std::getline(fcsv, l);) {
+    if (l.empty() || l[0] == '#' || l.rfind("frame,", 0) == 0) continue;
+    ++rows;
+    std::vector<std::string> cols;
+    std::stringstream ls(l);
+    for (std::string c; std::getline(ls, c, ',');) cols.push_back(c);
+    ASSERT_EQ(cols.size(), 10u) << l;
+    EXPECT_FALSE(cols[3].empty()) << "the sample has OXTS speeds: " << l;
+    statics += cols[7] == "1";
+  }
+  EXPECT_EQ(rows, 36);
+  EXPECT_EQ(statics, s["static_frames"].get<int>());
   // The pose graph got skip edges (t-2, t) while the car moves.
   EXPECT_GT(s["pose_graph"]["skip_edges"].get<int>(), 10);
 
@@ -336,7 +352,7 @@ TEST(Cli, EvalTrajReportsKnownDrift) {
     EXPECT_EQ(CountLines(r.err), 1) << r.err;
     EXPECT_NE(r.err.find(k.expect), std::string::npos) << r.err;
   }
-  WriteKittiTrajectory(tmp / "short.txt", std::vector<Pose3>(est.begin(), est.begin() + 100));
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "short.txt", std::vector<Pose3>(est.begin(), est.begin() + 100)).ok());
   CliRun m = Movedepth("eval-traj --est " + (tmp / "short.txt") + " --gt " + (tmp / "gt.txt"), tmp);
   EXPECT_NE(m.code, 0);
   EXPECT_NE(m.err.find("correspond by index"), std::string::npos) << m.err;
