@@ -46,6 +46,16 @@ Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, co
   ransac.getModelCoefficients(coeffs);
   Eigen::VectorXf refined;
   model->optimizeModelCoefficients(inliers, coeffs, refined);
+  // The RANSAC band (a few % of the depth) is wider than a curb, so its least-squares plane is
+  // pulled towards sidewalks; re-select within a narrow band and refit until it settles.
+  for (int round = 0; round < o.refine_rounds; ++round) {
+    std::vector<int> narrow;
+    model->selectWithinDistance(refined, o.refine_threshold * median_z, narrow);
+    if (narrow.size() < 50) break;
+    Eigen::VectorXf next;
+    model->optimizeModelCoefficients(narrow, refined, next);
+    refined = next;
+  }
   Eigen::Vector3d n(refined[0], refined[1], refined[2]);
   double d = refined[3];
   const double norm = n.norm();

@@ -83,6 +83,34 @@ TEST(Scale, GroundPlaneAndSpeed) {
   EXPECT_DOUBLE_EQ(sm.Current(1.0), 2.0);  // the outlier does not move the median
 }
 
+// Camera-height scaling on a whole synthetic sequence: its dense GT depth divided by an unknown
+// factor plays the network's depth; the smoothed scale must recover the factor within 2%.
+TEST(Scale, CameraHeightRecoversTheScaleOfASyntheticSequence) {
+  const std::string drive = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  auto src = KittiRawSource::Open(drive, 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const Intrinsics k = (*src)->intrinsics();
+  const double truth = 7.3;  // metres per "network unit"
+  ScaleSmoother smoother(15);
+  std::vector<double> per_frame;
+  for (int i = 0; i < (*src)->NumFrames(); ++i) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "/proj_depth/groundtruth/image_02/%010d.png", i);
+    auto d = ReadDepthPng(drive + name);
+    ASSERT_TRUE(d.ok()) << d.status().message();
+    auto g = FitGroundPlane(*d / truth, k);
+    if (!g.ok()) continue;
+    per_frame.push_back(1.65 / g->height);
+    smoother.Add(per_frame.back());
+  }
+  ASSERT_GE(per_frame.size(), 30u);
+  const double est = smoother.Current(0);
+  std::sort(per_frame.begin(), per_frame.end());
+  std::printf("camera-height scale: %.4f (true %.1f, error %.2f%%), per frame %.3f..%.3f over %zu frames\n", est,
+              truth, 100 * (est / truth - 1), per_frame.front(), per_frame.back(), per_frame.size());
+  EXPECT_NEAR(est / truth, 1.0, 0.02);
+}
+
 // Projects map points into the GT depth of a frame and measures |z_point - z_gt|.
 double MedianSurfaceError(const std::vector<MapPoint>& pts, const cv::Mat& gt, const Intrinsics& k, const Pose3& world_from_cam) {
   std::vector<double> err;

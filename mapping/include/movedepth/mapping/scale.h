@@ -21,6 +21,8 @@ struct GroundPlaneOptions {
   double lower_fraction = 0.35;  // use the lowest 35% of the image rows
   int pixel_stride = 4;
   double inlier_threshold = 0.02;  // relative to the median depth of the region
+  double refine_threshold = 0.004; // narrow band (relative) of the least-squares refinement
+  int refine_rounds = 3;
   int max_iterations = 200;
   double min_inlier_ratio = 0.3;
   double max_tilt_deg = 25.0;      // the plane normal must be within this of the camera's -y (up)
