@@ -119,7 +119,7 @@ Status RenderMapVideo(const std::vector<MapPoint>& map, const std::vector<Pose3>
     if (o.camera == "follow") {
       // 8 m behind and 4 m above the car, looking slightly down.
       Pose3 chase = Pose3::Identity();
-      chase.linear() = Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitX()).matrix();
+      chase.linear() = Eigen::AngleAxisd(-0.35, Eigen::Vector3d::UnitX()).matrix();  // pitch down (y is down)
       chase.translation() = Eigen::Vector3d(0, -4.0, -8.0);
       cam.cam_from_world = (world_from_cam[j] * chase).inverse();
     } else if (o.camera == "birdseye") {

@@ -238,7 +238,7 @@ Status RunReconstruct(const ReconstructOptions& o) {
   // Per-frame velocity and scale: what the front end measured and the optimised trajectory's speed.
   std::string csv =
       "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = metric scale of the network depth;\n"
-      "# known_speed_mps empty where the input has none; velocity_mps from the optimised trajectory\n"
+      "# known_speed_mps empty where the input has none; velocity_mps from the written trajectory (after the pose graph)\n"
       "frame,source_index,timestamp_s,known_speed_mps,front_end_speed_mps,velocity_mps,metres_per_unit,static,"
       "mean_uncertainty,range_half_width\n";
   for (int j = 0; j < n; ++j) {

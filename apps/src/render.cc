@@ -63,13 +63,20 @@ Status RenderDepthVideo(const RenderOptions& o, const nlohmann::json& summary, c
   if (!summary.contains("source_indices") || !summary.contains("input")) {
     return InvalidArgument(o.dir + "/summary.json: no input or source_indices (written by an older movedepth?)");
   }
-  const std::vector<int> indices = summary["source_indices"].get<std::vector<int>>();
-  const auto& in = summary["input"];
+  std::vector<int> indices;
   FrameSourceOptions so;
-  so.path = in.value("path", "");
-  so.calib_path = in.value("calib", "");
-  so.camera = in.value("camera", 2);
-  MOVEDEPTH_ASSIGN_OR_RETURN(so.kind, ParseSourceKind(in.value("kind", "auto")));
+  std::string kind;
+  try {
+    indices = summary["source_indices"].get<std::vector<int>>();
+    const auto& in = summary["input"];
+    so.path = in.value("path", "");
+    so.calib_path = in.value("calib", "");
+    so.camera = in.value("camera", 2);
+    kind = in.value("kind", "auto");
+  } catch (const std::exception& e) {
+    return ParseError(o.dir + "/summary.json: malformed input or source_indices (" + e.what() + ")");
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(so.kind, ParseSourceKind(kind));
   Result<std::unique_ptr<FrameSource>> source = OpenFrameSource(so);
   if (!source.ok()) return source.status().WithContext("the depth video needs the input frames named in summary.json");
   const int n = static_cast<int>(indices.size());
@@ -111,7 +118,12 @@ Status RunRender(const RenderOptions& o) {
   mv.last = o.last;
   MOVEDEPTH_RETURN_IF_ERROR(ValidateMapVideoOptions(mv));
   MOVEDEPTH_ASSIGN_OR_RETURN(nlohmann::json summary, ReadSummary(o.dir));
-  const double fps = summary.value("fps", 10.0);
+  double fps = 10.0;
+  try {
+    fps = summary.value("fps", 10.0);
+  } catch (const std::exception& e) {
+    return ParseError(o.dir + "/summary.json: 'fps' is not a number");
+  }
   std::string out = o.out;
   if (out.empty()) {
     const std::string stem = o.dir + "/videos/" + (o.video == "depth" ? std::string("depth_h") + std::to_string(o.height)
@@ -123,6 +135,10 @@ Status RunRender(const RenderOptions& o) {
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Pose3> poses, ReadKittiTrajectory(o.dir + "/trajectory_kitti.txt"));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(o.dir + "/map.ply"));
   const int frames = MapVideoFrameCount(mv, static_cast<int>(poses.size()));
+  if (frames == 0) {
+    return InvalidArgument("--first " + std::to_string(o.first) + " is past the trajectory's last frame " +
+                           std::to_string(poses.size() - 1));
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSink> sink, FrameSink::Open(o, out, fps, cv::Size(mv.width & ~1, mv.height & ~1)));
   Progress progress("render map", frames);
   progress.set_enabled(o.progress);

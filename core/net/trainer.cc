@@ -356,7 +356,13 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
   {
     std::atomic<size_t> next{0};
     auto work = [&]() {
-      for (size_t i; (i = next++) < paths.size();) loaded[i] = LoadSequence(paths[i], c.camera, p);
+      for (size_t i; (i = next++) < paths.size();) {
+        try {
+          loaded[i] = LoadSequence(paths[i], c.camera, p);
+        } catch (const std::exception& e) {
+          loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
+        }
+      }
     };
     std::vector<std::thread> pool;
     const size_t nt = std::min<size_t>(std::max(1, c.loader_threads), paths.size());
@@ -451,7 +457,10 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
     });
   };
   // The next batch is built on a background thread while this step runs (a pure function of step).
-  auto make = [&](int64_t s) { return MakeBatch(seqs, samples, c, s, dev, p.legacy_intrinsics); };
+  auto make = [&](int64_t s) {
+    ConfigureTorchThreads(c.threads);  // a fresh (OpenMP) thread would otherwise use every core
+    return MakeBatch(seqs, samples, c, s, dev, p.legacy_intrinsics);
+  };
   std::future<Batch> next_batch;
   while (step < end) {
     const double lr = c.learning_rate * std::pow(c.lr_gamma, static_cast<double>(step / c.lr_step));

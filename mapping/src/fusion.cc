@@ -1,6 +1,7 @@
 #define PCL_NO_PRECOMPILE
 #include "movedepth/mapping/fusion.h"
 
+#include <pcl/console/print.h>
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
@@ -10,7 +11,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <unordered_map>
+
+#include "movedepth/core/file_util.h"
 
 namespace movedepth {
 namespace pcl_types {
@@ -35,9 +39,19 @@ struct Voxel {
   double wx = 0, wy = 0, wz = 0, wr = 0, wg = 0, wb = 0, w = 0;
 };
 
+constexpr int64_t kKeyRange = 1 << 20;  // voxel indices per axis: +-1,048,576 (+-105 km at 10 cm)
+
+bool InKeyRange(int64_t x, int64_t y, int64_t z) {
+  return std::abs(x) < kKeyRange && std::abs(y) < kKeyRange && std::abs(z) < kKeyRange;
+}
+
 int64_t Key(int64_t x, int64_t y, int64_t z) {
-  const int64_t off = 1 << 20;  // +-1e6 voxels per axis (100 km at 10 cm)
-  return ((x + off) << 42) | ((y + off) << 21) | (z + off);
+  return ((x + kKeyRange) << 42) | ((y + kKeyRange) << 21) | (z + kKeyRange);
+}
+
+Status KeyRangeError(double voxel_m) {
+  return InvalidArgument("fusion: the map extends beyond " + std::to_string(kKeyRange) + " voxels of " +
+                         std::to_string(voxel_m) + " m from the origin along an axis; use a larger voxel size");
 }
 
 Cloud::Ptr ToCloud(const std::vector<MapPoint>& pts) {
@@ -126,9 +140,11 @@ Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Ma
       const double w = o.confidence_weighting ? (1.0 - uu) / (static_cast<double>(z) * z) : 1.0;
       if (!(w > 0)) continue;
       const Eigen::Vector3d x = world_from_cam * k.Unproject(u, v, z);
-      const int64_t key = Key(static_cast<int64_t>(std::floor(x.x() * inv_voxel)),
-                              static_cast<int64_t>(std::floor(x.y() * inv_voxel)),
-                              static_cast<int64_t>(std::floor(x.z() * inv_voxel)));
+      const int64_t ix = static_cast<int64_t>(std::floor(x.x() * inv_voxel));
+      const int64_t iy = static_cast<int64_t>(std::floor(x.y() * inv_voxel));
+      const int64_t iz = static_cast<int64_t>(std::floor(x.z() * inv_voxel));
+      if (!InKeyRange(ix, iy, iz)) return KeyRangeError(o.voxel_m);
+      const int64_t key = Key(ix, iy, iz);
       Voxel& vx = impl_->active[key];
       const cv::Vec3b c = bgr.at<cv::Vec3b>(v, u);
       vx.wx += w * x.x();
@@ -151,9 +167,12 @@ Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points,
   voxels.reserve(points.size() / 4 + 1);
   std::vector<int64_t> order;  // first-seen order keeps the output deterministic
   for (const MapPoint& p : points) {
-    const int64_t key = Key(static_cast<int64_t>(std::floor(p.position.x() * inv)),
-                            static_cast<int64_t>(std::floor(p.position.y() * inv)),
-                            static_cast<int64_t>(std::floor(p.position.z() * inv)));
+    if (!p.position.allFinite()) continue;
+    const int64_t ix = static_cast<int64_t>(std::floor(p.position.x() * inv));
+    const int64_t iy = static_cast<int64_t>(std::floor(p.position.y() * inv));
+    const int64_t iz = static_cast<int64_t>(std::floor(p.position.z() * inv));
+    if (!InKeyRange(ix, iy, iz)) return KeyRangeError(voxel_m);
+    const int64_t key = Key(ix, iy, iz);
     auto [it, fresh] = voxels.try_emplace(key);
     if (fresh) order.push_back(key);
     Voxel& v = it->second;
@@ -212,12 +231,17 @@ Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
 }
 
 Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
+  // PCL's reader warns about the `camera` element its own writer adds; failures come back here.
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
   Cloud c;
   if (pcl::io::loadPLYFile(path, c) != 0) return ParseError(path + ": cannot read PLY point cloud");
   return FromCloud(c);
 }
 
 Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
   Cloud c;
   if (pcl::io::loadPCDFile(path, c) != 0) return ParseError(path + ": cannot read PCD point cloud");
   return FromCloud(c);

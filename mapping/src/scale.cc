@@ -107,6 +107,7 @@ Result<SpeedLog> SpeedLog::Load(const std::string& path) {
   for (std::string line; std::getline(in, line);) {
     ++line_no;
     const std::string where = path + ":" + std::to_string(line_no);
+    if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // UTF-8 byte-order mark
     const size_t p = line.find_first_not_of(" \t\r");
     if (p == std::string::npos || line[p] == '#') continue;
     for (char& c : line) {
@@ -122,8 +123,13 @@ Result<SpeedLog> SpeedLog::Load(const std::string& path) {
       v[i] = std::strtod(tok[i].c_str(), &end);
       numeric = end && *end == '\0' && std::isfinite(v[i]);
     }
-    const char c0 = tok.empty() ? '0' : tok[0][0];
-    const bool looks_numeric = std::isdigit(static_cast<unsigned char>(c0)) || c0 == '-' || c0 == '+' || c0 == '.';
+    // A header is a line of words: no token of it reads as a number (not even nan or inf).
+    bool looks_numeric = tok.empty();
+    for (const std::string& t : tok) {
+      char* end = nullptr;
+      std::strtod(t.c_str(), &end);
+      looks_numeric = looks_numeric || end != t.c_str();
+    }
     if (!numeric && !looks_numeric && log.t_.empty() && !header_seen) {
       header_seen = true;  // one header line before the first sample (e.g. "timestamp_s,speed_mps")
       continue;

@@ -108,7 +108,8 @@ Result<Association> AssociateByTimestamp(const std::vector<TimedPose>& est, cons
                                          double max_diff, double offset) {
   if (est.empty() || gt.empty()) return InvalidArgument("association needs two non-empty trajectories");
   if (!(max_diff >= 0)) return InvalidArgument("association: the maximum time difference must be >= 0");
-  // Candidate pairs within the tolerance, closest first; greedy unique matching (as evo does).
+  // Candidate pairs within the tolerance, closest first; greedy unique matching (as the TUM
+  // benchmark's associate.py does).
   struct Cand { double diff; size_t e, g; };
   std::vector<Cand> cands;
   for (size_t e = 0; e < est.size(); ++e) {
@@ -144,7 +145,7 @@ Result<Association> AssociateByTimestamp(const std::vector<TimedPose>& est, cons
                     " s of a ground-truth timestamp (estimated " + std::to_string(est.front().timestamp_s) + ".." +
                     std::to_string(est.back().timestamp_s) + " s, ground truth " +
                     std::to_string(gt.front().timestamp_s) + ".." + std::to_string(gt.back().timestamp_s) +
-                    " s; try --t-offset or --t-max-diff)");
+                    " s; see --t-offset and --t-max-diff)");
   }
   return a;
 }

@@ -271,6 +271,13 @@ TEST(Cli, ReconstructsTheSample) {
     EXPECT_GT(cv::countNonZero(img.reshape(1) != 30), 100) << "only background in " << name;
   }
   EXPECT_FALSE(std::filesystem::exists(tmp / "bev/000004.png"));
+  // The same view in RGB differs from the height colouring over many pixels (the map is drawn).
+  CliRun rgb = Movedepth("render " + (tmp / "out") + " --no-progress --camera birdseye --color rgb --width 160 "
+                             "--height 96 --format png --first 2 --last 2 --out " + (tmp / "bev_rgb"), tmp);
+  ASSERT_EQ(rgb.code, 0) << rgb.err;
+  cv::Mat diff;
+  cv::absdiff(cv::imread(tmp / "bev/000000.png"), cv::imread(tmp / "bev_rgb/000000.png"), diff);
+  EXPECT_GT(cv::countNonZero(diff.reshape(1) > 20), 500);
   // Orbit coloured by depth and the depth video at another height, as MP4s.
   CliRun orbit = Movedepth("render " + (tmp / "out") + " --no-progress --camera orbit --color depth --width 128 "
                                "--height 96 --last 9", tmp);

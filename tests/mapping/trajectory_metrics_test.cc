@@ -90,6 +90,24 @@ TEST(TrajectoryMetrics, KnownHeadingDriftGivesExpectedRotationError) {
   EXPECT_NEAR(rpe->rotation_deg.mean, 0.01, 1e-7);
 }
 
+TEST(TrajectoryMetrics, RotationDriftAlsoMovesTheTranslationAsTheDevkitComposesIt) {
+  // Positions exact, heading drifting k rad per frame. With error = inv(delta_est) * delta_gt the
+  // translation error of a segment [f, l] is |(R_f - I) d| = 2 sin(k f / 2) |d| (the other order
+  // of composition would give 2 sin(k l / 2) |d|).
+  const double k = 0.001;
+  const auto gt = Straight(1001, 1.0);
+  auto est = gt;
+  for (int i = 0; i < 1001; ++i) est[i].linear() = Eigen::AngleAxisd(k * i, Eigen::Vector3d::UnitY()).matrix();
+  auto seg = ComputeSegmentErrors(est, gt, {100.0});
+  ASSERT_TRUE(seg.ok());
+  double expect = 0;
+  int count = 0;
+  for (int f = 0; f + 101 <= 1000; f += 10, ++count) expect += 2 * std::sin(k * f / 2) * 101.0 / 100.0;
+  ASSERT_EQ(seg->segments, count);
+  EXPECT_NEAR(seg->t_err_pct, 100.0 * expect / count, 1e-9);
+  EXPECT_NEAR(seg->r_err_deg_per_100m, 100.0 * k * 101 / 100 * 180 / M_PI, 1e-9);
+}
+
 TEST(TrajectoryMetrics, ShortDriveNeedsTheShortVariant) {
   const auto gt = Straight(300, 0.3);  // 89.7 m: shorter than every devkit length
   auto seg = ComputeSegmentErrors(gt, gt, KittiSegmentLengths());

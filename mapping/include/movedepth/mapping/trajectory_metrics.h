@@ -54,7 +54,8 @@ Result<SegmentErrors> ComputeSegmentErrors(const std::vector<Pose3>& est, const 
 
 // Matches each estimated pose to the ground-truth pose nearest in time (after adding `offset_s` to
 // the estimated timestamps), within `max_difference_s`; each ground-truth pose is used at most
-// once (evo's associate). Fails when nothing matches.
+// once (greedy, closest pairs first, as the TUM benchmark's associate.py). Fails when nothing
+// matches.
 struct Association {
   std::vector<Pose3> est, gt;    // matched pairs, in estimated-time order
   std::vector<double> timestamps_s;  // the estimated timestamps of the pairs
