@@ -12,9 +12,9 @@ split_file: ""
 split_root: ""
 camera: 2
 batch_size: 4
-steps: 7000
+steps: 5000
 learning_rate: 0.0002
-lr_step: 5500
+lr_step: 4000
 lr_gamma: 0.1
 seed: 1
 threads: 2
