@@ -4,14 +4,19 @@
 #include <pcl/console/print.h>
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/io/pcd_io.h>
+#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/io/ply_io.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
+#include <map>
+#include <thread>
 #include <unordered_map>
 
 #include "movedepth/core/file_util.h"
@@ -205,11 +210,89 @@ std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::
   return out;
 }
 
+namespace {
+
+// Mean distance of each point to its k nearest neighbours (PCL's statistic), tile by tile: each
+// tile's kd-tree holds its own points and those within `margin` of it, so a point's neighbours
+// closer than the margin are all found. Points with fewer than k neighbours get +inf.
+std::vector<double> TiledMeanNeighbourDistance(const std::vector<MapPoint>& pts, int k, double tile, double margin,
+                                               int threads) {
+  struct Tile {
+    std::vector<int> own, near;
+  };
+  std::map<std::pair<int64_t, int64_t>, Tile> tiles;
+  for (int i = 0; i < static_cast<int>(pts.size()); ++i) {
+    const double x = pts[i].position.x(), z = pts[i].position.z();
+    const int64_t tx = static_cast<int64_t>(std::floor(x / tile)), tz = static_cast<int64_t>(std::floor(z / tile));
+    tiles[{tx, tz}].own.push_back(i);
+    const double fx = x - tx * tile, fz = z - tz * tile;
+    const int lo_x = fx < margin ? -1 : 0, hi_x = fx > tile - margin ? 1 : 0;
+    const int lo_z = fz < margin ? -1 : 0, hi_z = fz > tile - margin ? 1 : 0;
+    for (int dx = lo_x; dx <= hi_x; ++dx)
+      for (int dz = lo_z; dz <= hi_z; ++dz)
+        if (dx || dz) tiles[{tx + dx, tz + dz}].near.push_back(i);
+  }
+  std::vector<const Tile*> list;
+  for (const auto& kv : tiles)
+    if (!kv.second.own.empty()) list.push_back(&kv.second);
+  std::vector<double> mean(pts.size(), std::numeric_limits<double>::infinity());
+  std::atomic<size_t> next{0};
+  auto work = [&]() {
+    std::vector<int> idx(k + 1);
+    std::vector<float> sq(k + 1);
+    for (size_t t; (t = next++) < list.size();) {
+      const Tile& tl = *list[t];
+      pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+      cloud->reserve(tl.own.size() + tl.near.size());
+      for (const std::vector<int>* v : {&tl.own, &tl.near})
+        for (int i : *v) cloud->push_back(pcl::PointXYZ(pts[i].position.x(), pts[i].position.y(), pts[i].position.z()));
+      pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+      tree.setInputCloud(cloud);
+      for (size_t j = 0; j < tl.own.size(); ++j) {
+        if (tree.nearestKSearch((*cloud)[j], k + 1, idx, sq) < k + 1) continue;
+        double sum = 0;
+        for (int n = 1; n <= k; ++n) sum += std::sqrt(static_cast<double>(sq[n]));
+        mean[tl.own[j]] = sum / k;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < std::max(1, threads); ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  return mean;
+}
+
+std::vector<MapPoint> TiledOutlierRemoval(std::vector<MapPoint> pts, const FusionOptions& o) {
+  const std::vector<double> d =
+      TiledMeanNeighbourDistance(pts, o.outlier_neighbours, o.outlier_tile_m, o.outlier_margin_m, o.threads);
+  double sum = 0, sq = 0;
+  size_t valid = 0;
+  for (double v : d) {
+    if (!std::isfinite(v)) continue;
+    sum += v;
+    sq += v * v;
+    ++valid;
+  }
+  if (valid < 2) return {};
+  const double mu = sum / valid;
+  const double sd = std::sqrt(std::max(0.0, (sq - sum * sum / valid) / (valid - 1)));
+  const double limit = mu + o.outlier_std * sd;
+  std::vector<MapPoint> kept;
+  kept.reserve(pts.size());
+  for (size_t i = 0; i < pts.size(); ++i)
+    if (d[i] <= limit) kept.push_back(pts[i]);
+  return kept;
+}
+
+}  // namespace
+
 std::vector<MapPoint> MapFuser::Finalize() {
   impl_->Flush(Eigen::Vector3d::Zero(), true);
   std::vector<MapPoint> pts = std::move(impl_->finished);
   impl_->finished.clear();
   if (impl_->o.outlier_neighbours <= 0 || pts.size() < static_cast<size_t>(impl_->o.outlier_neighbours) + 1) return pts;
+  if (impl_->o.outlier_tile_m > 0) return TiledOutlierRemoval(std::move(pts), impl_->o);
   Cloud::Ptr cloud = ToCloud(pts);
   Cloud filtered;
   pcl::StatisticalOutlierRemoval<pcl_types::PointXYZRGBC> sor;

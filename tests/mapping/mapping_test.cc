@@ -4,6 +4,8 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
+#include <set>
+#include <tuple>
 
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/sources.h"
@@ -229,6 +231,47 @@ TEST(Scale, SpeedLogInterpolatesAndRejectsBadLines) {
     EXPECT_NE(bad.status().message().find(c.expect), std::string::npos) << bad.status().message();
   }
   EXPECT_EQ(SpeedLog::Load(dir / "none.csv").status().code(), StatusCode::kNotFound);
+}
+
+// The tiled, parallel outlier removal keeps what PCL's StatisticalOutlierRemoval over the whole
+// map keeps (the same rule; tiles with a margin only bound the neighbour search).
+TEST(Fusion, TiledOutlierRemovalMatchesPcl) {
+  auto src = KittiRawSource::Open(SampleDrive(), 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const Intrinsics k = (*src)->intrinsics();
+  FusionOptions whole, tiled;
+  whole.outlier_tile_m = 0;
+  tiled.outlier_tile_m = 4.0;  // small tiles: many borders
+  tiled.outlier_margin_m = 1.0;
+  MapFuser a(whole), b(tiled);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u01(0, 1);
+  for (int i = 0; i < 8; ++i) {
+    auto f = (*src)->Read(i);
+    ASSERT_TRUE(f.ok());
+    char name[32];
+    std::snprintf(name, sizeof(name), "/%010d.png", i);
+    auto gt = ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+    ASSERT_TRUE(gt.ok());
+    cv::Mat noisy = gt->clone();  // 5% of pixels flung along their ray: outliers to remove
+    for (int r = 0; r < noisy.rows; ++r)
+      for (int c = 0; c < noisy.cols; ++c)
+        if (u01(rng) < 0.05f) noisy.at<float>(r, c) *= 0.5f + u01(rng);
+    const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
+    ASSERT_TRUE(a.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
+    ASSERT_TRUE(b.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
+  }
+  const std::vector<MapPoint> pa = a.Finalize(), pb = b.Finalize();
+  auto key = [](const MapPoint& p) { return std::make_tuple(p.position.x(), p.position.y(), p.position.z()); };
+  std::set<std::tuple<float, float, float>> sa, sb;
+  for (const MapPoint& p : pa) sa.insert(key(p));
+  for (const MapPoint& p : pb) sb.insert(key(p));
+  size_t common = 0;
+  for (const auto& p : sb) common += sa.count(p);
+  std::printf("outlier removal: PCL kept %zu, tiled kept %zu, %zu in both\n", pa.size(), pb.size(), common);
+  ASSERT_GT(pa.size(), 10000u);
+  EXPECT_GT(common, 0.999 * pa.size());
+  EXPECT_GT(common, 0.999 * pb.size());
 }
 
 TEST(Fusion, DownsampleAndCrop) {

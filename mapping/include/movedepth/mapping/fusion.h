@@ -34,6 +34,12 @@ struct FusionOptions {
   double flush_distance_m = 60.0;  // voxels this far from the camera are finished
   int outlier_neighbours = 16;     // statistical outlier removal (0 = off)
   double outlier_std = 2.0;
+  // Outlier removal in square tiles (x-z, metres) with a margin, in parallel: PCL's rule (mean
+  // distance to the k nearest neighbours above the global mean + outlier_std standard deviations)
+  // with one small kd-tree per tile. 0 = PCL's StatisticalOutlierRemoval over the whole map.
+  double outlier_tile_m = 40.0;
+  double outlier_margin_m = 2.0;
+  int threads = 2;
   bool confidence_weighting = true;  // false: every pixel weighs 1
 };
 
