@@ -23,6 +23,13 @@ using testing::TempDir;
 
 std::string SampleDrive() { return std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync"; }
 
+// The sample's dense ground-truth depth of frame i (metres).
+Result<cv::Mat> SampleGtDepth(int i) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "/%010d.png", i);
+  return ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+}
+
 TEST(PoseGraph, LowersAteOfNoisyOdometryAndKeepsStopsStill) {
   // Ground truth: drive 40 frames forward with a gentle turn, standing still for frames 15..24.
   std::vector<Pose3> gt(1, Pose3::Identity());
@@ -88,17 +95,14 @@ TEST(Scale, GroundPlaneAndSpeed) {
 // Camera-height scaling on a whole synthetic sequence: its dense GT depth divided by an unknown
 // factor plays the network's depth; the smoothed scale must recover the factor within 2%.
 TEST(Scale, CameraHeightRecoversTheScaleOfASyntheticSequence) {
-  const std::string drive = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
-  auto src = KittiRawSource::Open(drive, 2);
+  auto src = KittiRawSource::Open(SampleDrive(), 2);
   ASSERT_TRUE(src.ok()) << src.status().message();
   const Intrinsics k = (*src)->intrinsics();
   const double truth = 7.3;  // metres per "network unit"
   ScaleSmoother smoother(15);
   std::vector<double> per_frame;
   for (int i = 0; i < (*src)->NumFrames(); ++i) {
-    char name[64];
-    std::snprintf(name, sizeof(name), "/proj_depth/groundtruth/image_02/%010d.png", i);
-    auto d = ReadDepthPng(drive + name);
+    auto d = SampleGtDepth(i);
     ASSERT_TRUE(d.ok()) << d.status().message();
     auto g = FitGroundPlane(*d / truth, k);
     if (!g.ok()) continue;
@@ -148,9 +152,7 @@ TEST(Fusion, GroundTruthDepthLandsOnTheSurfacesAndConfidenceHelps) {
   for (int i = 0; i < 12; ++i) {
     auto f = (*src)->Read(i);
     ASSERT_TRUE(f.ok());
-    char name[32];
-    std::snprintf(name, sizeof(name), "/%010d.png", i);
-    auto gt = ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+    auto gt = SampleGtDepth(i);
     ASSERT_TRUE(gt.ok());
     const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
     ASSERT_TRUE(exact.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
@@ -249,9 +251,7 @@ TEST(Fusion, TiledOutlierRemovalMatchesPcl) {
   for (int i = 0; i < 8; ++i) {
     auto f = (*src)->Read(i);
     ASSERT_TRUE(f.ok());
-    char name[32];
-    std::snprintf(name, sizeof(name), "/%010d.png", i);
-    auto gt = ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+    auto gt = SampleGtDepth(i);
     ASSERT_TRUE(gt.ok());
     cv::Mat noisy = gt->clone();  // 5% of pixels flung along their ray: outliers to remove
     for (int r = 0; r < noisy.rows; ++r)
