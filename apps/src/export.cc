@@ -6,6 +6,7 @@
 #include <ostream>
 
 #include "movedepth/apps/commands.h"
+#include "movedepth/apps/output_dir.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
 
@@ -18,13 +19,6 @@ std::string Extension(const std::string& path) {
   std::string e = fs::path(path).extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return e;
-}
-
-Status CheckTarget(const std::string& path, bool overwrite) {
-  if (fs::exists(path) && !overwrite) return InvalidArgument(path + ": exists (use --overwrite to replace it)");
-  std::error_code ec;
-  if (fs::path(path).has_parent_path()) fs::create_directories(fs::path(path).parent_path(), ec);
-  return Status::Ok();
 }
 
 }  // namespace
@@ -47,7 +41,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
     return InvalidArgument("--trajectory-format: '" + o.trajectory_format + "' is not one of kitti, tum");
   }
   if (!o.cloud.empty()) {
-    MOVEDEPTH_RETURN_IF_ERROR(CheckTarget(o.cloud, o.overwrite));
+    MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputFile(o.cloud, o.overwrite));
     MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(o.dir + "/map.ply"));
     const size_t before = map.size();
     if (!o.crop.empty()) {
@@ -60,7 +54,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
     out << "map: " << before << " points -> " << map.size() << " points in " << o.cloud << "\n";
   }
   if (!o.trajectory.empty()) {
-    MOVEDEPTH_RETURN_IF_ERROR(CheckTarget(o.trajectory, o.overwrite));
+    MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputFile(o.trajectory, o.overwrite));
     // The TUM file carries the timestamps; the KITTI one is the same poses without them.
     MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<TimedPose> poses, ReadTumTrajectory(o.dir + "/trajectory_tum.txt"));
     if (o.trajectory_format == "kitti") {

@@ -29,6 +29,14 @@ Status PrepareOutputDir(const std::string& dir, bool overwrite) {
   return Status::Ok();
 }
 
+Status PrepareOutputFile(const std::string& path, bool overwrite) {
+  if (fs::exists(path) && !overwrite) return InvalidArgument(path + ": exists (use --overwrite to replace it)");
+  std::error_code ec;
+  if (fs::path(path).has_parent_path()) fs::create_directories(fs::path(path).parent_path(), ec);
+  if (ec) return IoError(path + ": cannot create its folder (" + ec.message() + ")");
+  return Status::Ok();
+}
+
 std::string FrameFileName(int index, const char* ext) {
   char b[32];
   std::snprintf(b, sizeof(b), "%06d.%s", index, ext);

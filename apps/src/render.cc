@@ -41,9 +41,7 @@ class FrameSink {
       MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputDir(out, o.overwrite));
       s->folder_ = out;
     } else {
-      if (fs::exists(out) && !o.overwrite) return InvalidArgument(out + ": exists (use --overwrite to replace it)");
-      std::error_code ec;
-      if (fs::path(out).has_parent_path()) fs::create_directories(fs::path(out).parent_path(), ec);
+      MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputFile(out, o.overwrite));
       MOVEDEPTH_ASSIGN_OR_RETURN(s->mp4_, Mp4Writer::Open(out, fps, size));
     }
     return s;

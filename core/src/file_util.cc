@@ -62,15 +62,22 @@ Status WriteDepthPng(const std::string& path, const cv::Mat& depth_m) {
   return WriteImageAtomically(path, out);
 }
 
-Result<cv::Mat> ReadDepthPng(const std::string& path) {
-  if (!FileExists(path)) return NotFound(path + ": depth PNG does not exist");
+namespace {
+
+// A uint16 single-channel PNG as CV_32F, value * scale; `what` names the kind in errors.
+Result<cv::Mat> ReadUint16Png(const std::string& path, double scale, const std::string& what) {
+  if (!FileExists(path)) return NotFound(path + ": " + what + " does not exist");
   cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
-  if (raw.empty()) return ParseError(path + ": cannot decode depth PNG");
-  if (raw.type() != CV_16U) return ParseError(path + ": depth PNG must be 16-bit single channel");
-  cv::Mat depth;
-  raw.convertTo(depth, CV_32F, 1.0 / 256.0);
-  return depth;
+  if (raw.empty()) return ParseError(path + ": cannot decode " + what);
+  if (raw.type() != CV_16U) return ParseError(path + ": " + what + " must be 16-bit single channel");
+  cv::Mat v;
+  raw.convertTo(v, CV_32F, scale);
+  return v;
 }
+
+}  // namespace
+
+Result<cv::Mat> ReadDepthPng(const std::string& path) { return ReadUint16Png(path, 1.0 / 256.0, "depth PNG"); }
 
 Status WriteUnitPng(const std::string& path, const cv::Mat& values) {
   if (values.type() != CV_32F) return InvalidArgument(path + ": unit-interval PNG needs CV_32F values");
@@ -79,15 +86,7 @@ Status WriteUnitPng(const std::string& path, const cv::Mat& values) {
   return WriteImageAtomically(path, out);
 }
 
-Result<cv::Mat> ReadUnitPng(const std::string& path) {
-  if (!FileExists(path)) return NotFound(path + ": PNG does not exist");
-  cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
-  if (raw.empty()) return ParseError(path + ": cannot decode PNG");
-  if (raw.type() != CV_16U) return ParseError(path + ": expected a 16-bit single-channel PNG");
-  cv::Mat v;
-  raw.convertTo(v, CV_32F, 1.0 / 65535.0);
-  return v;
-}
+Result<cv::Mat> ReadUnitPng(const std::string& path) { return ReadUint16Png(path, 1.0 / 65535.0, "unit-interval PNG"); }
 
 Result<cv::Mat> ReadColorImage(const std::string& path) {
   if (!FileExists(path)) return NotFound(path + ": image does not exist");

@@ -13,6 +13,9 @@ namespace movedepth {
 // written.
 Status PrepareOutputDir(const std::string& dir, bool overwrite);
 
+// An output file: an existing `path` is an error unless `overwrite`; its parent folder is created.
+Status PrepareOutputFile(const std::string& path, bool overwrite);
+
 // "000042.png": the per-frame file names of an output folder (depth/, uncertainty/, frames).
 std::string FrameFileName(int index, const char* ext);
 
