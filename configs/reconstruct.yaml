@@ -21,6 +21,9 @@ mapping:
   max_depth_m: 40.0
   max_uncertainty: 0.8  # fuse pixels with U (weight of mono depth) up to this
   pixel_stride: 2
+  outlier_neighbours: 16  # statistical outlier removal, k nearest neighbours (0 = off)
+  outlier_std: 2.0        # drop points whose mean neighbour distance > mean + 2 std
+  outlier_tile_m: 40.0    # processed in x-z tiles this size: peak memory ~ points of one tile
 render:
   depth_video: true
   flythrough: true

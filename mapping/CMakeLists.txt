@@ -6,6 +6,7 @@ find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_cons
 add_library(movedepth_mapping
   src/alignment.cc
   src/fusion.cc
+  src/map_io.cc
   src/pose_graph.cc
   src/scale.cc
   src/trajectory_metrics.cc

@@ -267,6 +267,11 @@ Status RunReconstruct(const ReconstructOptions& o) {
   fo.max_depth_m = config.mapping.max_depth_m;
   fo.max_uncertainty = config.mapping.max_uncertainty;
   fo.pixel_stride = config.mapping.pixel_stride;
+  fo.outlier_neighbours = config.mapping.outlier_neighbours;
+  fo.outlier_std = config.mapping.outlier_std;
+  fo.outlier_tile_m = config.mapping.outlier_tile_m;
+  fo.threads = config.threads;
+  fo.spill_dir = o.out_dir;  // finished map tiles wait on disk (removed when fusion ends)
   MapFuser fuser(fo);
   const double fps = n > 1 && timestamps.back() > timestamps.front() ? (n - 1) / (timestamps.back() - timestamps.front()) : 10.0;
   std::unique_ptr<Mp4Writer> depth_video;
@@ -292,27 +297,28 @@ Status RunReconstruct(const ReconstructOptions& o) {
   }
   if (depth_video) MOVEDEPTH_RETURN_IF_ERROR(depth_video->Close());
   auto tf = Clock::now();
-  const std::vector<MapPoint> map = fuser.Finalize();
+  // The map streams from the fuser's tile files into PLY and PCD; only a thinned copy (at most
+  // the fly-through's point budget) stays in memory for the rendering.
+  MapVideoOptions mv;
+  mv.width = config.render.flythrough_width;
+  mv.height = config.render.flythrough_height;
+  mv.point_size = config.render.point_size;
+  std::vector<MapPoint> map;
+  MOVEDEPTH_ASSIGN_OR_RETURN(MapSummary ms, fuser.FinalizeToFiles({o.out_dir + "/map.ply", o.out_dir + "/map.pcd"},
+                                                                  &map, mv.max_points));
   const double finalize_s = Seconds(tf);
-  tf = Clock::now();
-  MOVEDEPTH_RETURN_IF_ERROR(WritePly(o.out_dir + "/map.ply", map));
-  MOVEDEPTH_RETURN_IF_ERROR(WritePcd(o.out_dir + "/map.pcd", map));
-  const double write_s = Seconds(tf);
   stage_done("fusion_and_depth_video", t);
   stages.back()["breakdown_seconds"] = {{"read_frames_and_depth", read_s}, {"fuse_frames", add_s},
-                                        {"depth_video", video_s}, {"finalize_and_outlier_removal", finalize_s},
-                                        {"write_ply_pcd", write_s}};
-  log.info("fusion: read {:.1f} s, fuse {:.1f} s, depth video {:.1f} s, finalize + outlier removal {:.1f} s, PLY+PCD {:.1f} s",
-           read_s, add_s, video_s, finalize_s, write_s);
-  log.info("map: {} points", map.size());
+                                        {"depth_video", video_s}, {"finalize", finalize_s},
+                                        {"outlier_statistics", ms.outlier_seconds}, {"filter_and_write_ply_pcd", ms.write_seconds}};
+  log.info("fusion: read {:.1f} s, fuse {:.1f} s, depth video {:.1f} s, finalize {:.1f} s (outlier statistics {:.1f} s, "
+           "filter + PLY/PCD {:.1f} s)", read_s, add_s, video_s, finalize_s, ms.outlier_seconds, ms.write_seconds);
+  log.info("map: {} points ({} outliers removed, {} tiles, largest {} points)", ms.points, ms.outliers_removed, ms.tiles,
+           ms.largest_tile_points);
 
   // ---- Fly-through.
   t = Clock::now();
   if (config.render.flythrough && !map.empty()) {
-    MapVideoOptions mv;
-    mv.width = config.render.flythrough_width;
-    mv.height = config.render.flythrough_height;
-    mv.point_size = config.render.point_size;
     MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Mp4Writer> video,
                                Mp4Writer::Open(o.out_dir + "/videos/map_flythrough.mp4", fps,
                                                cv::Size(mv.width & ~1, mv.height & ~1)));
@@ -356,7 +362,8 @@ Status RunReconstruct(const ReconstructOptions& o) {
       {"distance_m", PathLengthM(world_from_cam)},
       {"scale_source", scale_source_used},
       {"static_frames", std::count(is_static.begin(), is_static.end(), true)},
-      {"map_points", map.size()},
+      {"map_points", ms.points},
+      {"map_outliers_removed", ms.outliers_removed},
       {"pose_graph", pg},
       {"trajectory_error", traj},
       {"stages", stages},

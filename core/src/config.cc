@@ -74,6 +74,9 @@ Result<ReconstructConfig> LoadReconstructConfig(const std::string& path) {
     MOVEDEPTH_RETURN_IF_ERROR(m.Double("max_depth_m", &c.mapping.max_depth_m, 0.1, 1000));
     MOVEDEPTH_RETURN_IF_ERROR(m.Double("max_uncertainty", &c.mapping.max_uncertainty, 0, 1));
     MOVEDEPTH_RETURN_IF_ERROR(m.Int("pixel_stride", &c.mapping.pixel_stride, 1, 64));
+    MOVEDEPTH_RETURN_IF_ERROR(m.Int("outlier_neighbours", &c.mapping.outlier_neighbours, 0, 256));
+    MOVEDEPTH_RETURN_IF_ERROR(m.Double("outlier_std", &c.mapping.outlier_std, 0.1, 100));
+    MOVEDEPTH_RETURN_IF_ERROR(m.Double("outlier_tile_m", &c.mapping.outlier_tile_m, 5, 10000));
     MOVEDEPTH_RETURN_IF_ERROR(m.CheckNoUnknownKeys());
     MOVEDEPTH_ASSIGN_OR_RETURN(YamlFields r, top.Child("render"));
     MOVEDEPTH_RETURN_IF_ERROR(r.Bool("depth_video", &c.render.depth_video));
@@ -119,6 +122,9 @@ std::string ReconstructConfigToYaml(const ReconstructConfig& c) {
   e << YAML::Key << "max_depth_m" << YAML::Value << c.mapping.max_depth_m;
   e << YAML::Key << "max_uncertainty" << YAML::Value << c.mapping.max_uncertainty;
   e << YAML::Key << "pixel_stride" << YAML::Value << c.mapping.pixel_stride;
+  e << YAML::Key << "outlier_neighbours" << YAML::Value << c.mapping.outlier_neighbours;
+  e << YAML::Key << "outlier_std" << YAML::Value << c.mapping.outlier_std;
+  e << YAML::Key << "outlier_tile_m" << YAML::Value << c.mapping.outlier_tile_m;
   e << YAML::EndMap;
   e << YAML::Key << "render" << YAML::Value << YAML::BeginMap;
   e << YAML::Key << "depth_video" << YAML::Value << c.render.depth_video;

@@ -1,44 +1,27 @@
-#define PCL_NO_PRECOMPILE
 #include "movedepth/mapping/fusion.h"
 
-#include <pcl/console/print.h>
 #include <pcl/filters/statistical_outlier_removal.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/kdtree/kdtree_flann.h>
-#include <pcl/io/ply_io.h>
+#include <flann/flann.hpp>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <limits>
 #include <map>
+#include <mutex>
 #include <thread>
 #include <unordered_map>
 
-#include "movedepth/core/file_util.h"
-
-namespace movedepth {
-namespace pcl_types {
-struct EIGEN_ALIGN16 PointXYZRGBC {
-  PCL_ADD_POINT4D;
-  PCL_ADD_RGB;
-  float confidence;
-  PCL_MAKE_ALIGNED_OPERATOR_NEW
-};
-}  // namespace pcl_types
-}  // namespace movedepth
-
-POINT_CLOUD_REGISTER_POINT_STRUCT(movedepth::pcl_types::PointXYZRGBC,
-                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb, rgb)(float, confidence, confidence))
+#include "map_sink.h"
 
 namespace movedepth {
 namespace {
-
-using Cloud = pcl::PointCloud<pcl_types::PointXYZRGBC>;
 
 struct Voxel {
   double wx = 0, wy = 0, wz = 0, wr = 0, wg = 0, wb = 0, w = 0;
@@ -59,44 +42,177 @@ Status KeyRangeError(double voxel_m) {
                          std::to_string(voxel_m) + " m from the origin along an axis; use a larger voxel size");
 }
 
-Cloud::Ptr ToCloud(const std::vector<MapPoint>& pts) {
-  Cloud::Ptr c(new Cloud);
-  c->reserve(pts.size());
-  for (const MapPoint& p : pts) {
-    pcl_types::PointXYZRGBC q;
-    q.x = p.position.x();
-    q.y = p.position.y();
-    q.z = p.position.z();
-    q.r = p.r;
-    q.g = p.g;
-    q.b = p.b;
-    q.a = 255;
-    q.confidence = p.confidence;
-    c->push_back(q);
+using TileKey = std::pair<int64_t, int64_t>;
+
+// Finished points, binned in square x-z tiles. Each tile also lists the points of its neighbours
+// within `margin` of it ("near"), so a tile alone answers the neighbour searches of its own
+// points. With a spill folder the points live in per-tile files (appended at every Spill) and
+// memory holds only the tile directory; without one they stay in memory.
+class TileStore {
+ public:
+  struct Tile {
+    std::vector<MapPoint> own, near;  // in memory, or waiting for the next Spill
+    size_t own_count = 0;             // memory + disk
+    bool own_on_disk = false, near_on_disk = false, dist_on_disk = false;
+    std::vector<float> dist;          // mean neighbour distance per own point (memory mode)
+    double sum = 0, sq = 0;           // statistics of the finite distances
+    size_t valid = 0;
+  };
+
+  TileStore(double tile, double margin, std::string dir) : tile_(tile), margin_(margin), dir_(std::move(dir)) {}
+  ~TileStore() {
+    if (created_) {
+      std::error_code ec;
+      std::filesystem::remove_all(dir_, ec);
+    }
   }
-  return c;
+
+  void Add(const MapPoint& p) {
+    const double x = p.position.x(), z = p.position.z();
+    const int64_t tx = static_cast<int64_t>(std::floor(x / tile_)), tz = static_cast<int64_t>(std::floor(z / tile_));
+    Tile& t = tiles_[{tx, tz}];
+    t.own.push_back(p);
+    ++t.own_count;
+    if (margin_ <= 0) return;
+    const double fx = x - tx * tile_, fz = z - tz * tile_;
+    const int lo_x = fx < margin_ ? -1 : 0, hi_x = fx > tile_ - margin_ ? 1 : 0;
+    const int lo_z = fz < margin_ ? -1 : 0, hi_z = fz > tile_ - margin_ ? 1 : 0;
+    for (int dx = lo_x; dx <= hi_x; ++dx)
+      for (int dz = lo_z; dz <= hi_z; ++dz)
+        if (dx || dz) tiles_[{tx + dx, tz + dz}].near.push_back(p);
+  }
+
+  // Spill mode: appends every tile's waiting points to its files.
+  Status Spill() {
+    if (dir_.empty()) return Status::Ok();
+    if (!created_) {
+      std::error_code ec;
+      std::filesystem::create_directories(dir_, ec);
+      if (ec) return IoError(dir_ + ": cannot create the fusion spill folder (" + ec.message() + ")");
+      created_ = true;
+    }
+    for (auto& [key, t] : tiles_) {
+      for (bool near : {false, true}) {
+        std::vector<MapPoint>& buf = near ? t.near : t.own;
+        if (buf.empty()) continue;
+        MOVEDEPTH_RETURN_IF_ERROR(Append(File(key, near ? "near" : "own"), buf.data(), buf.size() * sizeof(MapPoint)));
+        (near ? t.near_on_disk : t.own_on_disk) = true;
+        std::vector<MapPoint>().swap(buf);
+      }
+    }
+    return Status::Ok();
+  }
+
+  std::map<TileKey, Tile>& tiles() { return tiles_; }
+
+  Result<std::vector<MapPoint>> Points(const TileKey& key, bool near) const {
+    const Tile& t = tiles_.at(key);
+    std::vector<MapPoint> out;
+    if (near ? t.near_on_disk : t.own_on_disk) {
+      MOVEDEPTH_RETURN_IF_ERROR(ReadAll(File(key, near ? "near" : "own"), &out));
+    }
+    const std::vector<MapPoint>& mem = near ? t.near : t.own;
+    out.insert(out.end(), mem.begin(), mem.end());
+    return out;
+  }
+
+  Status PutDistances(const TileKey& key, std::vector<float> d) {
+    Tile& t = tiles_.at(key);
+    if (dir_.empty()) {
+      t.dist = std::move(d);
+      return Status::Ok();
+    }
+    t.dist_on_disk = true;
+    return Append(File(key, "dist"), d.data(), d.size() * sizeof(float));
+  }
+
+  Result<std::vector<float>> Distances(const TileKey& key) const {
+    const Tile& t = tiles_.at(key);
+    if (!t.dist_on_disk) return t.dist;
+    std::vector<float> d;
+    MOVEDEPTH_RETURN_IF_ERROR(ReadAll(File(key, "dist"), &d));
+    return d;
+  }
+
+  // Frees a tile's points and distances (after it has been written out).
+  void Drop(const TileKey& key) {
+    Tile& t = tiles_.at(key);
+    std::vector<MapPoint>().swap(t.own);
+    std::vector<MapPoint>().swap(t.near);
+    std::vector<float>().swap(t.dist);
+    if (!dir_.empty()) {
+      for (const char* kind : {"own", "near", "dist"}) std::remove(File(key, kind).c_str());
+    }
+  }
+
+ private:
+  std::string File(const TileKey& k, const char* kind) const {
+    return dir_ + "/" + std::to_string(k.first) + "_" + std::to_string(k.second) + "." + kind;
+  }
+  static Status Append(const std::string& path, const void* data, size_t bytes) {
+    std::FILE* f = std::fopen(path.c_str(), "ab");
+    if (!f) return IoError(path + ": cannot open fusion spill file");
+    const bool ok = std::fwrite(data, 1, bytes, f) == bytes;
+    if (std::fclose(f) != 0 || !ok) return IoError(path + ": cannot write fusion spill file (disk full?)");
+    return Status::Ok();
+  }
+  template <typename T>
+  static Status ReadAll(const std::string& path, std::vector<T>* out) {
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(path, ec);
+    if (ec || bytes % sizeof(T) != 0) return IoError(path + ": fusion spill file is missing or truncated");
+    out->resize(bytes / sizeof(T));
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return IoError(path + ": cannot open fusion spill file");
+    const bool ok = std::fread(out->data(), 1, bytes, f) == bytes;
+    std::fclose(f);
+    if (!ok) return IoError(path + ": cannot read fusion spill file");
+    return Status::Ok();
+  }
+
+  double tile_, margin_;
+  std::string dir_;
+  bool created_ = false;
+  std::map<TileKey, Tile> tiles_;
+};
+
+// PCL's statistic for each of `own`: the mean distance to its k nearest neighbours among own and
+// near; +inf where there are fewer than k neighbours. One FLANN kd-tree (the index and search
+// parameters PCL's KdTreeFLANN uses) queried in blocks: per-point queries through PCL enter an
+// OpenMP region each, which costs more than the search on these machines.
+std::vector<float> MeanNeighbourDistances(const std::vector<MapPoint>& own, const std::vector<MapPoint>& near, int k) {
+  std::vector<float> mean(own.size(), std::numeric_limits<float>::infinity());
+  const size_t n = own.size() + near.size();
+  if (n < static_cast<size_t>(k) + 1) return mean;
+  std::vector<float> xyz;
+  xyz.reserve(3 * n);
+  for (const std::vector<MapPoint>* v : {&own, &near})
+    for (const MapPoint& p : *v) xyz.insert(xyz.end(), p.position.data(), p.position.data() + 3);
+  flann::Index<flann::L2_Simple<float>> index(flann::Matrix<float>(xyz.data(), n, 3), flann::KDTreeSingleIndexParams(15));
+  index.buildIndex();
+  flann::SearchParams params(-1, 0.0f, true);
+  params.cores = 1;
+  constexpr size_t kBlock = 1 << 15;
+  const size_t kk = static_cast<size_t>(k) + 1;
+  std::vector<int> idx(kBlock * kk);
+  std::vector<float> sq(kBlock * kk);
+  for (size_t first = 0; first < own.size(); first += kBlock) {
+    const size_t m = std::min(kBlock, own.size() - first);
+    flann::Matrix<int> im(idx.data(), m, kk);
+    flann::Matrix<float> dm(sq.data(), m, kk);
+    index.knnSearch(flann::Matrix<float>(xyz.data() + 3 * first, m, 3), im, dm, kk, params);
+    for (size_t j = 0; j < m; ++j) {
+      double sum = 0;
+      for (size_t q = 1; q < kk; ++q) sum += std::sqrt(static_cast<double>(sq[j * kk + q]));
+      mean[first + j] = static_cast<float>(sum / k);
+    }
+  }
+  return mean;
 }
 
-std::vector<MapPoint> FromCloud(const Cloud& c) {
-  std::vector<MapPoint> out;
-  out.reserve(c.size());
-  for (const auto& q : c) out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
-  return out;
-}
-
-template <typename WriteFn>
-Status AtomicPcl(const std::string& path, WriteFn write) {
-  const std::string ext = path.substr(path.find_last_of('.'));
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + ext;
-  if (write(tmp) != 0) {
-    std::remove(tmp.c_str());
-    return IoError(path + ": cannot write point cloud");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return IoError(path + ": cannot rename point cloud into place");
-  }
-  return Status::Ok();
+std::string UniqueSpillDir(const std::string& root) {
+  static std::atomic<int> counter{0};
+  return root + "/.movedepth_fusion_" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
 }
 
 }  // namespace
@@ -104,31 +220,168 @@ Status AtomicPcl(const std::string& path, WriteFn write) {
 struct MapFuser::Impl {
   FusionOptions o;
   std::unordered_map<int64_t, Voxel> active;
-  std::vector<MapPoint> finished;
+  std::unique_ptr<TileStore> store;
   int frames = 0;
+  bool finalized = false;
 
-  void Flush(const Eigen::Vector3d& cam, bool all) {
+  bool tiled_sor() const { return o.outlier_neighbours > 0 && o.outlier_tile_m > 0; }
+
+  Status Flush(const Eigen::Vector3d& cam, bool all) {
     for (auto it = active.begin(); it != active.end();) {
       const Voxel& v = it->second;
       const Eigen::Vector3d p(v.wx / v.w, v.wy / v.w, v.wz / v.w);
       if (all || (p - cam).norm() > o.flush_distance_m) {
-        finished.push_back({p.cast<float>(), static_cast<uint8_t>(std::lround(v.wr / v.w)),
-                            static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
-                            static_cast<float>(v.w)});
+        store->Add({p.cast<float>(), static_cast<uint8_t>(std::lround(v.wr / v.w)),
+                    static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
+                    static_cast<float>(v.w)});
         it = active.erase(it);
       } else {
         ++it;
       }
     }
+    return store->Spill();
+  }
+
+  // Pass 1 of the tiled outlier removal: every tile's distances, in parallel; returns the limit.
+  Result<float> TiledLimit() {
+    std::vector<TileKey> keys;
+    for (const auto& kv : store->tiles())
+      if (kv.second.own_count > 0) keys.push_back(kv.first);
+    std::atomic<size_t> next{0};
+    std::mutex mu;
+    Status first_error = Status::Ok();
+    auto work = [&]() {
+      for (size_t i; (i = next++) < keys.size();) {
+        Result<std::vector<MapPoint>> own = store->Points(keys[i], false), near = store->Points(keys[i], true);
+        Status s = !own.ok() ? own.status() : near.status();
+        if (s.ok()) {
+          std::vector<float> d = MeanNeighbourDistances(*own, *near, o.outlier_neighbours);
+          TileStore::Tile& t = store->tiles().at(keys[i]);
+          for (float v : d) {
+            if (!std::isfinite(v)) continue;
+            t.sum += v;
+            t.sq += static_cast<double>(v) * v;
+            ++t.valid;
+          }
+          std::lock_guard<std::mutex> lock(mu);  // PutDistances writes a file or moves a vector
+          s = store->PutDistances(keys[i], std::move(d));
+        }
+        if (!s.ok()) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (first_error.ok()) first_error = s;
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < std::max(1, o.threads); ++t) pool.emplace_back(work);
+    work();
+    for (std::thread& t : pool) t.join();
+    MOVEDEPTH_RETURN_IF_ERROR(first_error);
+    double sum = 0, sq = 0;
+    size_t valid = 0;
+    for (const TileKey& k : keys) {  // in key order: the same limit on every run
+      const TileStore::Tile& t = store->tiles().at(k);
+      sum += t.sum;
+      sq += t.sq;
+      valid += t.valid;
+    }
+    if (valid < 2) return -std::numeric_limits<float>::infinity();  // nothing has k neighbours
+    const double mean = sum / valid;
+    const double sd = std::sqrt(std::max(0.0, (sq - sum * sum / valid) / (valid - 1)));
+    return static_cast<float>(mean + o.outlier_std * sd);
+  }
+
+  // Whole-map PCL StatisticalOutlierRemoval (outlier_tile_m = 0): holds the map in memory.
+  Status EmitWholeMapPcl(const std::vector<PointSink*>& sinks, size_t* kept) {
+    std::vector<MapPoint> all;
+    for (const auto& kv : store->tiles()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> own, store->Points(kv.first, false));
+      all.insert(all.end(), own.begin(), own.end());
+    }
+    pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+    for (const MapPoint& p : all) cloud->push_back(pcl::PointXYZ(p.position.x(), p.position.y(), p.position.z()));
+    pcl::Indices keep;
+    if (all.size() > static_cast<size_t>(o.outlier_neighbours)) {
+      pcl::StatisticalOutlierRemoval<pcl::PointXYZ> sor;
+      sor.setInputCloud(cloud);
+      sor.setMeanK(o.outlier_neighbours);
+      sor.setStddevMulThresh(o.outlier_std);
+      sor.filter(keep);
+    } else {
+      for (size_t i = 0; i < all.size(); ++i) keep.push_back(static_cast<int>(i));
+    }
+    for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Begin(keep.size()));
+    for (auto i : keep)
+      for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Add(all[i]));
+    *kept = keep.size();
+    return Status::Ok();
+  }
+
+  // Finishes every voxel, removes outliers and streams the map tile by tile into the sinks.
+  Status Emit(const std::vector<PointSink*>& sinks, MapSummary* summary) {
+    if (finalized) return InvalidArgument("fusion: the map was already finalized");
+    finalized = true;
+    MOVEDEPTH_RETURN_IF_ERROR(Flush(Eigen::Vector3d::Zero(), true));
+    size_t total = 0;
+    for (const auto& kv : store->tiles()) {
+      total += kv.second.own_count;
+      summary->tiles += kv.second.own_count > 0;
+      summary->largest_tile_points = std::max(summary->largest_tile_points, kv.second.own_count);
+    }
+    size_t kept = 0;
+    auto t1 = std::chrono::steady_clock::now();  // whole-map PCL: everything counts as writing
+    if (o.outlier_neighbours > 0 && !tiled_sor()) {
+      MOVEDEPTH_RETURN_IF_ERROR(EmitWholeMapPcl(sinks, &kept));
+    } else {
+      const bool sor = tiled_sor() && total > static_cast<size_t>(o.outlier_neighbours);
+      float limit = std::numeric_limits<float>::infinity();
+      if (sor) {
+        const auto t0 = std::chrono::steady_clock::now();
+        MOVEDEPTH_ASSIGN_OR_RETURN(limit, TiledLimit());
+        summary->outlier_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        for (const auto& kv : store->tiles()) {
+          MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<float> d, store->Distances(kv.first));
+          for (float v : d) kept += v <= limit;
+        }
+      } else {
+        kept = total;
+      }
+      t1 = std::chrono::steady_clock::now();
+      for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Begin(kept));
+      for (const auto& kv : store->tiles()) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> own, store->Points(kv.first, false));
+        std::vector<float> d;
+        if (sor) {
+          MOVEDEPTH_ASSIGN_OR_RETURN(d, store->Distances(kv.first));
+          if (d.size() != own.size()) return IoError("fusion: spill files of a tile disagree in length");
+        }
+        for (size_t i = 0; i < own.size(); ++i) {
+          if (sor && !(d[i] <= limit)) continue;
+          for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Add(own[i]));
+        }
+        store->Drop(kv.first);
+      }
+    }
+    for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->End());
+    summary->write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    summary->points = kept;
+    summary->outliers_removed = total - kept;
+    return Status::Ok();
   }
 };
 
-MapFuser::MapFuser(const FusionOptions& o) : impl_(std::make_unique<Impl>()) { impl_->o = o; }
+MapFuser::MapFuser(const FusionOptions& o) : impl_(std::make_unique<Impl>()) {
+  impl_->o = o;
+  const double tile = o.outlier_tile_m > 0 ? o.outlier_tile_m : 40.0;
+  impl_->store = std::make_unique<TileStore>(tile, impl_->tiled_sor() ? o.outlier_margin_m : 0.0,
+                                             o.spill_dir.empty() ? "" : UniqueSpillDir(o.spill_dir));
+}
 MapFuser::~MapFuser() = default;
 size_t MapFuser::active_voxels() const { return impl_->active.size(); }
 
 Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Mat& bgr, const Intrinsics& k,
                           const Pose3& world_from_cam) {
+  if (impl_->finalized) return InvalidArgument("fusion: AddFrame after the map was finalized");
   if (depth.type() != CV_32F || bgr.type() != CV_8UC3 || depth.size() != bgr.size() ||
       (!unc.empty() && (unc.type() != CV_32F || unc.size() != depth.size()))) {
     return InvalidArgument("fusion: depth (CV_32F), uncertainty (CV_32F) and colour (CV_8UC3) must match in size");
@@ -161,8 +414,31 @@ Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Ma
       vx.w += w;
     }
   }
-  if (++impl_->frames % 10 == 0) impl_->Flush(world_from_cam.translation(), false);
+  if (++impl_->frames % 10 == 0) return impl_->Flush(world_from_cam.translation(), false);
   return Status::Ok();
+}
+
+Result<std::vector<MapPoint>> MapFuser::Finalize() {
+  std::vector<MapPoint> out;
+  std::unique_ptr<PointSink> sink = VectorSink(&out);
+  MapSummary summary;
+  MOVEDEPTH_RETURN_IF_ERROR(impl_->Emit({sink.get()}, &summary));
+  return out;
+}
+
+Result<MapSummary> MapFuser::FinalizeToFiles(const std::vector<std::string>& paths, std::vector<MapPoint>* sample,
+                                             size_t sample_max) {
+  std::vector<std::unique_ptr<PointSink>> owned;
+  for (const std::string& p : paths) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<PointSink> s, OpenMapFileSink(p));
+    owned.push_back(std::move(s));
+  }
+  if (sample) owned.push_back(VectorSink(sample, sample_max));
+  std::vector<PointSink*> sinks;
+  for (auto& s : owned) sinks.push_back(s.get());
+  MapSummary summary;
+  MOVEDEPTH_RETURN_IF_ERROR(impl_->Emit(sinks, &summary));
+  return summary;
 }
 
 Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points, double voxel_m) {
@@ -208,126 +484,6 @@ std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::
     if ((p.position.array() >= min.array()).all() && (p.position.array() <= max.array()).all()) out.push_back(p);
   }
   return out;
-}
-
-namespace {
-
-// Mean distance of each point to its k nearest neighbours (PCL's statistic), tile by tile: each
-// tile's kd-tree holds its own points and those within `margin` of it, so a point's neighbours
-// closer than the margin are all found. Points with fewer than k neighbours get +inf.
-std::vector<double> TiledMeanNeighbourDistance(const std::vector<MapPoint>& pts, int k, double tile, double margin,
-                                               int threads) {
-  struct Tile {
-    std::vector<int> own, near;
-  };
-  std::map<std::pair<int64_t, int64_t>, Tile> tiles;
-  for (int i = 0; i < static_cast<int>(pts.size()); ++i) {
-    const double x = pts[i].position.x(), z = pts[i].position.z();
-    const int64_t tx = static_cast<int64_t>(std::floor(x / tile)), tz = static_cast<int64_t>(std::floor(z / tile));
-    tiles[{tx, tz}].own.push_back(i);
-    const double fx = x - tx * tile, fz = z - tz * tile;
-    const int lo_x = fx < margin ? -1 : 0, hi_x = fx > tile - margin ? 1 : 0;
-    const int lo_z = fz < margin ? -1 : 0, hi_z = fz > tile - margin ? 1 : 0;
-    for (int dx = lo_x; dx <= hi_x; ++dx)
-      for (int dz = lo_z; dz <= hi_z; ++dz)
-        if (dx || dz) tiles[{tx + dx, tz + dz}].near.push_back(i);
-  }
-  std::vector<const Tile*> list;
-  for (const auto& kv : tiles)
-    if (!kv.second.own.empty()) list.push_back(&kv.second);
-  std::vector<double> mean(pts.size(), std::numeric_limits<double>::infinity());
-  std::atomic<size_t> next{0};
-  auto work = [&]() {
-    std::vector<int> idx(k + 1);
-    std::vector<float> sq(k + 1);
-    for (size_t t; (t = next++) < list.size();) {
-      const Tile& tl = *list[t];
-      pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-      cloud->reserve(tl.own.size() + tl.near.size());
-      for (const std::vector<int>* v : {&tl.own, &tl.near})
-        for (int i : *v) cloud->push_back(pcl::PointXYZ(pts[i].position.x(), pts[i].position.y(), pts[i].position.z()));
-      pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-      tree.setInputCloud(cloud);
-      for (size_t j = 0; j < tl.own.size(); ++j) {
-        if (tree.nearestKSearch((*cloud)[j], k + 1, idx, sq) < k + 1) continue;
-        double sum = 0;
-        for (int n = 1; n <= k; ++n) sum += std::sqrt(static_cast<double>(sq[n]));
-        mean[tl.own[j]] = sum / k;
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::max(1, threads); ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
-  return mean;
-}
-
-std::vector<MapPoint> TiledOutlierRemoval(std::vector<MapPoint> pts, const FusionOptions& o) {
-  const std::vector<double> d =
-      TiledMeanNeighbourDistance(pts, o.outlier_neighbours, o.outlier_tile_m, o.outlier_margin_m, o.threads);
-  double sum = 0, sq = 0;
-  size_t valid = 0;
-  for (double v : d) {
-    if (!std::isfinite(v)) continue;
-    sum += v;
-    sq += v * v;
-    ++valid;
-  }
-  if (valid < 2) return {};
-  const double mu = sum / valid;
-  const double sd = std::sqrt(std::max(0.0, (sq - sum * sum / valid) / (valid - 1)));
-  const double limit = mu + o.outlier_std * sd;
-  std::vector<MapPoint> kept;
-  kept.reserve(pts.size());
-  for (size_t i = 0; i < pts.size(); ++i)
-    if (d[i] <= limit) kept.push_back(pts[i]);
-  return kept;
-}
-
-}  // namespace
-
-std::vector<MapPoint> MapFuser::Finalize() {
-  impl_->Flush(Eigen::Vector3d::Zero(), true);
-  std::vector<MapPoint> pts = std::move(impl_->finished);
-  impl_->finished.clear();
-  if (impl_->o.outlier_neighbours <= 0 || pts.size() < static_cast<size_t>(impl_->o.outlier_neighbours) + 1) return pts;
-  if (impl_->o.outlier_tile_m > 0) return TiledOutlierRemoval(std::move(pts), impl_->o);
-  Cloud::Ptr cloud = ToCloud(pts);
-  Cloud filtered;
-  pcl::StatisticalOutlierRemoval<pcl_types::PointXYZRGBC> sor;
-  sor.setInputCloud(cloud);
-  sor.setMeanK(impl_->o.outlier_neighbours);
-  sor.setStddevMulThresh(impl_->o.outlier_std);
-  sor.filter(filtered);
-  return FromCloud(filtered);
-}
-
-Status WritePly(const std::string& path, const std::vector<MapPoint>& points) {
-  Cloud::Ptr c = ToCloud(points);
-  return AtomicPcl(path, [&](const std::string& tmp) { return pcl::io::savePLYFileBinary(tmp, *c); });
-}
-
-Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
-  Cloud::Ptr c = ToCloud(points);
-  return AtomicPcl(path, [&](const std::string& tmp) { return pcl::io::savePCDFileBinary(tmp, *c); });
-}
-
-Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
-  // PCL's reader warns about the `camera` element its own writer adds; failures come back here.
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  Cloud c;
-  if (pcl::io::loadPLYFile(path, c) != 0) return ParseError(path + ": cannot read PLY point cloud");
-  return FromCloud(c);
-}
-
-Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  Cloud c;
-  if (pcl::io::loadPCDFile(path, c) != 0) return ParseError(path + ": cannot read PCD point cloud");
-  return FromCloud(c);
 }
 
 }  // namespace movedepth

@@ -2,7 +2,10 @@
 // fusion memory against the sequence length (streaming: the working set must stay flat).
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <random>
 #include <string>
@@ -106,19 +109,21 @@ double ProcStatusKb(const std::string& key) {
   return 0;
 }
 
-// Fuses N frames of a straight drive (1.2 m per frame) and reports the peak resident memory the
-// fusion added (the kernel's high-water mark is reset first), the active (not yet flushed)
-// voxels, and the finished map points, which are the output and grow with the drive.
+// Fuses N frames of a straight drive (1.2 m per frame), finished tiles spilled to disk, and
+// streams the map (outlier removal included) into a PLY file; reports the peak resident memory
+// the whole run added (the kernel's high-water mark is reset first), the active (not yet
+// flushed) voxels, and the map points written (the output, which grows with the drive).
 void BM_FusionMemory(benchmark::State& state) {
   const int frames = static_cast<int>(state.range(0));
   cv::Mat depth, unc, bgr;
   movedepth::Intrinsics k;
   StreetFrame(&depth, &unc, &bgr, &k);
-  double peak_mb = 0, active = 0, points = 0;
+  double peak_mb = 0, active = 0, points = 0, outlier_s = 0, write_s = 0;
   for (auto _ : state) {
     std::ofstream("/proc/self/clear_refs") << "5";  // resets VmHWM to the current RSS
     const double base = ProcStatusKb("VmRSS");
     movedepth::FusionOptions o;
+    o.spill_dir = "/tmp";
     movedepth::MapFuser fuser(o);
     for (int f = 0; f < frames; ++f) {
       Pose3 p = Pose3::Identity();
@@ -126,12 +131,20 @@ void BM_FusionMemory(benchmark::State& state) {
       if (!fuser.AddFrame(depth, unc, bgr, k, p).ok()) state.SkipWithError("AddFrame failed");
     }
     active = static_cast<double>(fuser.active_voxels());
-    points = static_cast<double>(fuser.Finalize().size());
+    const std::string ply = "/tmp/movedepth_bench_map_" + std::to_string(::getpid()) + ".ply";
+    auto written = fuser.FinalizeToFiles({ply});
+    if (!written.ok()) state.SkipWithError(written.status().message().c_str());
+    points = written.ok() ? static_cast<double>(written->points) : 0.0;
+    outlier_s = written.ok() ? written->outlier_seconds : 0.0;
+    write_s = written.ok() ? written->write_seconds : 0.0;
+    std::remove(ply.c_str());
     peak_mb = (ProcStatusKb("VmHWM") - base) / 1024.0;
   }
   state.counters["peak_added_rss_mb"] = peak_mb;
   state.counters["active_voxels_at_end"] = active;
   state.counters["map_points"] = points;
+  state.counters["outlier_statistics_s"] = outlier_s;
+  state.counters["filter_and_write_s"] = write_s;
   state.counters["map_mb_at_20_bytes_per_point"] = points * 20 / 1e6;
 }
 BENCHMARK(BM_FusionMemory)->Arg(100)->Arg(400)->Arg(1600)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -1,6 +1,7 @@
 // Pose graph, scale, fusion and point-cloud export.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
@@ -28,6 +29,12 @@ Result<cv::Mat> SampleGtDepth(int i) {
   char name[32];
   std::snprintf(name, sizeof(name), "/%010d.png", i);
   return ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
+}
+
+std::vector<MapPoint> Finish(MapFuser& f) {
+  Result<std::vector<MapPoint>> r = f.Finalize();
+  EXPECT_TRUE(r.ok()) << r.status().message();
+  return r.ok() ? *std::move(r) : std::vector<MapPoint>{};
 }
 
 TEST(PoseGraph, LowersAteOfNoisyOdometryAndKeepsStopsStill) {
@@ -169,7 +176,7 @@ TEST(Fusion, GroundTruthDepthLandsOnTheSurfacesAndConfidenceHelps) {
     if (i == 11) gt_last = *gt;
   }
   const Pose3 last = *(*src)->GroundTruthWorldFromCam(11);
-  const std::vector<MapPoint> e = exact.Finalize(), w = weighted.Finalize(), uw = unweighted.Finalize();
+  const std::vector<MapPoint> e = Finish(exact), w = Finish(weighted), uw = Finish(unweighted);
   const double err_exact = MedianSurfaceError(e, gt_last, k, last);
   const double err_w = MedianSurfaceError(w, gt_last, k, last);
   const double err_uw = MedianSurfaceError(uw, gt_last, k, last);
@@ -261,7 +268,7 @@ TEST(Fusion, TiledOutlierRemovalMatchesPcl) {
     ASSERT_TRUE(a.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
     ASSERT_TRUE(b.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
   }
-  const std::vector<MapPoint> pa = a.Finalize(), pb = b.Finalize();
+  const std::vector<MapPoint> pa = Finish(a), pb = Finish(b);
   auto key = [](const MapPoint& p) { return std::make_tuple(p.position.x(), p.position.y(), p.position.z()); };
   std::set<std::tuple<float, float, float>> sa, sb;
   for (const MapPoint& p : pa) sa.insert(key(p));
@@ -272,6 +279,84 @@ TEST(Fusion, TiledOutlierRemovalMatchesPcl) {
   ASSERT_GT(pa.size(), 10000u);
   EXPECT_GT(common, 0.999 * pa.size());
   EXPECT_GT(common, 0.999 * pb.size());
+}
+
+// Spilling finished tiles to disk and streaming them into PLY/PCD gives exactly the map the
+// in-memory fuser gives, leaves no spill files behind, and the thinned sample is every k-th point.
+TEST(Fusion, SpilledStreamingEqualsInMemory) {
+  auto src = KittiRawSource::Open(SampleDrive(), 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const Intrinsics k = (*src)->intrinsics();
+  TempDir dir;
+  FusionOptions mem;
+  mem.outlier_tile_m = 3.0;  // many tiles and borders
+  mem.outlier_margin_m = 1.0;
+  mem.flush_distance_m = 6.0;  // tiles finish (and spill) during the drive
+  FusionOptions spill = mem;
+  spill.spill_dir = (dir / "spill");
+  std::vector<MapPoint> from_mem, sample;
+  MapSummary summary;
+  {
+    MapFuser a(mem), b(spill);
+    for (int i = 0; i < 20; ++i) {
+      auto f = (*src)->Read(i);
+      ASSERT_TRUE(f.ok());
+      auto gt = SampleGtDepth(i);
+      ASSERT_TRUE(gt.ok());
+      const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
+      ASSERT_TRUE(a.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+      ASSERT_TRUE(b.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+    }
+    size_t spilled = 0;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(dir / "spill"))
+      if (e.is_regular_file()) spilled += e.file_size();
+    EXPECT_GT(spilled, 100000u) << "finished tiles should be on disk before the end";
+    from_mem = Finish(a);
+    auto s = b.FinalizeToFiles({(dir / "m.ply"), (dir / "m.pcd")}, &sample, 1000);
+    ASSERT_TRUE(s.ok()) << s.status().message();
+    summary = *s;
+    EXPECT_FALSE(b.Finalize().ok()) << "a second finalize must fail";
+    EXPECT_FALSE(b.AddFrame(cv::Mat(), cv::Mat(), cv::Mat(), k, Pose3::Identity()).ok());
+  }
+  EXPECT_TRUE(std::filesystem::is_empty(dir / "spill")) << "the fuser removes its spill folder";
+  std::printf("streaming fusion: %zu points in %d tiles, %zu outliers removed\n", summary.points, summary.tiles,
+              summary.outliers_removed);
+  ASSERT_GT(from_mem.size(), 20000u);
+  EXPECT_GT(summary.tiles, 4);
+  EXPECT_GT(summary.outliers_removed, 0u);
+  ASSERT_EQ(summary.points, from_mem.size());
+  for (auto back : {ReadPly((dir / "m.ply")), ReadPcd((dir / "m.pcd"))}) {
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    ASSERT_EQ(back->size(), from_mem.size());
+    for (size_t i = 0; i < from_mem.size(); i += 97) {
+      EXPECT_EQ((*back)[i].position, from_mem[i].position) << i;
+      EXPECT_EQ((*back)[i].g, from_mem[i].g) << i;
+      EXPECT_EQ((*back)[i].confidence, from_mem[i].confidence) << i;
+    }
+  }
+  const size_t every = (from_mem.size() + 999) / 1000;
+  ASSERT_EQ(sample.size(), (from_mem.size() + every - 1) / every);
+  EXPECT_LE(sample.size(), 1000u);
+  EXPECT_EQ(sample[1].position, from_mem[every].position);
+}
+
+TEST(Fusion, SpillAndOutputErrorsNameThePath) {
+  TempDir dir;
+  testing::WriteText(dir / "file", "x");
+  FusionOptions o;
+  o.spill_dir = (dir / "file/sub");  // under a regular file: cannot be created
+  MapFuser f(o);
+  auto r = f.Finalize();
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find((dir / "file")), std::string::npos) << r.status().message();
+  MapFuser g{FusionOptions{}};
+  auto bad = g.FinalizeToFiles({(dir / "map.xyz")});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("map.xyz"), std::string::npos) << bad.status().message();
+  EXPECT_FALSE(WritePly((dir / "m.pcd"), {}).ok());
+  auto missing = MapFuser{FusionOptions{}}.FinalizeToFiles({(dir / "no/such/map.ply")});
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("map.ply"), std::string::npos) << missing.status().message();
 }
 
 TEST(Fusion, DownsampleAndCrop) {

@@ -51,6 +51,12 @@ struct MappingConfig {
   double max_depth_m = 40.0;
   double max_uncertainty = 0.8;
   int pixel_stride = 2;
+  // Statistical outlier removal of the fused map (PCL's rule: mean distance to the k nearest
+  // neighbours above mean + std_mul standard deviations), run in square x-z tiles of tile_m
+  // metres; peak memory scales with the points of one tile. neighbours = 0 turns it off.
+  int outlier_neighbours = 16;
+  double outlier_std = 2.0;
+  double outlier_tile_m = 40.0;
 };
 
 struct RenderConfig {

@@ -2,9 +2,11 @@
 //
 // Confident pixels (uncertainty below a threshold, depth within limits; metres) are back-projected,
 // moved to the world frame by world_from_cam and accumulated in voxels, weighted by confidence
-// (1 - U) / depth^2. Voxels far behind the camera are flushed (finished) as the drive goes on, so
-// memory stays bounded by the neighbourhood of the camera plus the finished points. Finalize()
-// removes statistical outliers (PCL) and returns the map. PCL types stay in the implementation.
+// (1 - U) / depth^2. Voxels far behind the camera are flushed (finished) as the drive goes on and
+// binned in square x-z tiles; with `spill_dir` set the finished tiles go to disk, so memory stays
+// bounded by the neighbourhood of the camera and one tile, however long the drive. Finalizing
+// removes statistical outliers tile by tile (PCL kd-trees) and streams the map out: into PLY/PCD
+// files (FinalizeToFiles) or a vector (Finalize). PCL types stay in the implementation.
 #pragma once
 
 #include <Eigen/Core>
@@ -41,6 +43,18 @@ struct FusionOptions {
   double outlier_margin_m = 2.0;
   int threads = 2;
   bool confidence_weighting = true;  // false: every pixel weighs 1
+  // Empty: finished points stay in memory. Otherwise a folder (created if missing) in which the
+  // fuser makes a private subfolder for its tile files; it is deleted with the fuser.
+  std::string spill_dir;
+};
+
+struct MapSummary {
+  size_t points = 0;            // written (after outlier removal)
+  size_t outliers_removed = 0;
+  int tiles = 0;                // x-z tiles the map was processed in
+  size_t largest_tile_points = 0;  // what one tile holds: bounds the memory of finalizing
+  double outlier_seconds = 0;   // neighbour statistics (pass 1)
+  double write_seconds = 0;     // filtering and writing every sink (pass 2)
 };
 
 class MapFuser {
@@ -51,7 +65,14 @@ class MapFuser {
   // bgr: CV_8UC3 of the same size; k: intrinsics of these images.
   Status AddFrame(const cv::Mat& depth_m, const cv::Mat& uncertainty, const cv::Mat& bgr, const Intrinsics& k,
                   const Pose3& world_from_cam);
-  std::vector<MapPoint> Finalize();
+  // Finishes the map (once; AddFrame and a second finalize fail afterwards) and returns it whole.
+  // Errors: spill files that cannot be written or read.
+  Result<std::vector<MapPoint>> Finalize();
+  // Finishes the map and streams it, tile by tile, into every file of `paths` (.ply or .pcd, see
+  // WritePly/WritePcd; each written atomically), never holding it whole. `sample`, if given,
+  // receives every k-th written point, k chosen so that at most `sample_max` come back (0 = all).
+  Result<MapSummary> FinalizeToFiles(const std::vector<std::string>& paths, std::vector<MapPoint>* sample = nullptr,
+                                     size_t sample_max = 0);
   size_t active_voxels() const;
 
  private:
@@ -68,8 +89,10 @@ Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points,
 std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::Vector3f& min,
                               const Eigen::Vector3f& max);
 
-// Binary little-endian PLY (x y z float, red green blue uchar, confidence float) and binary PCD,
-// written atomically through PCL.
+// Binary little-endian PLY (x y z float, red green blue uchar, confidence float; the path must
+// end in .ply) and binary PCD (x y z float, rgb packed uint32, confidence float; .pcd), in the
+// layout PCL writes for these fields, written under a temporary name and renamed into place.
+// Read back through PCL.
 Status WritePly(const std::string& path, const std::vector<MapPoint>& points);
 Status WritePcd(const std::string& path, const std::vector<MapPoint>& points);
 Result<std::vector<MapPoint>> ReadPly(const std::string& path);

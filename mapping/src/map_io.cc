@@ -1,0 +1,200 @@
+// Streaming PLY / PCD writers (the count comes first, then the points one by one) and the PCL
+// readers. The formats match what PCL writes for the same point type, so PCL and other tools
+// read them back.
+#define PCL_NO_PRECOMPILE
+#include <pcl/console/print.h>
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <unistd.h>
+
+#include <cstring>
+
+#include "map_sink.h"
+#include "movedepth/core/file_util.h"
+
+namespace movedepth {
+namespace pcl_types {
+struct EIGEN_ALIGN16 PointXYZRGBC {
+  PCL_ADD_POINT4D;
+  PCL_ADD_RGB;
+  float confidence;
+  PCL_MAKE_ALIGNED_OPERATOR_NEW
+};
+}  // namespace pcl_types
+}  // namespace movedepth
+
+POINT_CLOUD_REGISTER_POINT_STRUCT(movedepth::pcl_types::PointXYZRGBC,
+                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb, rgb)(float, confidence, confidence))
+
+namespace movedepth {
+namespace {
+
+bool LittleEndian() {
+  const uint16_t one = 1;
+  uint8_t b;
+  std::memcpy(&b, &one, 1);
+  return b == 1;
+}
+
+// One record per point: PLY x y z r g b confidence (19 bytes), PCD x y z rgba confidence (20).
+class FileSink : public PointSink {
+ public:
+  FileSink(std::string path, bool ply) : path_(std::move(path)), ply_(ply) {
+    const size_t dot = path_.find_last_of('.');
+    tmp_ = path_ + ".tmp." + std::to_string(::getpid()) + path_.substr(dot);
+  }
+  ~FileSink() override {
+    if (f_) {
+      std::fclose(f_);
+      std::remove(tmp_.c_str());
+    }
+  }
+  Status Begin(size_t n) override {
+    if (!LittleEndian()) return Unimplemented(path_ + ": writing point clouds needs a little-endian machine");
+    f_ = std::fopen(tmp_.c_str(), "wb");
+    if (!f_) return IoError(path_ + ": cannot create point cloud file");
+    std::string h;
+    if (ply_) {
+      h = "ply\nformat binary_little_endian 1.0\ncomment movedepth map: world frame, metres\nelement vertex " +
+          std::to_string(n) +
+          "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\n"
+          "property uchar blue\nproperty float confidence\nend_header\n";
+    } else {
+      h = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z rgb confidence\nSIZE 4 4 4 4 4\n"
+          "TYPE F F F U F\nCOUNT 1 1 1 1 1\nWIDTH " + std::to_string(n) + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " +
+          std::to_string(n) + "\nDATA binary\n";
+    }
+    expected_ = n;
+    return Put(h.data(), h.size());
+  }
+  Status Add(const MapPoint& p) override {
+    char rec[20];
+    std::memcpy(rec, p.position.data(), 12);
+    size_t len;
+    if (ply_) {
+      rec[12] = static_cast<char>(p.r);
+      rec[13] = static_cast<char>(p.g);
+      rec[14] = static_cast<char>(p.b);
+      std::memcpy(rec + 15, &p.confidence, 4);
+      len = 19;
+    } else {
+      const uint32_t rgba = 0xFF000000u | (uint32_t{p.r} << 16) | (uint32_t{p.g} << 8) | uint32_t{p.b};
+      std::memcpy(rec + 12, &rgba, 4);
+      std::memcpy(rec + 16, &p.confidence, 4);
+      len = 20;
+    }
+    ++written_;
+    return Put(rec, len);
+  }
+  Status End() override {
+    if (written_ != expected_) {
+      return InvalidArgument(path_ + ": " + std::to_string(written_) + " points written, header says " +
+                             std::to_string(expected_));
+    }
+    const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
+    std::fclose(f_);
+    f_ = nullptr;
+    if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+      std::remove(tmp_.c_str());
+      return IoError(path_ + ": cannot write point cloud");
+    }
+    return Status::Ok();
+  }
+
+ private:
+  Status Put(const void* data, size_t n) {
+    if (std::fwrite(data, 1, n, f_) != n) return IoError(path_ + ": write failed (disk full?)");
+    return Status::Ok();
+  }
+  std::string path_, tmp_;
+  bool ply_;
+  std::FILE* f_ = nullptr;
+  size_t expected_ = 0, written_ = 0;
+};
+
+class CollectSink : public PointSink {
+ public:
+  CollectSink(std::vector<MapPoint>* out, size_t max) : out_(out), max_(max) {}
+  Status Begin(size_t n) override {
+    out_->clear();
+    every_ = max_ > 0 && n > max_ ? (n + max_ - 1) / max_ : 1;
+    out_->reserve(n / every_ + 1);
+    return Status::Ok();
+  }
+  Status Add(const MapPoint& p) override {
+    if (i_++ % every_ == 0) out_->push_back(p);
+    return Status::Ok();
+  }
+  Status End() override { return Status::Ok(); }
+
+ private:
+  std::vector<MapPoint>* out_;
+  size_t max_, every_ = 1, i_ = 0;
+};
+
+using Cloud = pcl::PointCloud<pcl_types::PointXYZRGBC>;
+
+std::vector<MapPoint> FromCloud(const Cloud& c) {
+  std::vector<MapPoint> out;
+  out.reserve(c.size());
+  for (const auto& q : c) out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
+  return out;
+}
+
+Status WriteAll(const std::string& path, const std::vector<MapPoint>& points) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<PointSink> sink, OpenMapFileSink(path));
+  MOVEDEPTH_RETURN_IF_ERROR(sink->Begin(points.size()));
+  for (const MapPoint& p : points) MOVEDEPTH_RETURN_IF_ERROR(sink->Add(p));
+  return sink->End();
+}
+
+std::string LowerExtension(const std::string& path) {
+  const size_t dot = path.find_last_of('.');
+  const size_t slash = path.find_last_of('/');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string e = path.substr(dot);
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+}  // namespace
+
+Result<std::unique_ptr<PointSink>> OpenMapFileSink(const std::string& path) {
+  const std::string e = LowerExtension(path);
+  if (e != ".ply" && e != ".pcd") return InvalidArgument(path + ": a point cloud file must end in .ply or .pcd");
+  return std::unique_ptr<PointSink>(new FileSink(path, e == ".ply"));
+}
+
+std::unique_ptr<PointSink> VectorSink(std::vector<MapPoint>* out, size_t max_points) {
+  return std::make_unique<CollectSink>(out, max_points);
+}
+
+Status WritePly(const std::string& path, const std::vector<MapPoint>& points) {
+  if (LowerExtension(path) != ".ply") return InvalidArgument(path + ": a PLY file must end in .ply");
+  return WriteAll(path, points);
+}
+
+Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
+  if (LowerExtension(path) != ".pcd") return InvalidArgument(path + ": a PCD file must end in .pcd");
+  return WriteAll(path, points);
+}
+
+Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);  // failures come back here
+  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
+  Cloud c;
+  if (pcl::io::loadPLYFile(path, c) != 0) return ParseError(path + ": cannot read PLY point cloud");
+  return FromCloud(c);
+}
+
+Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
+  if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
+  Cloud c;
+  if (pcl::io::loadPCDFile(path, c) != 0) return ParseError(path + ": cannot read PCD point cloud");
+  return FromCloud(c);
+}
+
+}  // namespace movedepth
