@@ -97,6 +97,9 @@ int main(int argc, char** argv) {
   e->add_option("--crop", ev.crop, "auto | garg | none");
   e->add_flag("!--no-median-scaling", ev.median_scaling, "Report without per-image median scaling");
   e->add_option("--stride", ev.stride, "Evaluate every n-th frame (dense GT)");
+  e->add_flag("--known-speed", ev.known_speed,
+              "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
+              "instead of PoseNet's translation x the profile's velocity_ratio");
   e->add_option("--threads", ev.threads, "CPU threads");
   e->add_option("--out", ev.out, "JSON report to write");
   e->add_flag("!--no-progress", ev.progress, "Do not print progress");

@@ -60,6 +60,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.crop = o.crop;
   e.median_scaling = o.median_scaling;
   e.stride = o.stride;
+  e.known_speed = o.known_speed;
   e.threads = o.threads;
   e.progress = o.progress;
   e.command_line = o.command_line;

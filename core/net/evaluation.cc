@@ -120,7 +120,11 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       return InvalidArgument("ground truth of frame " + std::to_string(i) + " is not at the image size");
     }
     const cv::Mat* prev_img = prev ? &prev->image : nullptr;
-    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics()));
+    EstimateOptions guided_opts;
+    if (o.known_speed && prev && cur.speed_mps) {
+      guided_opts.metric_translation_m = *cur.speed_mps * (cur.timestamp_s - prev->timestamp_s);
+    }
+    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     EstimateOptions fixed;
     fixed.fixed_half_width = o.fixed_half_width;
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
@@ -171,6 +175,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"depth_range_m", {o.min_depth, o.max_depth}},
       {"median_scaling", o.median_scaling},
       {"fixed_half_width", o.fixed_half_width},
+      {"velocity_from", o.known_speed ? "known speed x dt" : "PoseNet x velocity_ratio"},
       {"frames", frames.size()},
       {"results", results},
       {"median_scaling_ratios", ratio_json},

@@ -23,8 +23,26 @@
 namespace movedepth {
 namespace {
 
+// Weighted sums of one voxel. Positions are offsets (metres) from the voxel's corner, so float
+// keeps sub-millimetre precision anywhere in the key range; 28 bytes (the active set of a
+// 1242x375 drive holds millions).
 struct Voxel {
-  double wx = 0, wy = 0, wz = 0, wr = 0, wg = 0, wb = 0, w = 0;
+  float ox = 0, oy = 0, oz = 0, r = 0, g = 0, b = 0, w = 0;
+  void Add(const Eigen::Vector3d& offset, double weight, uint8_t red, uint8_t green, uint8_t blue) {
+    const float wf = static_cast<float>(weight);
+    ox += static_cast<float>(weight * offset.x());
+    oy += static_cast<float>(weight * offset.y());
+    oz += static_cast<float>(weight * offset.z());
+    r += wf * red;
+    g += wf * green;
+    b += wf * blue;
+    w += wf;
+  }
+  MapPoint Mean(const Eigen::Vector3d& corner) const {
+    const Eigen::Vector3d p = corner + Eigen::Vector3d(ox, oy, oz) / w;
+    return {p.cast<float>(), static_cast<uint8_t>(std::lround(r / w)), static_cast<uint8_t>(std::lround(g / w)),
+            static_cast<uint8_t>(std::lround(b / w)), w};
+  }
 };
 
 constexpr int64_t kKeyRange = 1 << 20;  // voxel indices per axis: +-1,048,576 (+-105 km at 10 cm)
@@ -35,6 +53,12 @@ bool InKeyRange(int64_t x, int64_t y, int64_t z) {
 
 int64_t Key(int64_t x, int64_t y, int64_t z) {
   return ((x + kKeyRange) << 42) | ((y + kKeyRange) << 21) | (z + kKeyRange);
+}
+
+Eigen::Vector3d Corner(int64_t key, double voxel_m) {
+  const int64_t mask = (int64_t{1} << 21) - 1;
+  return Eigen::Vector3d(static_cast<double>((key >> 42) - kKeyRange), static_cast<double>(((key >> 21) & mask) - kKeyRange),
+                         static_cast<double>((key & mask) - kKeyRange)) * voxel_m;
 }
 
 Status KeyRangeError(double voxel_m) {
@@ -228,12 +252,9 @@ struct MapFuser::Impl {
 
   Status Flush(const Eigen::Vector3d& cam, bool all) {
     for (auto it = active.begin(); it != active.end();) {
-      const Voxel& v = it->second;
-      const Eigen::Vector3d p(v.wx / v.w, v.wy / v.w, v.wz / v.w);
-      if (all || (p - cam).norm() > o.flush_distance_m) {
-        store->Add({p.cast<float>(), static_cast<uint8_t>(std::lround(v.wr / v.w)),
-                    static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
-                    static_cast<float>(v.w)});
+      const MapPoint p = it->second.Mean(Corner(it->first, o.voxel_m));
+      if (all || (p.position.cast<double>() - cam).norm() > o.flush_distance_m) {
+        store->Add(p);
         it = active.erase(it);
       } else {
         ++it;
@@ -402,16 +423,8 @@ Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Ma
       const int64_t iy = static_cast<int64_t>(std::floor(x.y() * inv_voxel));
       const int64_t iz = static_cast<int64_t>(std::floor(x.z() * inv_voxel));
       if (!InKeyRange(ix, iy, iz)) return KeyRangeError(o.voxel_m);
-      const int64_t key = Key(ix, iy, iz);
-      Voxel& vx = impl_->active[key];
       const cv::Vec3b c = bgr.at<cv::Vec3b>(v, u);
-      vx.wx += w * x.x();
-      vx.wy += w * x.y();
-      vx.wz += w * x.z();
-      vx.wb += w * c[0];
-      vx.wg += w * c[1];
-      vx.wr += w * c[2];
-      vx.w += w;
+      impl_->active[Key(ix, iy, iz)].Add(x - Eigen::Vector3d(ix, iy, iz) * o.voxel_m, w, c[2], c[1], c[0]);
     }
   }
   if (++impl_->frames % 10 == 0) return impl_->Flush(world_from_cam.translation(), false);
@@ -456,23 +469,13 @@ Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points,
     const int64_t key = Key(ix, iy, iz);
     auto [it, fresh] = voxels.try_emplace(key);
     if (fresh) order.push_back(key);
-    Voxel& v = it->second;
     const double w = p.confidence > 0 ? p.confidence : 1e-12;
-    v.wx += w * p.position.x();
-    v.wy += w * p.position.y();
-    v.wz += w * p.position.z();
-    v.wr += w * p.r;
-    v.wg += w * p.g;
-    v.wb += w * p.b;
-    v.w += w;
+    it->second.Add(p.position.cast<double>() - Eigen::Vector3d(ix, iy, iz) * voxel_m, w, p.r, p.g, p.b);
   }
   std::vector<MapPoint> out;
   out.reserve(order.size());
   for (int64_t key : order) {
-    const Voxel& v = voxels[key];
-    out.push_back({Eigen::Vector3f(v.wx / v.w, v.wy / v.w, v.wz / v.w), static_cast<uint8_t>(std::lround(v.wr / v.w)),
-                   static_cast<uint8_t>(std::lround(v.wg / v.w)), static_cast<uint8_t>(std::lround(v.wb / v.w)),
-                   static_cast<float>(v.w)});
+    out.push_back(voxels.at(key).Mean(Corner(key, voxel_m)));
   }
   return out;
 }

@@ -76,6 +76,7 @@ struct EvalCommandOptions {
   std::string model, input, split, out;
   std::string gt = "auto", convention = "lidar_forward", crop = "auto";
   bool median_scaling = true;
+  bool known_speed = false;  // velocity guidance from the input's speed x dt
   int stride = 1;
   int threads = 2;
   bool progress = true;

@@ -24,6 +24,9 @@ struct EvalOptions {
   double min_depth = 1e-3, max_depth = 80.0;
   int stride = 1;                 // dense GT: every n-th frame
   double fixed_half_width = 0.3;  // the fixed-range MVS ablation (s, profile's range form)
+  // Velocity guidance from the frames' known speed x dt (metres per frame, as reconstruct does
+  // where the input has a speed) instead of velocity_ratio x |t| of PoseNet (paper rule only).
+  bool known_speed = false;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON
