@@ -231,6 +231,8 @@ TEST(Scale, SpeedLogInterpolatesAndRejectsBadLines) {
                {"0,1\n1,-2\n", "s.csv:2: speed -2 m/s is negative"},
                {"0,1\n1,nan\n", "s.csv:2:"},
                {"0,1,2\n1,1\n", "s.csv:1:"},
+               {"0,1\n1,,2\n", "s.csv:2: empty field"},
+               {"0,1\n1,2,\n", "s.csv:2: empty field"},
                {"0,1\n", "at least 2 samples"},
                {"", "at least 2 samples"}};
   for (const Case& c : cases) {
