@@ -316,6 +316,26 @@ void WriteLossCurve(const std::string& path, const std::vector<std::pair<int, do
   (void)WriteImageAtomically(path, img);
 }
 
+// Copies every parameter and buffer of the checkpoint at `path` into `model` by name (any dtype).
+Status InitWeightsFrom(const std::string& path, net::MoveDepthModelImpl& model) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel src, net::LoadCheckpoint(path));
+  torch::NoGradGuard ng;
+  auto copy = [&](const torch::OrderedDict<std::string, torch::Tensor>& from,
+                  const torch::OrderedDict<std::string, torch::Tensor>& to) -> Status {
+    for (const auto& kv : to) {
+      const torch::Tensor* t = from.find(kv.key());
+      if (!t) return InvalidArgument("init_weights " + path + ": has no tensor '" + kv.key() + "'");
+      if (t->sizes() != kv.value().sizes()) {
+        return InvalidArgument("init_weights " + path + ": tensor '" + kv.key() + "' has another shape than this profile's");
+      }
+      kv.value().copy_(*t);
+    }
+    return Status::Ok();
+  };
+  MOVEDEPTH_RETURN_IF_ERROR(copy(src->named_parameters(), model.named_parameters()));
+  return copy(src->named_buffers(), model.named_buffers());
+}
+
 }  // namespace
 
 Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
@@ -419,6 +439,7 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
     }
     step = saved_step;
   } else {
+    if (!c.init_weights.empty()) MOVEDEPTH_RETURN_IF_ERROR(InitWeightsFrom(c.init_weights, *model));
     model->to(dev);
     make_opt();
   }

@@ -10,6 +10,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   YamlFields f(root, path);
   TrainConfig c;
   MOVEDEPTH_RETURN_IF_ERROR(f.String("profile", &c.profile, {}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("init_weights", &c.init_weights, {}));
   f.MarkKnown("sequences");
   {
     // `sequences` is a list of folder names (relative to the config file's folder or absolute).
@@ -85,6 +86,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "out_dir" << YAML::Value << c.out_dir;
+  e << YAML::Key << "init_weights" << YAML::Value << c.init_weights;
   e << YAML::Key << "checkpoint_every" << YAML::Value << c.checkpoint_every;
   e << YAML::Key << "log_every" << YAML::Value << c.log_every;
   e << YAML::EndMap;

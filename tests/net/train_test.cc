@@ -2,9 +2,13 @@
 // logs, and reject bad inputs with clear errors.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
 #include "movedepth/core/depth_estimator.h"
 #include "movedepth/core/training.h"
 #include "movedepth/viz/synthetic_world.h"
+#include "checkpoint.h"
 #include "test_util.h"
 
 namespace movedepth {
@@ -85,6 +89,62 @@ TEST(Train, InterruptedAndResumedEqualsUninterrupted) {
   int lines = 0;
   for (std::string l; std::getline(csv, l);) ++lines;
   EXPECT_EQ(lines, 5);  // header + 4 steps, none duplicated by the resume
+}
+
+// Largest |a - b| over every parameter of two checkpoints of the same architecture.
+double MaxParameterDifference(const std::string& a, const std::string& b) {
+  auto ma = net::LoadCheckpoint(a), mb = net::LoadCheckpoint(b);
+  EXPECT_TRUE(ma.ok() && mb.ok());
+  if (!ma.ok() || !mb.ok()) return 1e9;
+  const auto pb = (*mb)->named_parameters();
+  double d = 0;
+  for (const auto& kv : (*ma)->named_parameters()) {
+    d = std::max(d, (kv.value().to(torch::kFloat) - pb[kv.key()].to(torch::kFloat)).abs().max().item<double>());
+  }
+  return d;
+}
+
+// init_weights starts a run from another checkpoint, here one with 8 bins into a 16-bin profile
+// (no tensor shape depends on the bin count). With a vanishing learning rate the one-step
+// result keeps the source's parameters (up to float16 storage), unlike a fresh start.
+TEST(Train, InitWeightsFinetunesAcrossBinCounts) {
+  Tiny t;
+  TrainConfig a = t.config;
+  a.out_dir = t.dir / "a";
+  ASSERT_TRUE(RunTraining(a, false, 0, false).ok());
+  WriteText(t.dir / "tiny16.yaml",
+            "base: lite\nname: tiny16\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+            "num_bins: 16\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
+  TrainConfig c = t.config;
+  c.profile = t.dir / "tiny16.yaml";
+  c.steps = 1;
+  c.learning_rate = 1e-12;
+  c.velocity_warmup_steps = 0;
+  c.seed = 7;  // a fresh model unlike the source's own initialisation
+  TrainConfig fresh = c;
+  c.init_weights = a.out_dir + "/model.ckpt";
+  c.out_dir = t.dir / "ft";
+  fresh.out_dir = t.dir / "fresh";
+  ASSERT_TRUE(RunTraining(fresh, false, 0, false).ok());
+  auto ft = RunTraining(c, false, 0, false);
+  ASSERT_TRUE(ft.ok()) << ft.status().message();
+  const double d_ft = MaxParameterDifference(c.out_dir + "/model.ckpt", a.out_dir + "/model.ckpt");
+  const double d_fresh = MaxParameterDifference(fresh.out_dir + "/model.ckpt", a.out_dir + "/model.ckpt");
+  std::printf("largest parameter difference to the source: fine-tuned %.2e, fresh %.2e\n", d_ft, d_fresh);
+  EXPECT_LT(d_ft, 1e-6);  // both float16 copies of the same numbers
+  EXPECT_GT(d_fresh, 0.01);
+  // Weights of another shape, and a missing file, are errors naming the tensor / the file.
+  auto lite = DepthEstimator::Create(BuiltinModelProfile("lite").value(), 1);
+  ASSERT_TRUE((*lite)->Save(t.dir / "lite.ckpt").ok());
+  c.init_weights = t.dir / "lite.ckpt";
+  c.out_dir = t.dir / "ft2";
+  auto bad = RunTraining(c, false, 0, false);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("has another shape"), std::string::npos) << bad.status().message();
+  c.init_weights = t.dir / "none.ckpt";
+  auto missing = RunTraining(c, false, 0, false);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("none.ckpt"), std::string::npos) << missing.status().message();
 }
 
 TEST(Train, BadInputsAreClearErrors) {

@@ -16,6 +16,11 @@ namespace movedepth {
 
 struct TrainConfig {
   std::string profile = "lite";   // builtin name or a profile YAML path
+  // Optional: a checkpoint whose weights start a fresh run (fine-tuning). Every parameter and
+  // buffer is copied by name; the profiles may differ where no tensor shape changes (num_bins,
+  // velocity rule, beta), and a missing or differently shaped tensor is an error naming it.
+  // Ignored on --resume (the training checkpoint has the weights).
+  std::string init_weights;
   std::vector<std::string> sequences;  // drive / sequence folders (any frame source kind)
   std::string split_file;          // optional Eigen-style split ("folder frame side") over `split_root`
   std::string split_root;
