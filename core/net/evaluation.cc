@@ -95,6 +95,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   progress.set_enabled(o.progress);
   nlohmann::json per_frame = nlohmann::json::array();
   int done = 0;
+  int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   for (int i : frames) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
     std::optional<Frame> prev;
@@ -123,6 +124,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     EstimateOptions guided_opts;
     if (o.known_speed && prev && cur.speed_mps) {
       guided_opts.metric_translation_m = *cur.speed_mps * (cur.timestamp_s - prev->timestamp_s);
+      ++known_speed_frames;
     }
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     EstimateOptions fixed;
@@ -175,7 +177,9 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"depth_range_m", {o.min_depth, o.max_depth}},
       {"median_scaling", o.median_scaling},
       {"fixed_half_width", o.fixed_half_width},
-      {"velocity_from", o.known_speed ? "known speed x dt" : "PoseNet x velocity_ratio"},
+      {"velocity_from", o.known_speed ? "known speed x dt where the frame has one, else PoseNet x velocity_ratio"
+                                      : "PoseNet x velocity_ratio"},
+      {"known_speed_frames", known_speed_frames},
       {"frames", frames.size()},
       {"results", results},
       {"median_scaling_ratios", ratio_json},

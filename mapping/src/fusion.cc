@@ -1,17 +1,19 @@
 #include "movedepth/mapping/fusion.h"
 
 #include <pcl/filters/statistical_outlier_removal.h>
-#include <flann/flann.hpp>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <flann/flann.hpp>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -40,8 +42,8 @@ struct Voxel {
   }
   MapPoint Mean(const Eigen::Vector3d& corner) const {
     const Eigen::Vector3d p = corner + Eigen::Vector3d(ox, oy, oz) / w;
-    return {p.cast<float>(), static_cast<uint8_t>(std::lround(r / w)), static_cast<uint8_t>(std::lround(g / w)),
-            static_cast<uint8_t>(std::lround(b / w)), w};
+    return {p.cast<float>(), static_cast<uint8_t>(std::lround(r / w)),
+            static_cast<uint8_t>(std::lround(g / w)), static_cast<uint8_t>(std::lround(b / w)), w};
   }
 };
 
@@ -57,13 +59,16 @@ int64_t Key(int64_t x, int64_t y, int64_t z) {
 
 Eigen::Vector3d Corner(int64_t key, double voxel_m) {
   const int64_t mask = (int64_t{1} << 21) - 1;
-  return Eigen::Vector3d(static_cast<double>((key >> 42) - kKeyRange), static_cast<double>(((key >> 21) & mask) - kKeyRange),
-                         static_cast<double>((key & mask) - kKeyRange)) * voxel_m;
+  return Eigen::Vector3d(static_cast<double>((key >> 42) - kKeyRange),
+                         static_cast<double>(((key >> 21) & mask) - kKeyRange),
+                         static_cast<double>((key & mask) - kKeyRange)) *
+         voxel_m;
 }
 
 Status KeyRangeError(double voxel_m) {
-  return InvalidArgument("fusion: the map extends beyond " + std::to_string(kKeyRange) + " voxels of " +
-                         std::to_string(voxel_m) + " m from the origin along an axis; use a larger voxel size");
+  return InvalidArgument("fusion: the map extends beyond " + std::to_string(kKeyRange) +
+                         " voxels of " + std::to_string(voxel_m) +
+                         " m from the origin along an axis; use a larger voxel size");
 }
 
 using TileKey = std::pair<int64_t, int64_t>;
@@ -78,12 +83,14 @@ class TileStore {
     std::vector<MapPoint> own, near;  // in memory, or waiting for the next Spill
     size_t own_count = 0;             // memory + disk
     bool own_on_disk = false, near_on_disk = false, dist_on_disk = false;
-    std::vector<float> dist;          // mean neighbour distance per own point (memory mode)
-    double sum = 0, sq = 0;           // statistics of the finite distances
+    std::vector<float> dist;  // mean neighbour distance per own point (memory mode)
+    double sum = 0, sq = 0;   // statistics of the finite distances
     size_t valid = 0;
   };
 
-  TileStore(double tile, double margin, std::string dir) : tile_(tile), margin_(margin), dir_(std::move(dir)) {}
+  // `root` empty: memory only. Otherwise the tile files go to a new private folder under root.
+  TileStore(double tile, double margin, std::string root)
+      : tile_(tile), margin_(margin), root_(std::move(root)) {}
   ~TileStore() {
     if (created_) {
       std::error_code ec;
@@ -93,7 +100,8 @@ class TileStore {
 
   void Add(const MapPoint& p) {
     const double x = p.position.x(), z = p.position.z();
-    const int64_t tx = static_cast<int64_t>(std::floor(x / tile_)), tz = static_cast<int64_t>(std::floor(z / tile_));
+    const int64_t tx = static_cast<int64_t>(std::floor(x / tile_)),
+                  tz = static_cast<int64_t>(std::floor(z / tile_));
     Tile& t = tiles_[{tx, tz}];
     t.own.push_back(p);
     ++t.own_count;
@@ -108,18 +116,25 @@ class TileStore {
 
   // Spill mode: appends every tile's waiting points to its files.
   Status Spill() {
-    if (dir_.empty()) return Status::Ok();
+    if (root_.empty()) return Status::Ok();
     if (!created_) {
+      // A fresh folder of our own (mkdtemp): never one a killed run left behind.
       std::error_code ec;
-      std::filesystem::create_directories(dir_, ec);
-      if (ec) return IoError(dir_ + ": cannot create the fusion spill folder (" + ec.message() + ")");
+      std::filesystem::create_directories(root_, ec);
+      std::string templ = root_ + "/.movedepth_fusion_XXXXXX";
+      if (ec || ::mkdtemp(templ.data()) == nullptr) {
+        return IoError(root_ + ": cannot create a fusion spill folder there (" +
+                       (ec ? ec.message() : std::string(std::strerror(errno))) + ")");
+      }
+      dir_ = templ;
       created_ = true;
     }
     for (auto& [key, t] : tiles_) {
       for (bool near : {false, true}) {
         std::vector<MapPoint>& buf = near ? t.near : t.own;
         if (buf.empty()) continue;
-        MOVEDEPTH_RETURN_IF_ERROR(Append(File(key, near ? "near" : "own"), buf.data(), buf.size() * sizeof(MapPoint)));
+        MOVEDEPTH_RETURN_IF_ERROR(
+            Append(File(key, near ? "near" : "own"), buf.data(), buf.size() * sizeof(MapPoint)));
         (near ? t.near_on_disk : t.own_on_disk) = true;
         std::vector<MapPoint>().swap(buf);
       }
@@ -142,7 +157,7 @@ class TileStore {
 
   Status PutDistances(const TileKey& key, std::vector<float> d) {
     Tile& t = tiles_.at(key);
-    if (dir_.empty()) {
+    if (root_.empty()) {
       t.dist = std::move(d);
       return Status::Ok();
     }
@@ -164,7 +179,7 @@ class TileStore {
     std::vector<MapPoint>().swap(t.own);
     std::vector<MapPoint>().swap(t.near);
     std::vector<float>().swap(t.dist);
-    if (!dir_.empty()) {
+    if (created_) {
       for (const char* kind : {"own", "near", "dist"}) std::remove(File(key, kind).c_str());
     }
   }
@@ -177,14 +192,16 @@ class TileStore {
     std::FILE* f = std::fopen(path.c_str(), "ab");
     if (!f) return IoError(path + ": cannot open fusion spill file");
     const bool ok = std::fwrite(data, 1, bytes, f) == bytes;
-    if (std::fclose(f) != 0 || !ok) return IoError(path + ": cannot write fusion spill file (disk full?)");
+    if (std::fclose(f) != 0 || !ok)
+      return IoError(path + ": cannot write fusion spill file (disk full?)");
     return Status::Ok();
   }
   template <typename T>
   static Status ReadAll(const std::string& path, std::vector<T>* out) {
     std::error_code ec;
     const auto bytes = std::filesystem::file_size(path, ec);
-    if (ec || bytes % sizeof(T) != 0) return IoError(path + ": fusion spill file is missing or truncated");
+    if (ec || bytes % sizeof(T) != 0)
+      return IoError(path + ": fusion spill file is missing or truncated");
     out->resize(bytes / sizeof(T));
     std::FILE* f = std::fopen(path.c_str(), "rb");
     if (!f) return IoError(path + ": cannot open fusion spill file");
@@ -195,7 +212,7 @@ class TileStore {
   }
 
   double tile_, margin_;
-  std::string dir_;
+  std::string root_, dir_;
   bool created_ = false;
   std::map<TileKey, Tile> tiles_;
 };
@@ -204,7 +221,8 @@ class TileStore {
 // near; +inf where there are fewer than k neighbours. One FLANN kd-tree (the index and search
 // parameters PCL's KdTreeFLANN uses) queried in blocks: per-point queries through PCL enter an
 // OpenMP region each, which costs more than the search on these machines.
-std::vector<float> MeanNeighbourDistances(const std::vector<MapPoint>& own, const std::vector<MapPoint>& near, int k) {
+std::vector<float> MeanNeighbourDistances(const std::vector<MapPoint>& own,
+                                          const std::vector<MapPoint>& near, int k) {
   std::vector<float> mean(own.size(), std::numeric_limits<float>::infinity());
   const size_t n = own.size() + near.size();
   if (n < static_cast<size_t>(k) + 1) return mean;
@@ -212,7 +230,8 @@ std::vector<float> MeanNeighbourDistances(const std::vector<MapPoint>& own, cons
   xyz.reserve(3 * n);
   for (const std::vector<MapPoint>* v : {&own, &near})
     for (const MapPoint& p : *v) xyz.insert(xyz.end(), p.position.data(), p.position.data() + 3);
-  flann::Index<flann::L2_Simple<float>> index(flann::Matrix<float>(xyz.data(), n, 3), flann::KDTreeSingleIndexParams(15));
+  flann::Index<flann::L2_Simple<float>> index(flann::Matrix<float>(xyz.data(), n, 3),
+                                              flann::KDTreeSingleIndexParams(15));
   index.buildIndex();
   flann::SearchParams params(-1, 0.0f, true);
   params.cores = 1;
@@ -234,11 +253,6 @@ std::vector<float> MeanNeighbourDistances(const std::vector<MapPoint>& own, cons
   return mean;
 }
 
-std::string UniqueSpillDir(const std::string& root) {
-  static std::atomic<int> counter{0};
-  return root + "/.movedepth_fusion_" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
-}
-
 }  // namespace
 
 struct MapFuser::Impl {
@@ -247,6 +261,19 @@ struct MapFuser::Impl {
   std::unique_ptr<TileStore> store;
   int frames = 0;
   bool finalized = false;
+  Status error = Status::Ok();  // invalid options, or a failed spill: the fuser is unusable
+
+  Status Usable() const {
+    if (!error.ok()) return error;
+    if (finalized) return InvalidArgument("fusion: the map was already finalized");
+    return Status::Ok();
+  }
+  // Remembers the first failure of a step that changes the state (a spill may be half written).
+  Status Keep(Status s) {
+    if (!s.ok() && error.ok())
+      error = Status(s.code(), s.message() + " (the fuser cannot continue after this)");
+    return s;
+  }
 
   bool tiled_sor() const { return o.outlier_neighbours > 0 && o.outlier_tile_m > 0; }
 
@@ -273,23 +300,30 @@ struct MapFuser::Impl {
     Status first_error = Status::Ok();
     auto work = [&]() {
       for (size_t i; (i = next++) < keys.size();) {
-        Result<std::vector<MapPoint>> own = store->Points(keys[i], false), near = store->Points(keys[i], true);
-        Status s = !own.ok() ? own.status() : near.status();
-        if (s.ok()) {
-          std::vector<float> d = MeanNeighbourDistances(*own, *near, o.outlier_neighbours);
-          TileStore::Tile& t = store->tiles().at(keys[i]);
-          for (float v : d) {
-            if (!std::isfinite(v)) continue;
-            t.sum += v;
-            t.sq += static_cast<double>(v) * v;
-            ++t.valid;
+        Status s = Status::Ok();
+        try {
+          Result<std::vector<MapPoint>> own = store->Points(keys[i], false),
+                                        near = store->Points(keys[i], true);
+          s = !own.ok() ? own.status() : near.status();
+          if (s.ok()) {
+            std::vector<float> d = MeanNeighbourDistances(*own, *near, o.outlier_neighbours);
+            TileStore::Tile& t = store->tiles().at(keys[i]);
+            for (float v : d) {
+              if (!std::isfinite(v)) continue;
+              t.sum += v;
+              t.sq += static_cast<double>(v) * v;
+              ++t.valid;
+            }
+            std::lock_guard<std::mutex> lock(mu);  // PutDistances writes a file or moves a vector
+            s = store->PutDistances(keys[i], std::move(d));
           }
-          std::lock_guard<std::mutex> lock(mu);  // PutDistances writes a file or moves a vector
-          s = store->PutDistances(keys[i], std::move(d));
+        } catch (const std::exception& e) {  // bad_alloc, FLANN: a Status, not std::terminate
+          s = IoError(std::string("fusion: outlier removal failed: ") + e.what());
         }
         if (!s.ok()) {
           std::lock_guard<std::mutex> lock(mu);
           if (first_error.ok()) first_error = s;
+          next = keys.size();  // hand out no more tiles
         }
       }
     };
@@ -320,7 +354,8 @@ struct MapFuser::Impl {
       all.insert(all.end(), own.begin(), own.end());
     }
     pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-    for (const MapPoint& p : all) cloud->push_back(pcl::PointXYZ(p.position.x(), p.position.y(), p.position.z()));
+    for (const MapPoint& p : all)
+      cloud->push_back(pcl::PointXYZ(p.position.x(), p.position.y(), p.position.z()));
     pcl::Indices keep;
     if (all.size() > static_cast<size_t>(o.outlier_neighbours)) {
       pcl::StatisticalOutlierRemoval<pcl::PointXYZ> sor;
@@ -340,9 +375,9 @@ struct MapFuser::Impl {
 
   // Finishes every voxel, removes outliers and streams the map tile by tile into the sinks.
   Status Emit(const std::vector<PointSink*>& sinks, MapSummary* summary) {
-    if (finalized) return InvalidArgument("fusion: the map was already finalized");
+    MOVEDEPTH_RETURN_IF_ERROR(Usable());
     finalized = true;
-    MOVEDEPTH_RETURN_IF_ERROR(Flush(Eigen::Vector3d::Zero(), true));
+    MOVEDEPTH_RETURN_IF_ERROR(Keep(Flush(Eigen::Vector3d::Zero(), true)));
     size_t total = 0;
     for (const auto& kv : store->tiles()) {
       total += kv.second.own_count;
@@ -359,7 +394,8 @@ struct MapFuser::Impl {
       if (sor) {
         const auto t0 = std::chrono::steady_clock::now();
         MOVEDEPTH_ASSIGN_OR_RETURN(limit, TiledLimit());
-        summary->outlier_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        summary->outlier_seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         for (const auto& kv : store->tiles()) {
           MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<float> d, store->Distances(kv.first));
           for (float v : d) kept += v <= limit;
@@ -374,7 +410,8 @@ struct MapFuser::Impl {
         std::vector<float> d;
         if (sor) {
           MOVEDEPTH_ASSIGN_OR_RETURN(d, store->Distances(kv.first));
-          if (d.size() != own.size()) return IoError("fusion: spill files of a tile disagree in length");
+          if (d.size() != own.size())
+            return IoError("fusion: spill files of a tile disagree in length");
         }
         for (size_t i = 0; i < own.size(); ++i) {
           if (sor && !(d[i] <= limit)) continue;
@@ -383,31 +420,56 @@ struct MapFuser::Impl {
         store->Drop(kv.first);
       }
     }
+    for (PointSink* s : sinks)
+      MOVEDEPTH_RETURN_IF_ERROR(s->Sync());  // all complete before any replaces a file
     for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->End());
-    summary->write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    summary->write_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     summary->points = kept;
     summary->outliers_removed = total - kept;
     return Status::Ok();
   }
 };
 
+Status ValidateFusionOptions(const FusionOptions& o) {
+  auto bad = [](const std::string& what) { return InvalidArgument("fusion options: " + what); };
+  if (!(o.voxel_m > 0)) return bad("voxel_m must be > 0");
+  if (!(o.min_depth_m >= 0 && o.max_depth_m > o.min_depth_m))
+    return bad("need 0 <= min_depth_m < max_depth_m");
+  if (o.pixel_stride < 1) return bad("pixel_stride must be >= 1");
+  if (!(o.flush_distance_m > 0)) return bad("flush_distance_m must be > 0");
+  if (o.outlier_neighbours < 0) return bad("outlier_neighbours must be >= 0");
+  if (o.outlier_neighbours > 0 && !(o.outlier_std > 0)) return bad("outlier_std must be > 0");
+  if (!(o.outlier_tile_m >= 0)) return bad("outlier_tile_m must be >= 0");
+  if (o.outlier_tile_m > 0 && !(o.outlier_margin_m >= 0 && o.outlier_margin_m < o.outlier_tile_m)) {
+    return bad("outlier_margin_m must be in [0, outlier_tile_m)");
+  }
+  if (o.threads < 1) return bad("threads must be >= 1");
+  return Status::Ok();
+}
+
 MapFuser::MapFuser(const FusionOptions& o) : impl_(std::make_unique<Impl>()) {
   impl_->o = o;
+  impl_->error = ValidateFusionOptions(o);
   const double tile = o.outlier_tile_m > 0 ? o.outlier_tile_m : 40.0;
-  impl_->store = std::make_unique<TileStore>(tile, impl_->tiled_sor() ? o.outlier_margin_m : 0.0,
-                                             o.spill_dir.empty() ? "" : UniqueSpillDir(o.spill_dir));
+  impl_->store =
+      std::make_unique<TileStore>(tile, impl_->tiled_sor() ? o.outlier_margin_m : 0.0, o.spill_dir);
 }
 MapFuser::~MapFuser() = default;
 size_t MapFuser::active_voxels() const { return impl_->active.size(); }
 
-Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Mat& bgr, const Intrinsics& k,
-                          const Pose3& world_from_cam) {
-  if (impl_->finalized) return InvalidArgument("fusion: AddFrame after the map was finalized");
+Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Mat& bgr,
+                          const Intrinsics& k, const Pose3& world_from_cam) {
+  MOVEDEPTH_RETURN_IF_ERROR(impl_->Usable());
+  if (!world_from_cam.matrix().allFinite())
+    return InvalidArgument("fusion: world_from_cam is not finite");
   if (depth.type() != CV_32F || bgr.type() != CV_8UC3 || depth.size() != bgr.size() ||
       (!unc.empty() && (unc.type() != CV_32F || unc.size() != depth.size()))) {
-    return InvalidArgument("fusion: depth (CV_32F), uncertainty (CV_32F) and colour (CV_8UC3) must match in size");
+    return InvalidArgument(
+        "fusion: depth (CV_32F), uncertainty (CV_32F) and colour (CV_8UC3) must match in size");
   }
-  if (k.width != depth.cols || k.height != depth.rows) return InvalidArgument("fusion: intrinsics do not match the depth size");
+  if (k.width != depth.cols || k.height != depth.rows)
+    return InvalidArgument("fusion: intrinsics do not match the depth size");
   const FusionOptions& o = impl_->o;
   const double inv_voxel = 1.0 / o.voxel_m;
   for (int v = 0; v < depth.rows; v += o.pixel_stride) {
@@ -424,10 +486,12 @@ Status MapFuser::AddFrame(const cv::Mat& depth, const cv::Mat& unc, const cv::Ma
       const int64_t iz = static_cast<int64_t>(std::floor(x.z() * inv_voxel));
       if (!InKeyRange(ix, iy, iz)) return KeyRangeError(o.voxel_m);
       const cv::Vec3b c = bgr.at<cv::Vec3b>(v, u);
-      impl_->active[Key(ix, iy, iz)].Add(x - Eigen::Vector3d(ix, iy, iz) * o.voxel_m, w, c[2], c[1], c[0]);
+      impl_->active[Key(ix, iy, iz)].Add(x - Eigen::Vector3d(ix, iy, iz) * o.voxel_m, w, c[2], c[1],
+                                         c[0]);
     }
   }
-  if (++impl_->frames % 10 == 0) return impl_->Flush(world_from_cam.translation(), false);
+  if (++impl_->frames % 10 == 0)
+    return impl_->Keep(impl_->Flush(world_from_cam.translation(), false));
   return Status::Ok();
 }
 
@@ -439,8 +503,8 @@ Result<std::vector<MapPoint>> MapFuser::Finalize() {
   return out;
 }
 
-Result<MapSummary> MapFuser::FinalizeToFiles(const std::vector<std::string>& paths, std::vector<MapPoint>* sample,
-                                             size_t sample_max) {
+Result<MapSummary> MapFuser::FinalizeToFiles(const std::vector<std::string>& paths,
+                                             std::vector<MapPoint>* sample, size_t sample_max) {
   std::vector<std::unique_ptr<PointSink>> owned;
   for (const std::string& p : paths) {
     MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<PointSink> s, OpenMapFileSink(p));
@@ -455,7 +519,8 @@ Result<MapSummary> MapFuser::FinalizeToFiles(const std::vector<std::string>& pat
 }
 
 Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points, double voxel_m) {
-  if (!(voxel_m > 0)) return InvalidArgument("voxel size must be > 0 m, got " + std::to_string(voxel_m));
+  if (!(voxel_m > 0))
+    return InvalidArgument("voxel size must be > 0 m, got " + std::to_string(voxel_m));
   const double inv = 1.0 / voxel_m;
   std::unordered_map<int64_t, Voxel> voxels;
   voxels.reserve(points.size() / 4 + 1);
@@ -470,7 +535,8 @@ Result<std::vector<MapPoint>> DownsampleMap(const std::vector<MapPoint>& points,
     auto [it, fresh] = voxels.try_emplace(key);
     if (fresh) order.push_back(key);
     const double w = p.confidence > 0 ? p.confidence : 1e-12;
-    it->second.Add(p.position.cast<double>() - Eigen::Vector3d(ix, iy, iz) * voxel_m, w, p.r, p.g, p.b);
+    it->second.Add(p.position.cast<double>() - Eigen::Vector3d(ix, iy, iz) * voxel_m, w, p.r, p.g,
+                   p.b);
   }
   std::vector<MapPoint> out;
   out.reserve(order.size());
@@ -484,7 +550,8 @@ std::vector<MapPoint> CropMap(const std::vector<MapPoint>& points, const Eigen::
                               const Eigen::Vector3f& max) {
   std::vector<MapPoint> out;
   for (const MapPoint& p : points) {
-    if ((p.position.array() >= min.array()).all() && (p.position.array() <= max.array()).all()) out.push_back(p);
+    if ((p.position.array() >= min.array()).all() && (p.position.array() <= max.array()).all())
+      out.push_back(p);
   }
   return out;
 }

@@ -26,7 +26,9 @@ struct EIGEN_ALIGN16 PointXYZRGBC {
 }  // namespace movedepth
 
 POINT_CLOUD_REGISTER_POINT_STRUCT(movedepth::pcl_types::PointXYZRGBC,
-                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb, rgb)(float, confidence, confidence))
+                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb,
+                                                                          rgb)(float, confidence,
+                                                                               confidence))
 
 namespace movedepth {
 namespace {
@@ -46,25 +48,34 @@ class FileSink : public PointSink {
     tmp_ = path_ + ".tmp." + std::to_string(::getpid()) + path_.substr(dot);
   }
   ~FileSink() override {
-    if (f_) {
-      std::fclose(f_);
-      std::remove(tmp_.c_str());
-    }
+    if (f_) std::fclose(f_);
+    if (!renamed_) std::remove(tmp_.c_str());
+  }
+  // Creates the temporary file, so a bad folder is reported before any work is done.
+  Status Open() {
+    if (!LittleEndian())
+      return Unimplemented(path_ + ": writing point clouds needs a little-endian machine");
+    f_ = std::fopen(tmp_.c_str(), "wb");
+    if (!f_)
+      return IoError(
+          path_ + ": cannot create point cloud file (does the folder exist and is it writable?)");
+    return Status::Ok();
   }
   Status Begin(size_t n) override {
-    if (!LittleEndian()) return Unimplemented(path_ + ": writing point clouds needs a little-endian machine");
-    f_ = std::fopen(tmp_.c_str(), "wb");
-    if (!f_) return IoError(path_ + ": cannot create point cloud file");
     std::string h;
     if (ply_) {
-      h = "ply\nformat binary_little_endian 1.0\ncomment movedepth map: world frame, metres\nelement vertex " +
+      h = "ply\nformat binary_little_endian 1.0\ncomment movedepth map: world frame, "
+          "metres\nelement vertex " +
           std::to_string(n) +
-          "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\n"
+          "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty "
+          "uchar green\n"
           "property uchar blue\nproperty float confidence\nend_header\n";
     } else {
-      h = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z rgb confidence\nSIZE 4 4 4 4 4\n"
-          "TYPE F F F U F\nCOUNT 1 1 1 1 1\nWIDTH " + std::to_string(n) + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " +
-          std::to_string(n) + "\nDATA binary\n";
+      h = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z rgb "
+          "confidence\nSIZE 4 4 4 4 4\n"
+          "TYPE F F F U F\nCOUNT 1 1 1 1 1\nWIDTH " +
+          std::to_string(n) + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + std::to_string(n) +
+          "\nDATA binary\n";
     }
     expected_ = n;
     return Put(h.data(), h.size());
@@ -80,7 +91,8 @@ class FileSink : public PointSink {
       std::memcpy(rec + 15, &p.confidence, 4);
       len = 19;
     } else {
-      const uint32_t rgba = 0xFF000000u | (uint32_t{p.r} << 16) | (uint32_t{p.g} << 8) | uint32_t{p.b};
+      const uint32_t rgba =
+          0xFF000000u | (uint32_t{p.r} << 16) | (uint32_t{p.g} << 8) | uint32_t{p.b};
       std::memcpy(rec + 12, &rgba, 4);
       std::memcpy(rec + 16, &p.confidence, 4);
       len = 20;
@@ -88,18 +100,22 @@ class FileSink : public PointSink {
     ++written_;
     return Put(rec, len);
   }
-  Status End() override {
+  Status Sync() override {
     if (written_ != expected_) {
-      return InvalidArgument(path_ + ": " + std::to_string(written_) + " points written, header says " +
-                             std::to_string(expected_));
+      return InvalidArgument(path_ + ": " + std::to_string(written_) +
+                             " points written, header says " + std::to_string(expected_));
     }
     const bool ok = std::fflush(f_) == 0 && ::fsync(::fileno(f_)) == 0;
-    std::fclose(f_);
+    const bool closed = std::fclose(f_) == 0;
     f_ = nullptr;
-    if (!ok || std::rename(tmp_.c_str(), path_.c_str()) != 0) {
-      std::remove(tmp_.c_str());
-      return IoError(path_ + ": cannot write point cloud");
-    }
+    if (!ok || !closed) return IoError(path_ + ": cannot write point cloud (disk full?)");
+    return Status::Ok();
+  }
+  Status End() override {
+    if (f_) MOVEDEPTH_RETURN_IF_ERROR(Sync());
+    if (std::rename(tmp_.c_str(), path_.c_str()) != 0)
+      return IoError(path_ + ": cannot rename point cloud into place");
+    renamed_ = true;
     return Status::Ok();
   }
 
@@ -111,6 +127,7 @@ class FileSink : public PointSink {
   std::string path_, tmp_;
   bool ply_;
   std::FILE* f_ = nullptr;
+  bool renamed_ = false;
   size_t expected_ = 0, written_ = 0;
 };
 
@@ -127,6 +144,7 @@ class CollectSink : public PointSink {
     if (i_++ % every_ == 0) out_->push_back(p);
     return Status::Ok();
   }
+  Status Sync() override { return Status::Ok(); }
   Status End() override { return Status::Ok(); }
 
  private:
@@ -139,7 +157,8 @@ using Cloud = pcl::PointCloud<pcl_types::PointXYZRGBC>;
 std::vector<MapPoint> FromCloud(const Cloud& c) {
   std::vector<MapPoint> out;
   out.reserve(c.size());
-  for (const auto& q : c) out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
+  for (const auto& q : c)
+    out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
   return out;
 }
 
@@ -163,8 +182,11 @@ std::string LowerExtension(const std::string& path) {
 
 Result<std::unique_ptr<PointSink>> OpenMapFileSink(const std::string& path) {
   const std::string e = LowerExtension(path);
-  if (e != ".ply" && e != ".pcd") return InvalidArgument(path + ": a point cloud file must end in .ply or .pcd");
-  return std::unique_ptr<PointSink>(new FileSink(path, e == ".ply"));
+  if (e != ".ply" && e != ".pcd")
+    return InvalidArgument(path + ": a point cloud file must end in .ply or .pcd");
+  auto sink = std::make_unique<FileSink>(path, e == ".ply");
+  MOVEDEPTH_RETURN_IF_ERROR(sink->Open());
+  return std::unique_ptr<PointSink>(std::move(sink));
 }
 
 std::unique_ptr<PointSink> VectorSink(std::vector<MapPoint>* out, size_t max_points) {
@@ -172,12 +194,14 @@ std::unique_ptr<PointSink> VectorSink(std::vector<MapPoint>* out, size_t max_poi
 }
 
 Status WritePly(const std::string& path, const std::vector<MapPoint>& points) {
-  if (LowerExtension(path) != ".ply") return InvalidArgument(path + ": a PLY file must end in .ply");
+  if (LowerExtension(path) != ".ply")
+    return InvalidArgument(path + ": a PLY file must end in .ply");
   return WriteAll(path, points);
 }
 
 Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
-  if (LowerExtension(path) != ".pcd") return InvalidArgument(path + ": a PCD file must end in .pcd");
+  if (LowerExtension(path) != ".pcd")
+    return InvalidArgument(path + ": a PCD file must end in .pcd");
   return WriteAll(path, points);
 }
 

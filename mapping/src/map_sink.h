@@ -1,6 +1,7 @@
 // Internal: destinations for a stream of map points whose count is known before the first point.
-// Files are written under a temporary name and renamed into place by End(); a sink destroyed
-// before End() removes its temporary file.
+// Files are written under a temporary name (created when the sink is opened), made durable by
+// Sync() and renamed into place by End(); a sink destroyed before End() removes its temporary
+// file. Callers Sync() every sink before the first End(), so a late failure replaces no file.
 #pragma once
 
 #include <cstdio>
@@ -18,7 +19,8 @@ class PointSink {
   virtual ~PointSink() = default;
   virtual Status Begin(size_t count) = 0;
   virtual Status Add(const MapPoint& p) = 0;
-  virtual Status End() = 0;
+  virtual Status Sync() = 0;  // everything written and on disk (checks the count)
+  virtual Status End() = 0;   // into place
 };
 
 // Binary PLY or PCD chosen by the extension of `path` (.ply / .pcd); other extensions fail.

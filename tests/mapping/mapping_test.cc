@@ -296,10 +296,13 @@ TEST(Fusion, SpilledStreamingEqualsInMemory) {
   mem.flush_distance_m = 6.0;  // tiles finish (and spill) during the drive
   FusionOptions spill = mem;
   spill.spill_dir = (dir / "spill");
-  std::vector<MapPoint> from_mem, sample;
+  // What a killed run leaves behind must not leak into a new map.
+  testing::WriteText(dir / "spill/.movedepth_fusion_stale/0_0.own", std::string(20000, 'x'));
+  std::vector<MapPoint> from_mem, sample, second;
   MapSummary summary;
   {
-    MapFuser a(mem), b(spill);
+    MapFuser a(mem), b(spill), c(spill);  // b and c share the spill root
+    cv::Mat last_gt, last_image;
     for (int i = 0; i < 20; ++i) {
       auto f = (*src)->Read(i);
       ASSERT_TRUE(f.ok());
@@ -308,19 +311,33 @@ TEST(Fusion, SpilledStreamingEqualsInMemory) {
       const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
       ASSERT_TRUE(a.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
       ASSERT_TRUE(b.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+      ASSERT_TRUE(c.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+      last_gt = *gt;
+      last_image = f->image;
     }
     size_t spilled = 0;
     for (const auto& e : std::filesystem::recursive_directory_iterator(dir / "spill"))
       if (e.is_regular_file()) spilled += e.file_size();
-    EXPECT_GT(spilled, 100000u) << "finished tiles should be on disk before the end";
+    EXPECT_GT(spilled, 200000u) << "finished tiles should be on disk before the end";
     from_mem = Finish(a);
     auto s = b.FinalizeToFiles({(dir / "m.ply"), (dir / "m.pcd")}, &sample, 1000);
     ASSERT_TRUE(s.ok()) << s.status().message();
     summary = *s;
-    EXPECT_FALSE(b.Finalize().ok()) << "a second finalize must fail";
-    EXPECT_FALSE(b.AddFrame(cv::Mat(), cv::Mat(), cv::Mat(), k, Pose3::Identity()).ok());
+    second = Finish(c);
+    auto again = b.Finalize();
+    ASSERT_FALSE(again.ok());
+    EXPECT_NE(again.status().message().find("already finalized"), std::string::npos) << again.status().message();
+    const Status late = b.AddFrame(last_gt, cv::Mat(), last_image, k, Pose3::Identity());
+    ASSERT_FALSE(late.ok());
+    EXPECT_NE(late.message().find("already finalized"), std::string::npos) << late.message();
   }
-  EXPECT_TRUE(std::filesystem::is_empty(dir / "spill")) << "the fuser removes its spill folder";
+  for (const auto& e : std::filesystem::directory_iterator(dir / "spill")) {
+    EXPECT_EQ(e.path().filename(), ".movedepth_fusion_stale") << "the fusers remove their own spill folders only";
+  }
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path() << " left behind";
+  }
+  EXPECT_EQ(second.size(), from_mem.size());
   std::printf("streaming fusion: %zu points in %d tiles, %zu outliers removed\n", summary.points, summary.tiles,
               summary.outliers_removed);
   ASSERT_GT(from_mem.size(), 20000u);
@@ -332,7 +349,9 @@ TEST(Fusion, SpilledStreamingEqualsInMemory) {
     ASSERT_EQ(back->size(), from_mem.size());
     for (size_t i = 0; i < from_mem.size(); i += 97) {
       EXPECT_EQ((*back)[i].position, from_mem[i].position) << i;
+      EXPECT_EQ((*back)[i].r, from_mem[i].r) << i;
       EXPECT_EQ((*back)[i].g, from_mem[i].g) << i;
+      EXPECT_EQ((*back)[i].b, from_mem[i].b) << i;
       EXPECT_EQ((*back)[i].confidence, from_mem[i].confidence) << i;
     }
   }
@@ -359,6 +378,23 @@ TEST(Fusion, SpillAndOutputErrorsNameThePath) {
   auto missing = MapFuser{FusionOptions{}}.FinalizeToFiles({(dir / "no/such/map.ply")});
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("map.ply"), std::string::npos) << missing.status().message();
+  // Invalid options come back from the first call.
+  FusionOptions bad_margin;
+  bad_margin.outlier_margin_m = bad_margin.outlier_tile_m;
+  auto m = MapFuser(bad_margin).Finalize();
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.status().message().find("outlier_margin_m"), std::string::npos) << m.status().message();
+  FusionOptions bad_voxel;
+  bad_voxel.voxel_m = 0;
+  EXPECT_NE(ValidateFusionOptions(bad_voxel).message().find("voxel_m"), std::string::npos);
+  // An empty map is a valid file with no points.
+  auto empty = MapFuser{FusionOptions{}}.FinalizeToFiles({(dir / "e.ply"), (dir / "e.pcd")});
+  ASSERT_TRUE(empty.ok()) << empty.status().message();
+  EXPECT_EQ(empty->points, 0u);
+  for (auto back : {ReadPly(dir / "e.ply"), ReadPcd(dir / "e.pcd")}) {
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    EXPECT_TRUE(back->empty());
+  }
 }
 
 TEST(Fusion, DownsampleAndCrop) {
