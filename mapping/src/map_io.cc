@@ -3,6 +3,8 @@
 // read them back.
 #define PCL_NO_PRECOMPILE
 #include <pcl/console/print.h>
+#include <pcl/PCLPointCloud2.h>
+#include <pcl/conversions.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
 #include <pcl/point_cloud.h>
@@ -162,6 +164,14 @@ std::vector<MapPoint> FromCloud(const Cloud& c) {
   return out;
 }
 
+// PCL's fromPCLPointCloud2 indexes point 0 of an empty cloud (undefined behaviour): skip it then.
+std::vector<MapPoint> FromBlob(const pcl::PCLPointCloud2& blob) {
+  if (static_cast<size_t>(blob.width) * blob.height == 0) return {};
+  Cloud c;
+  pcl::fromPCLPointCloud2(blob, c);
+  return FromCloud(c);
+}
+
 Status WriteAll(const std::string& path, const std::vector<MapPoint>& points) {
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<PointSink> sink, OpenMapFileSink(path));
   MOVEDEPTH_RETURN_IF_ERROR(sink->Begin(points.size()));
@@ -208,17 +218,17 @@ Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
 Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);  // failures come back here
   if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  Cloud c;
-  if (pcl::io::loadPLYFile(path, c) != 0) return ParseError(path + ": cannot read PLY point cloud");
-  return FromCloud(c);
+  pcl::PCLPointCloud2 blob;
+  if (pcl::io::loadPLYFile(path, blob) != 0) return ParseError(path + ": cannot read PLY point cloud");
+  return FromBlob(blob);
 }
 
 Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  Cloud c;
-  if (pcl::io::loadPCDFile(path, c) != 0) return ParseError(path + ": cannot read PCD point cloud");
-  return FromCloud(c);
+  pcl::PCLPointCloud2 blob;
+  if (pcl::io::loadPCDFile(path, blob) != 0) return ParseError(path + ": cannot read PCD point cloud");
+  return FromBlob(blob);
 }
 
 }  // namespace movedepth
