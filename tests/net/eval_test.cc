@@ -65,6 +65,22 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
   EXPECT_EQ(j["command"], "test");
   EXPECT_EQ(j["ground_truth"], "dense (camera z)");
   EXPECT_TRUE(j["median_scaling_ratios"]["fused"].contains("median"));
+  EXPECT_EQ(j["known_speed_frames"], 0);
+  // --known-speed: every frame with a previous one is guided by speed x dt (the sample runs at
+  // 10 frames/s), which the per-frame velocity shows.
+  o.known_speed = true;
+  auto k = EvaluateDepth(o);
+  ASSERT_TRUE(k.ok()) << k.status().message();
+  const nlohmann::json jk = nlohmann::json::parse(k->json);
+  EXPECT_EQ(jk["known_speed_frames"], 5);
+  int checked = 0;
+  for (const auto& f : jk["per_frame"]) {
+    if (f["frame"].get<int>() == 0) continue;
+    const double expect = f["speed_mps"].get<double>() * 0.1;
+    EXPECT_NEAR(f["velocity"].get<double>(), expect, 0.02 * expect + 1e-6) << f.dump();
+    ++checked;
+  }
+  EXPECT_EQ(checked, 5);
 }
 
 TEST_F(EvalTest, RealKittiThroughASplit) {
