@@ -96,7 +96,7 @@ cv::Mat ApplyJitter(const cv::Mat& rgb, const Jitter& j) {
   cv::Mat gray;
   cv::cvtColor(cv::min(f, 1.0), gray, cv::COLOR_RGB2GRAY);
   const double m = cv::mean(gray)[0];
-  f = (f - m) * j.contrast + m;
+  f = (f - cv::Scalar::all(m)) * j.contrast + cv::Scalar::all(m);  // explicit: a bare double is deprecated for multi-channel
   f = cv::max(cv::min(f, 1.0), 0.0);
   cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
   cv::Mat gray3;
