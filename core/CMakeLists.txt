@@ -7,6 +7,7 @@ add_library(movedepth_core
   src/frame_source.cc
   src/kitti.cc
   src/model_profile.cc
+  src/parallel.cc
   src/pose.cc
   src/progress.cc
   src/sources.cc

@@ -1,33 +1,21 @@
 // `movedepth export DIR`: the map and the trajectory of a reconstruction in other forms.
-#include <cctype>
-#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <ostream>
 
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_dir.h"
+#include "movedepth/core/file_util.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
 
 namespace movedepth {
-namespace {
-
-namespace fs = std::filesystem;
-
-std::string Extension(const std::string& path) {
-  std::string e = fs::path(path).extension().string();
-  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
-
-}  // namespace
 
 Status RunExport(const ExportOptions& o, std::ostream& out) {
   if (o.dir.empty()) return InvalidArgument("export needs an output folder of `movedepth reconstruct`");
   if (o.cloud.empty() && o.trajectory.empty()) return InvalidArgument("export: nothing to do (give --cloud and/or --trajectory)");
   if (!o.cloud.empty()) {
-    const std::string ext = Extension(o.cloud);
+    const std::string ext = LowercaseExtension(o.cloud);
     if (ext != ".ply" && ext != ".pcd") return InvalidArgument("--cloud " + o.cloud + ": the extension must be .ply or .pcd");
     if (o.voxel_m < 0) return InvalidArgument("--voxel must be >= 0 m");
     if (!o.crop.empty() && o.crop.size() != 6) {
@@ -50,7 +38,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
     if (o.voxel_m > 0) {
       MOVEDEPTH_ASSIGN_OR_RETURN(map, DownsampleMap(map, o.voxel_m));
     }
-    MOVEDEPTH_RETURN_IF_ERROR(Extension(o.cloud) == ".ply" ? WritePly(o.cloud, map) : WritePcd(o.cloud, map));
+    MOVEDEPTH_RETURN_IF_ERROR(LowercaseExtension(o.cloud) == ".ply" ? WritePly(o.cloud, map) : WritePcd(o.cloud, map));
     out << "map: " << before << " points -> " << map.size() << " points in " << o.cloud << "\n";
   }
   if (!o.trajectory.empty()) {

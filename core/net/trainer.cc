@@ -1,5 +1,4 @@
 // Self-supervised training loop (spec §0, §3, §4).
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -11,13 +10,13 @@
 #include <optional>
 #include <random>
 #include <sstream>
-#include <thread>
 
 #include "checkpoint.h"
 #include "losses.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/kitti.h"
+#include "movedepth/core/parallel.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/torch_runtime.h"
 #include "movedepth/core/training.h"
@@ -373,23 +372,13 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
   wanted.resize(paths.size());
   // Decode every sequence into the cache, `loader_threads` at a time; errors in sequence order.
   std::vector<std::optional<Result<Sequence>>> loaded(paths.size());
-  {
-    std::atomic<size_t> next{0};
-    auto work = [&]() {
-      for (size_t i; (i = next++) < paths.size();) {
-        try {
-          loaded[i] = LoadSequence(paths[i], c.camera, p);
-        } catch (const std::exception& e) {
-          loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    const size_t nt = std::min<size_t>(std::max(1, c.loader_threads), paths.size());
-    for (size_t t = 1; t < nt; ++t) pool.emplace_back(work);
-    work();
-    for (std::thread& t : pool) t.join();
-  }
+  ParallelFor(paths.size(), c.loader_threads, [&](size_t i) {
+    try {
+      loaded[i] = LoadSequence(paths[i], c.camera, p);
+    } catch (const std::exception& e) {
+      loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
+    }
+  });
   std::vector<Sequence> seqs;
   std::vector<SampleRef> samples;
   for (size_t i = 0; i < paths.size(); ++i) {

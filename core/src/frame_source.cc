@@ -46,8 +46,7 @@ Result<SourceKind> DetectSourceKind(const std::string& path) {
     return SourceKind::kKittiOdometry;
   }
   for (const auto& e : fs::directory_iterator(path, ec)) {
-    std::string ext = e.path().extension().string();
-    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const std::string ext = LowercaseExtension(e.path().string());
     if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg")) {
       return SourceKind::kImageFolder;
     }

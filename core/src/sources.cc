@@ -21,8 +21,7 @@ namespace fs = std::filesystem;
 namespace {
 
 bool IsImageFile(const fs::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = LowercaseExtension(p.string());
   return ext == ".png" || ext == ".jpg" || ext == ".jpeg";
 }
 

@@ -17,10 +17,10 @@
 #include <limits>
 #include <map>
 #include <mutex>
-#include <thread>
 #include <unordered_map>
 
 #include "map_sink.h"
+#include "movedepth/core/parallel.h"
 
 namespace movedepth {
 namespace {
@@ -40,9 +40,11 @@ struct Voxel {
     b += wf * blue;
     w += wf;
   }
+  Eigen::Vector3d Position(const Eigen::Vector3d& corner) const {
+    return corner + Eigen::Vector3d(ox, oy, oz) / w;
+  }
   MapPoint Mean(const Eigen::Vector3d& corner) const {
-    const Eigen::Vector3d p = corner + Eigen::Vector3d(ox, oy, oz) / w;
-    return {p.cast<float>(), static_cast<uint8_t>(std::lround(r / w)),
+    return {Position(corner).cast<float>(), static_cast<uint8_t>(std::lround(r / w)),
             static_cast<uint8_t>(std::lround(g / w)), static_cast<uint8_t>(std::lround(b / w)), w};
   }
 };
@@ -92,7 +94,7 @@ class TileStore {
   TileStore(double tile, double margin, std::string root)
       : tile_(tile), margin_(margin), root_(std::move(root)) {}
   ~TileStore() {
-    if (created_) {
+    if (!dir_.empty()) {
       std::error_code ec;
       std::filesystem::remove_all(dir_, ec);
     }
@@ -117,7 +119,7 @@ class TileStore {
   // Spill mode: appends every tile's waiting points to its files.
   Status Spill() {
     if (root_.empty()) return Status::Ok();
-    if (!created_) {
+    if (dir_.empty()) {
       // A fresh folder of our own (mkdtemp): never one a killed run left behind.
       std::error_code ec;
       std::filesystem::create_directories(root_, ec);
@@ -127,7 +129,6 @@ class TileStore {
                        (ec ? ec.message() : std::string(std::strerror(errno))) + ")");
       }
       dir_ = templ;
-      created_ = true;
     }
     for (auto& [key, t] : tiles_) {
       for (bool near : {false, true}) {
@@ -179,7 +180,7 @@ class TileStore {
     std::vector<MapPoint>().swap(t.own);
     std::vector<MapPoint>().swap(t.near);
     std::vector<float>().swap(t.dist);
-    if (created_) {
+    if (!dir_.empty()) {
       for (const char* kind : {"own", "near", "dist"}) std::remove(File(key, kind).c_str());
     }
   }
@@ -212,8 +213,7 @@ class TileStore {
   }
 
   double tile_, margin_;
-  std::string root_, dir_;
-  bool created_ = false;
+  std::string root_, dir_;  // dir_: the private folder, once created
   std::map<TileKey, Tile> tiles_;
 };
 
@@ -279,9 +279,9 @@ struct MapFuser::Impl {
 
   Status Flush(const Eigen::Vector3d& cam, bool all) {
     for (auto it = active.begin(); it != active.end();) {
-      const MapPoint p = it->second.Mean(Corner(it->first, o.voxel_m));
-      if (all || (p.position.cast<double>() - cam).norm() > o.flush_distance_m) {
-        store->Add(p);
+      const Eigen::Vector3d corner = Corner(it->first, o.voxel_m);
+      if (all || (it->second.Position(corner) - cam).norm() > o.flush_distance_m) {
+        store->Add(it->second.Mean(corner));
         it = active.erase(it);
       } else {
         ++it;
@@ -290,47 +290,43 @@ struct MapFuser::Impl {
     return store->Spill();
   }
 
+  // The neighbour statistics of one tile's points, kept with the tile. Tiles are independent:
+  // each call reads and writes its own tile (and its own files) only.
+  Status TileDistances(const TileKey& key) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> own, store->Points(key, false));
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> near, store->Points(key, true));
+    std::vector<float> d = MeanNeighbourDistances(own, near, o.outlier_neighbours);
+    TileStore::Tile& t = store->tiles().at(key);
+    for (float v : d) {
+      if (!std::isfinite(v)) continue;
+      t.sum += v;
+      t.sq += static_cast<double>(v) * v;
+      ++t.valid;
+    }
+    return store->PutDistances(key, std::move(d));
+  }
+
   // Pass 1 of the tiled outlier removal: every tile's distances, in parallel; returns the limit.
   Result<float> TiledLimit() {
     std::vector<TileKey> keys;
     for (const auto& kv : store->tiles())
       if (kv.second.own_count > 0) keys.push_back(kv.first);
-    std::atomic<size_t> next{0};
     std::mutex mu;
     Status first_error = Status::Ok();
-    auto work = [&]() {
-      for (size_t i; (i = next++) < keys.size();) {
-        Status s = Status::Ok();
-        try {
-          Result<std::vector<MapPoint>> own = store->Points(keys[i], false),
-                                        near = store->Points(keys[i], true);
-          s = !own.ok() ? own.status() : near.status();
-          if (s.ok()) {
-            std::vector<float> d = MeanNeighbourDistances(*own, *near, o.outlier_neighbours);
-            TileStore::Tile& t = store->tiles().at(keys[i]);
-            for (float v : d) {
-              if (!std::isfinite(v)) continue;
-              t.sum += v;
-              t.sq += static_cast<double>(v) * v;
-              ++t.valid;
-            }
-            std::lock_guard<std::mutex> lock(mu);  // PutDistances writes a file or moves a vector
-            s = store->PutDistances(keys[i], std::move(d));
-          }
-        } catch (const std::exception& e) {  // bad_alloc, FLANN: a Status, not std::terminate
-          s = IoError(std::string("fusion: outlier removal failed: ") + e.what());
-        }
-        if (!s.ok()) {
-          std::lock_guard<std::mutex> lock(mu);
-          if (first_error.ok()) first_error = s;
-          next = keys.size();  // hand out no more tiles
-        }
+    std::atomic<bool> failed{false};
+    ParallelFor(keys.size(), o.threads, [&](size_t i) {
+      if (failed) return;  // after an error, the remaining tiles are skipped
+      Status s;
+      try {
+        s = TileDistances(keys[i]);
+      } catch (const std::exception& e) {  // bad_alloc, FLANN: a Status, not std::terminate
+        s = IoError(std::string("fusion: outlier removal failed: ") + e.what());
       }
-    };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < std::max(1, o.threads); ++t) pool.emplace_back(work);
-    work();
-    for (std::thread& t : pool) t.join();
+      if (s.ok()) return;
+      std::lock_guard<std::mutex> lock(mu);
+      if (first_error.ok()) first_error = s;
+      failed = true;
+    });
     MOVEDEPTH_RETURN_IF_ERROR(first_error);
     double sum = 0, sq = 0;
     size_t valid = 0;
@@ -373,7 +369,40 @@ struct MapFuser::Impl {
     return Status::Ok();
   }
 
-  // Finishes every voxel, removes outliers and streams the map tile by tile into the sinks.
+  // Tiled outlier removal (or none) and every kept point, tile by tile, into the sinks.
+  Status EmitTiles(const std::vector<PointSink*>& sinks, size_t total, MapSummary* summary, size_t* kept) {
+    using Clock = std::chrono::steady_clock;
+    const bool sor = tiled_sor() && total > static_cast<size_t>(o.outlier_neighbours);
+    float limit = std::numeric_limits<float>::infinity();
+    *kept = total;
+    if (sor) {
+      const auto t0 = Clock::now();
+      MOVEDEPTH_ASSIGN_OR_RETURN(limit, TiledLimit());
+      summary->outlier_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+      *kept = 0;  // the files' headers need the count first
+      for (const auto& kv : store->tiles()) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<float> d, store->Distances(kv.first));
+        for (float v : d) *kept += v <= limit;
+      }
+    }
+    for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Begin(*kept));
+    for (const auto& kv : store->tiles()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> own, store->Points(kv.first, false));
+      std::vector<float> d(own.size(), 0.0f);
+      if (sor) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(d, store->Distances(kv.first));
+        if (d.size() != own.size()) return IoError("fusion: spill files of a tile disagree in length");
+      }
+      for (size_t i = 0; i < own.size(); ++i) {
+        if (!(d[i] <= limit)) continue;
+        for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Add(own[i]));
+      }
+      store->Drop(kv.first);
+    }
+    return Status::Ok();
+  }
+
+  // Finishes every voxel, removes outliers and streams the map into the sinks.
   Status Emit(const std::vector<PointSink*>& sinks, MapSummary* summary) {
     MOVEDEPTH_RETURN_IF_ERROR(Usable());
     finalized = true;
@@ -384,47 +413,17 @@ struct MapFuser::Impl {
       summary->tiles += kv.second.own_count > 0;
       summary->largest_tile_points = std::max(summary->largest_tile_points, kv.second.own_count);
     }
+    const auto t = std::chrono::steady_clock::now();
     size_t kept = 0;
-    auto t1 = std::chrono::steady_clock::now();  // whole-map PCL: everything counts as writing
     if (o.outlier_neighbours > 0 && !tiled_sor()) {
       MOVEDEPTH_RETURN_IF_ERROR(EmitWholeMapPcl(sinks, &kept));
     } else {
-      const bool sor = tiled_sor() && total > static_cast<size_t>(o.outlier_neighbours);
-      float limit = std::numeric_limits<float>::infinity();
-      if (sor) {
-        const auto t0 = std::chrono::steady_clock::now();
-        MOVEDEPTH_ASSIGN_OR_RETURN(limit, TiledLimit());
-        summary->outlier_seconds =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        for (const auto& kv : store->tiles()) {
-          MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<float> d, store->Distances(kv.first));
-          for (float v : d) kept += v <= limit;
-        }
-      } else {
-        kept = total;
-      }
-      t1 = std::chrono::steady_clock::now();
-      for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Begin(kept));
-      for (const auto& kv : store->tiles()) {
-        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> own, store->Points(kv.first, false));
-        std::vector<float> d;
-        if (sor) {
-          MOVEDEPTH_ASSIGN_OR_RETURN(d, store->Distances(kv.first));
-          if (d.size() != own.size())
-            return IoError("fusion: spill files of a tile disagree in length");
-        }
-        for (size_t i = 0; i < own.size(); ++i) {
-          if (sor && !(d[i] <= limit)) continue;
-          for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Add(own[i]));
-        }
-        store->Drop(kv.first);
-      }
+      MOVEDEPTH_RETURN_IF_ERROR(EmitTiles(sinks, total, summary, &kept));
     }
-    for (PointSink* s : sinks)
-      MOVEDEPTH_RETURN_IF_ERROR(s->Sync());  // all complete before any replaces a file
+    for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->Sync());  // all complete before any replaces a file
     for (PointSink* s : sinks) MOVEDEPTH_RETURN_IF_ERROR(s->End());
     summary->write_seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count() - summary->outlier_seconds;
     summary->points = kept;
     summary->outliers_removed = total - kept;
     return Status::Ok();

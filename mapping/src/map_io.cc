@@ -179,19 +179,11 @@ Status WriteAll(const std::string& path, const std::vector<MapPoint>& points) {
   return sink->End();
 }
 
-std::string LowerExtension(const std::string& path) {
-  const size_t dot = path.find_last_of('.');
-  const size_t slash = path.find_last_of('/');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string e = path.substr(dot);
-  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
 
 }  // namespace
 
 Result<std::unique_ptr<PointSink>> OpenMapFileSink(const std::string& path) {
-  const std::string e = LowerExtension(path);
+  const std::string e = LowercaseExtension(path);
   if (e != ".ply" && e != ".pcd")
     return InvalidArgument(path + ": a point cloud file must end in .ply or .pcd");
   auto sink = std::make_unique<FileSink>(path, e == ".ply");
@@ -204,13 +196,13 @@ std::unique_ptr<PointSink> VectorSink(std::vector<MapPoint>* out, size_t max_poi
 }
 
 Status WritePly(const std::string& path, const std::vector<MapPoint>& points) {
-  if (LowerExtension(path) != ".ply")
+  if (LowercaseExtension(path) != ".ply")
     return InvalidArgument(path + ": a PLY file must end in .ply");
   return WriteAll(path, points);
 }
 
 Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
-  if (LowerExtension(path) != ".pcd")
+  if (LowercaseExtension(path) != ".pcd")
     return InvalidArgument(path + ": a PCD file must end in .pcd");
   return WriteAll(path, points);
 }

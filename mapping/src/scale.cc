@@ -98,6 +98,25 @@ double ScaleSmoother::Current(double fallback) const {
 
 namespace movedepth {
 
+namespace {
+
+// "1,,2", ",1,2" or "1,2,": a field between ',' / ';' separators holds only blanks.
+bool HasEmptyField(const std::string& line) {
+  if (line.find_first_of(",;") == std::string::npos) return false;
+  bool blank = true;  // the current field so far
+  for (char c : line) {
+    if (c == ',' || c == ';') {
+      if (blank) return true;
+      blank = true;
+    } else if (c != ' ' && c != '\t' && c != '\r') {
+      blank = false;
+    }
+  }
+  return blank;
+}
+
+}  // namespace
+
 Result<SpeedLog> SpeedLog::Load(const std::string& path) {
   std::ifstream in(path);
   if (!in) return NotFound(path + ": cannot open speed log");
@@ -110,17 +129,7 @@ Result<SpeedLog> SpeedLog::Load(const std::string& path) {
     if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // UTF-8 byte-order mark
     const size_t p = line.find_first_not_of(" \t\r");
     if (p == std::string::npos || line[p] == '#') continue;
-    // "1,,2" or "1,2," has an empty field: an error, not two fields.
-    bool after_separator = true;  // a line starting with a separator has an empty first field
-    for (char c : line) {
-      const bool sep = c == ',' || c == ';';
-      if (sep && after_separator) return ParseError(where + ": empty field in '" + line.substr(p) + "'");
-      if (sep) after_separator = true;
-      else if (c != ' ' && c != '\t' && c != '\r') after_separator = false;
-    }
-    if (after_separator && line.find_first_of(",;") != std::string::npos) {
-      return ParseError(where + ": empty field in '" + line.substr(p) + "'");
-    }
+    if (HasEmptyField(line)) return ParseError(where + ": empty field in '" + line.substr(p) + "'");
     for (char& c : line) {
       if (c == ',' || c == ';' || c == '\t') c = ' ';
     }

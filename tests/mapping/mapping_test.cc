@@ -31,6 +31,23 @@ Result<cv::Mat> SampleGtDepth(int i) {
   return ReadDepthPng(SampleDrive() + "/proj_depth/groundtruth/image_02" + name);
 }
 
+// Frame i of the sample: its colour image, dense GT depth (metres) and GT world_from_cam.
+struct SampleFrame {
+  cv::Mat image, gt;
+  Pose3 pose = Pose3::Identity();
+};
+SampleFrame LoadSampleFrame(FrameSource& src, int i) {
+  SampleFrame s;
+  auto f = src.Read(i);
+  auto gt = SampleGtDepth(i);
+  auto pose = src.GroundTruthWorldFromCam(i);
+  EXPECT_TRUE(f.ok() && gt.ok() && pose.has_value()) << "sample frame " << i;
+  if (f.ok()) s.image = f->image;
+  if (gt.ok()) s.gt = *gt;
+  if (pose) s.pose = *pose;
+  return s;
+}
+
 std::vector<MapPoint> Finish(MapFuser& f) {
   Result<std::vector<MapPoint>> r = f.Finalize();
   EXPECT_TRUE(r.ok()) << r.status().message();
@@ -157,23 +174,19 @@ TEST(Fusion, GroundTruthDepthLandsOnTheSurfacesAndConfidenceHelps) {
   std::uniform_real_distribution<float> u01(0, 1);
   cv::Mat gt_last;
   for (int i = 0; i < 12; ++i) {
-    auto f = (*src)->Read(i);
-    ASSERT_TRUE(f.ok());
-    auto gt = SampleGtDepth(i);
-    ASSERT_TRUE(gt.ok());
-    const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
-    ASSERT_TRUE(exact.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
+    const SampleFrame f = LoadSampleFrame(**src, i);
+    ASSERT_TRUE(exact.AddFrame(f.gt, cv::Mat(), f.image, k, f.pose).ok());
     // Noisy depth: 30% of pixels get a large error and a matching high uncertainty.
-    cv::Mat noisy = gt->clone(), unc(gt->size(), CV_32F, cv::Scalar(0.05f));
+    cv::Mat noisy = f.gt.clone(), unc(f.gt.size(), CV_32F, cv::Scalar(0.05f));
     for (int r = 0; r < noisy.rows; ++r)
       for (int c = 0; c < noisy.cols; ++c)
         if (u01(rng) < 0.3f) {
           noisy.at<float>(r, c) *= 1.0f + 0.3f * (u01(rng) - 0.5f);
           unc.at<float>(r, c) = 0.9f;
         }
-    ASSERT_TRUE(weighted.AddFrame(noisy, unc, f->image, k, pose).ok());
-    ASSERT_TRUE(unweighted.AddFrame(noisy, unc, f->image, k, pose).ok());
-    if (i == 11) gt_last = *gt;
+    ASSERT_TRUE(weighted.AddFrame(noisy, unc, f.image, k, f.pose).ok());
+    ASSERT_TRUE(unweighted.AddFrame(noisy, unc, f.image, k, f.pose).ok());
+    if (i == 11) gt_last = f.gt;
   }
   const Pose3 last = *(*src)->GroundTruthWorldFromCam(11);
   const std::vector<MapPoint> e = Finish(exact), w = Finish(weighted), uw = Finish(unweighted);
@@ -258,17 +271,13 @@ TEST(Fusion, TiledOutlierRemovalMatchesPcl) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> u01(0, 1);
   for (int i = 0; i < 8; ++i) {
-    auto f = (*src)->Read(i);
-    ASSERT_TRUE(f.ok());
-    auto gt = SampleGtDepth(i);
-    ASSERT_TRUE(gt.ok());
-    cv::Mat noisy = gt->clone();  // 5% of pixels flung along their ray: outliers to remove
+    const SampleFrame f = LoadSampleFrame(**src, i);
+    cv::Mat noisy = f.gt.clone();  // 5% of pixels flung along their ray: outliers to remove
     for (int r = 0; r < noisy.rows; ++r)
       for (int c = 0; c < noisy.cols; ++c)
         if (u01(rng) < 0.05f) noisy.at<float>(r, c) *= 0.5f + u01(rng);
-    const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
-    ASSERT_TRUE(a.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
-    ASSERT_TRUE(b.AddFrame(noisy, cv::Mat(), f->image, k, pose).ok());
+    ASSERT_TRUE(a.AddFrame(noisy, cv::Mat(), f.image, k, f.pose).ok());
+    ASSERT_TRUE(b.AddFrame(noisy, cv::Mat(), f.image, k, f.pose).ok());
   }
   const std::vector<MapPoint> pa = Finish(a), pb = Finish(b);
   auto key = [](const MapPoint& p) { return std::make_tuple(p.position.x(), p.position.y(), p.position.z()); };
@@ -304,16 +313,10 @@ TEST(Fusion, SpilledStreamingEqualsInMemory) {
     MapFuser a(mem), b(spill), c(spill);  // b and c share the spill root
     cv::Mat last_gt, last_image;
     for (int i = 0; i < 20; ++i) {
-      auto f = (*src)->Read(i);
-      ASSERT_TRUE(f.ok());
-      auto gt = SampleGtDepth(i);
-      ASSERT_TRUE(gt.ok());
-      const Pose3 pose = *(*src)->GroundTruthWorldFromCam(i);
-      ASSERT_TRUE(a.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
-      ASSERT_TRUE(b.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
-      ASSERT_TRUE(c.AddFrame(*gt, cv::Mat(), f->image, k, pose).ok());
-      last_gt = *gt;
-      last_image = f->image;
+      const SampleFrame f = LoadSampleFrame(**src, i);
+      for (MapFuser* fuser : {&a, &b, &c}) ASSERT_TRUE(fuser->AddFrame(f.gt, cv::Mat(), f.image, k, f.pose).ok());
+      last_gt = f.gt;
+      last_image = f.image;
     }
     size_t spilled = 0;
     for (const auto& e : std::filesystem::recursive_directory_iterator(dir / "spill"))

@@ -33,5 +33,7 @@ Result<cv::Mat> ReadColorImage(const std::string& path);
 
 bool FileExists(const std::string& path);
 bool IsDirectory(const std::string& path);
+// The extension of the file name with its dot, lower-cased: "a/B.PLY" -> ".ply"; "" if none.
+std::string LowercaseExtension(const std::string& path);
 
 }  // namespace movedepth

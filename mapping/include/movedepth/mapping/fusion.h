@@ -67,7 +67,7 @@ struct MapSummary {
   int tiles = 0;                // x-z tiles the map was processed in
   size_t largest_tile_points = 0;  // what one tile holds: bounds the memory of finalizing
   double outlier_seconds = 0;   // neighbour statistics (pass 1)
-  double write_seconds = 0;     // filtering and writing every sink (pass 2)
+  double write_seconds = 0;     // pass 2: counting the kept points, filtering, writing every sink
 };
 
 class MapFuser {
