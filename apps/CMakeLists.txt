@@ -5,16 +5,18 @@ add_library(movedepth_commands
   src/net_commands.cc
   src/export.cc
   src/info.cc
-  src/map_video.cc
   src/output_dir.cc
+  src/output_layout.cc
   src/reconstruct.cc
+  src/reconstruct_config.cc
+  src/reconstruct_stages.cc
   src/render.cc
   src/synth.cc
 )
 target_include_directories(movedepth_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(movedepth_commands
-  PUBLIC movedepth_core
-  PRIVATE movedepth_mapping movedepth_viz nlohmann_json::nlohmann_json spdlog::spdlog)
+  PUBLIC movedepth_core movedepth_mapping movedepth_viz
+  PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
 
 if(MOVEDEPTH_WITH_TORCH)
   target_link_libraries(movedepth_commands PUBLIC movedepth_net)

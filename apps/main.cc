@@ -7,7 +7,7 @@
 #include "movedepth/apps/commands.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
-#include "movedepth/core/torch_runtime.h"
+#include "movedepth/net/torch_runtime.h"
 #endif
 
 namespace {
@@ -20,14 +20,12 @@ int Report(const movedepth::Status& s) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int Main(int argc, char** argv) {
   CLI::App app{"movedepth: MOVEDepth monocular depth, metric trajectory, fused map and videos"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "movedepth 0.1.0");
 
   movedepth::ReconstructOptions rec;
-  std::string rec_kind;
-  int rec_camera = -1, rec_max = -1, rec_threads = -1;
   CLI::App* r = app.add_subcommand("reconstruct", "Reconstruct a drive: depth, trajectory, map, videos");
   r->add_option("--input", rec.input, "KITTI raw drive, KITTI odometry sequence, image folder or video")
       ->required();
@@ -37,12 +35,27 @@ int main(int argc, char** argv) {
   r->add_option("--config", rec.config_path, "Reconstruction YAML (see configs/reconstruct.yaml)");
   r->add_option("--out", rec.out_dir, "Output folder")->required();
   r->add_flag("--overwrite", rec.overwrite, "Allow writing into a non-empty output folder");
-  r->add_option("--kind", rec_kind, "Input kind: auto|kitti_raw|kitti_odometry|image_folder|video");
-  r->add_option("--camera", rec_camera, "KITTI camera index (raw 2|3, odometry 0..3)");
-  r->add_option("--max-frames", rec_max, "Use at most this many frames (0 = all)");
-  r->add_option("--threads", rec_threads, "CPU threads");
-  std::string rec_speed;
-  r->add_option("--speed-csv", rec_speed, "Speed log 'timestamp_s,speed_mps' for the metric scale");
+  // Each flag overrides one key of the reconstruct YAML, checked with the YAML's ranges.
+  auto override_flag = [&](const char* flag, const char* key, const char* help) {
+    r->add_option_function<std::string>(
+        flag, [&rec, flag, key](const std::string& v) { rec.overrides.push_back({key, v, flag}); },
+        std::string(help) + " (= " + key + ")");
+  };
+  override_flag("--kind", "input.kind", "Input kind: auto|kitti_raw|kitti_odometry|image_folder|video");
+  override_flag("--camera", "input.camera", "KITTI camera index (raw 2|3, odometry 0..3)");
+  override_flag("--max-frames", "input.max_frames", "Use at most this many frames (0 = all)");
+  override_flag("--threads", "threads", "CPU threads");
+  override_flag("--speed-csv", "scale.speed_csv", "Speed log 'timestamp_s,speed_mps' for the metric scale");
+  r->add_option_function<std::vector<std::string>>(
+       "--set",
+       [&rec](const std::vector<std::string>& kvs) {
+         for (const std::string& kv : kvs) {
+           const size_t eq = kv.find('=');
+           rec.overrides.push_back({kv.substr(0, eq), eq == std::string::npos ? "" : kv.substr(eq + 1), "--set " + kv});
+         }
+       },
+       "Override any reconstruct YAML key: --set scale.camera_height_m=1.7 (repeatable)")
+      ->take_all();
   r->add_flag("!--no-progress", rec.progress, "Do not print progress");
 
   movedepth::InfoOptions info;
@@ -114,7 +127,7 @@ int main(int argc, char** argv) {
   CLI::App* io = app.add_subcommand("import-official", "Convert the authors' .pth release into a movedepth checkpoint");
   io->add_option("--dir", imp.dir, "Folder with mono_encoder.pth ... mask_cnn.pth")->required();
   io->add_option("--out", imp.out, "Checkpoint to write")->required();
-  io->add_flag("--half", imp.half, "Store weights as float16");
+  io->add_flag("!--fp32", imp.half, "Keep float32 weights (default float16, as export-model)");
 
   movedepth::EvalTrajOptions et;
   CLI::App* etc = app.add_subcommand("eval-traj", "Trajectory metrics: ATE, RPE, KITTI segment errors");
@@ -161,14 +174,7 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
 
-  if (r->parsed()) {
-    if (!rec_kind.empty()) rec.kind = rec_kind;
-    if (rec_camera >= 0) rec.camera = rec_camera;
-    if (rec_max >= 0) rec.max_frames = rec_max;
-    if (rec_threads >= 0) rec.threads = rec_threads;
-    if (!rec_speed.empty()) rec.speed_csv = rec_speed;
-    return Report(movedepth::RunReconstruct(rec));
-  }
+  if (r->parsed()) return Report(movedepth::RunReconstruct(rec));
   if (i->parsed()) {
     if (build_info) {
 #ifdef MOVEDEPTH_HAVE_TORCH
@@ -202,4 +208,15 @@ int main(int argc, char** argv) {
     return Report(movedepth::RunSynth(syn));
   }
   return 0;
+}
+
+int main(int argc, char** argv) {
+  // The error boundary: an exception no command turned into a Status (LibTorch, filesystem,
+  // allocation) is reported as one line, never as a crash.
+  int rc = 1;
+  const movedepth::Status s = movedepth::GuardExceptions("movedepth", [&] {
+    rc = Main(argc, argv);
+    return movedepth::Status::Ok();
+  });
+  return s.ok() ? rc : Report(s);
 }

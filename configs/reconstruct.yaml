@@ -10,8 +10,7 @@ scale:
   source: auto          # auto (known speed when the input has it, else camera height) | speed | camera_height
   camera_height_m: 1.65
   static_speed_mps: 0.3
-  smoothing_window: 15
-  fallback_ratio: 30    # metres per network unit before the first estimate
+  smoothing_window: 15  # (before the first estimate: the model profile's velocity_ratio m/unit)
   speed_csv: ""         # optional speed log: lines "timestamp_s,speed_mps" on the frames' clock
 mapping:
   pose_graph: true
@@ -24,6 +23,15 @@ mapping:
   outlier_neighbours: 16  # statistical outlier removal, k nearest neighbours (0 = off)
   outlier_std: 2.0        # drop points whose mean neighbour distance > mean + 2 std
   outlier_tile_m: 40.0    # processed in x-z tiles this size: peak memory ~ points of one tile
+odometry:               # pose-graph edge standard deviations (metres, radians); see mapping/odometry.h
+  static_sigma_translation_m: 0.002
+  static_sigma_rotation_rad: 0.0005
+  sigma_translation_base_m: 0.02
+  sigma_translation_per_m: 0.1   # sigma_t = base + per_m x step x (uncertainty_offset + mean U)
+  uncertainty_offset: 0.5
+  sigma_rotation_rad: 0.004
+  skip_sigma_translation_base_m: 0.03
+  skip_sigma_rotation_rad: 0.006
 render:
   depth_video: true
   flythrough: true
@@ -32,4 +40,3 @@ render:
   flythrough_height: 360
   point_size: 2.0
 threads: 2              # CPU threads for the compute stages
-gt_depth: lidar_forward # KITTI velodyne GT depth value: lidar_forward (published Eigen GT) | camera_z

@@ -7,6 +7,7 @@ add_library(movedepth_core
   src/frame_source.cc
   src/kitti.cc
   src/model_profile.cc
+  src/option_table.cc
   src/parallel.cc
   src/pose.cc
   src/progress.cc
@@ -14,7 +15,6 @@ add_library(movedepth_core
   src/status.cc
   src/text_util.cc
   src/trajectory_io.cc
-  src/train_config.cc
   src/warp.cc
   src/yaml_fields.cc
 )
@@ -25,14 +25,15 @@ target_link_libraries(movedepth_core
   PUBLIC yaml-cpp
   PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio)
 
-# movedepth_net: the LibTorch part of core (network, training, evaluation). Torch stays private:
-# its public headers are torch-free.
+# movedepth_net: the LibTorch part of core (network, training and its config, evaluation), with
+# its public headers in include/movedepth/net/ (torch-free: torch stays private).
 if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
     net/checkpoint.cc
     net/depth_estimator.cc
     net/evaluation.cc
     net/losses.cc
+    net/train_config.cc
     net/trainer.cc
     net/movedepth_model.cc
     net/networks.cc

@@ -7,6 +7,7 @@ add_library(movedepth_mapping
   src/alignment.cc
   src/fusion.cc
   src/map_io.cc
+  src/odometry.cc
   src/pose_graph.cc
   src/scale.cc
   src/trajectory_metrics.cc

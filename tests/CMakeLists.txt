@@ -32,13 +32,21 @@ movedepth_test(core_tests
 )
 target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_imgproc opencv_videoio)
 
-movedepth_test(mapping_tests mapping/alignment_test.cc mapping/mapping_test.cc mapping/trajectory_metrics_test.cc)
+movedepth_test(mapping_tests
+  mapping/alignment_test.cc
+  mapping/fusion_test.cc
+  mapping/map_io_test.cc
+  mapping/odometry_test.cc
+  mapping/pose_graph_test.cc
+  mapping/scale_test.cc
+  mapping/trajectory_metrics_test.cc
+)
 target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
 
 movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)
 target_link_libraries(viz_tests PRIVATE movedepth_viz opencv_imgproc opencv_imgcodecs)
 
-movedepth_test(app_tests apps/cli_test.cc)
+movedepth_test(app_tests apps/cli_test.cc apps/reconstruct_config_test.cc)
 target_link_libraries(app_tests PRIVATE movedepth_commands movedepth_mapping opencv_imgcodecs opencv_videoio)
 
 if(MOVEDEPTH_WITH_TORCH)

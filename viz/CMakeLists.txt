@@ -5,6 +5,7 @@ pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 
 add_library(movedepth_viz
   src/colormap.cc
+  src/map_video.cc
   src/osmesa_renderer.cc
   src/video.cc
   src/synth_config.cc

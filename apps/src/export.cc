@@ -5,6 +5,7 @@
 
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_dir.h"
+#include "movedepth/apps/output_layout.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
@@ -30,7 +31,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
   }
   if (!o.cloud.empty()) {
     MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputFile(o.cloud, o.overwrite));
-    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(o.dir + "/map.ply"));
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(ReconstructLayout(o.dir).MapPly()));
     const size_t before = map.size();
     if (!o.crop.empty()) {
       map = CropMap(map, Eigen::Vector3f(o.crop[0], o.crop[1], o.crop[2]), Eigen::Vector3f(o.crop[3], o.crop[4], o.crop[5]));
@@ -44,7 +45,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
   if (!o.trajectory.empty()) {
     MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputFile(o.trajectory, o.overwrite));
     // The TUM file carries the timestamps; the KITTI one is the same poses without them.
-    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<TimedPose> poses, ReadTumTrajectory(o.dir + "/trajectory_tum.txt"));
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<TimedPose> poses, ReadTumTrajectory(ReconstructLayout(o.dir).TrajectoryTum()));
     if (o.trajectory_format == "kitti") {
       std::vector<Pose3> p;
       for (const TimedPose& t : poses) p.push_back(t.world_from_cam);

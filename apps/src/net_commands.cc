@@ -4,10 +4,10 @@
 #include "movedepth/apps/commands.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
-#include "movedepth/core/depth_estimator.h"
-#include "movedepth/core/evaluation.h"
+#include "movedepth/net/depth_estimator.h"
+#include "movedepth/net/evaluation.h"
 #include "movedepth/core/file_util.h"
-#include "movedepth/core/training.h"
+#include "movedepth/net/training.h"
 #endif
 
 namespace movedepth {

@@ -4,7 +4,8 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
-#include "map_video.h"
+#include "movedepth/apps/output_layout.h"
+#include "movedepth/viz/map_video.h"
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_dir.h"
 #include "movedepth/core/file_util.h"
@@ -19,17 +20,6 @@ namespace movedepth {
 namespace {
 
 namespace fs = std::filesystem;
-
-Result<nlohmann::json> ReadSummary(const std::string& dir) {
-  const std::string path = dir + "/summary.json";
-  std::ifstream in(path);
-  if (!in) return NotFound(path + ": not found (is " + dir + " a reconstruct output folder?)");
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    return ParseError(path + ": not valid JSON (" + e.what() + ")");
-  }
-}
 
 // Frames go to an MP4 or to a folder of PNGs.
 class FrameSink {
@@ -57,24 +47,14 @@ class FrameSink {
   std::string folder_;
 };
 
-Status RenderDepthVideo(const RenderOptions& o, const nlohmann::json& summary, const std::string& out, double fps) {
-  if (!summary.contains("source_indices") || !summary.contains("input")) {
-    return InvalidArgument(o.dir + "/summary.json: no input or source_indices (written by an older movedepth?)");
-  }
-  std::vector<int> indices;
+Status RenderDepthVideo(const RenderOptions& o, const ReconstructLayout& layout, const SummaryInput& in,
+                        const std::string& out) {
   FrameSourceOptions so;
-  std::string kind;
-  try {
-    indices = summary["source_indices"].get<std::vector<int>>();
-    const auto& in = summary["input"];
-    so.path = in.value("path", "");
-    so.calib_path = in.value("calib", "");
-    so.camera = in.value("camera", 2);
-    kind = in.value("kind", "auto");
-  } catch (const std::exception& e) {
-    return ParseError(o.dir + "/summary.json: malformed input or source_indices (" + e.what() + ")");
-  }
-  MOVEDEPTH_ASSIGN_OR_RETURN(so.kind, ParseSourceKind(kind));
+  so.path = in.path;
+  so.calib_path = in.calib;
+  so.camera = in.camera;
+  so.kind = in.kind;
+  const std::vector<int>& indices = in.source_indices;
   Result<std::unique_ptr<FrameSource>> source = OpenFrameSource(so);
   if (!source.ok()) return source.status().WithContext("the depth video needs the input frames named in summary.json");
   const int n = static_cast<int>(indices.size());
@@ -85,11 +65,11 @@ Status RenderDepthVideo(const RenderOptions& o, const nlohmann::json& summary, c
   std::unique_ptr<FrameSink> sink;
   for (int j = o.first; j <= last; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, (*source)->Read(indices[j]));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(o.dir + "/depth/" + FrameFileName(j, "png")));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(o.dir + "/uncertainty/" + FrameFileName(j, "png")));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(layout.UncertaintyPng(j)));
     const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, o.height);
     if (!sink) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(sink, FrameSink::Open(o, out, fps, panel.size()));
+      MOVEDEPTH_ASSIGN_OR_RETURN(sink, FrameSink::Open(o, out, in.fps, panel.size()));
     }
     MOVEDEPTH_RETURN_IF_ERROR(sink->Write(j - o.first, panel));
     progress.Update(j - o.first + 1);
@@ -115,23 +95,19 @@ Status RunRender(const RenderOptions& o) {
   mv.first = o.first;
   mv.last = o.last;
   MOVEDEPTH_RETURN_IF_ERROR(ValidateMapVideoOptions(mv));
-  MOVEDEPTH_ASSIGN_OR_RETURN(nlohmann::json summary, ReadSummary(o.dir));
-  double fps = 10.0;
-  try {
-    fps = summary.value("fps", 10.0);
-  } catch (const std::exception& e) {
-    return ParseError(o.dir + "/summary.json: 'fps' is not a number");
-  }
+  const ReconstructLayout layout(o.dir);
+  MOVEDEPTH_ASSIGN_OR_RETURN(SummaryInput summary, ReadSummaryInput(layout));
+  const double fps = summary.fps;
   std::string out = o.out;
   if (out.empty()) {
-    const std::string stem = o.dir + "/videos/" + (o.video == "depth" ? std::string("depth_h") + std::to_string(o.height)
+    const std::string stem = layout.VideosDir() + "/" + (o.video == "depth" ? std::string("depth_h") + std::to_string(o.height)
                                                                       : "map_" + o.camera + "_" + o.color);
     out = o.format == "png" ? stem : stem + ".mp4";
   }
-  if (o.video == "depth") return RenderDepthVideo(o, summary, out, fps);
+  if (o.video == "depth") return RenderDepthVideo(o, layout, summary, out);
 
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Pose3> poses, ReadKittiTrajectory(o.dir + "/trajectory_kitti.txt"));
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(o.dir + "/map.ply"));
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Pose3> poses, ReadKittiTrajectory(layout.TrajectoryKitti()));
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(layout.MapPly()));
   const int frames = MapVideoFrameCount(mv, static_cast<int>(poses.size()));
   if (frames == 0) {
     return InvalidArgument("--first " + std::to_string(o.first) + " is past the trajectory's last frame " +

@@ -19,7 +19,9 @@ Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool h
   }
   for (const auto& kv : model.named_buffers(true)) {
     torch::Tensor t = kv.value().detach().to(torch::kCPU);
-    archive.write("model/" + kv.key(), half && t.is_floating_point() ? t.to(torch::kHalf) : t, true);
+    // Buffers (BatchNorm running statistics) stay float32 even in half checkpoints: a running
+    // variance in float16 loses the precision the normalisation divides by.
+    archive.write("model/" + kv.key(), t, true);
   }
   if (extra) extra(archive);
   std::ostringstream bytes;

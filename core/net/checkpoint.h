@@ -1,7 +1,7 @@
 // Internal: the movedepth checkpoint format (a LibTorch archive).
 //   format = "movedepth-checkpoint", version = kCheckpointVersion, kind = "inference"|"training",
 //   profile = the ModelProfile as YAML, model/<name> = every parameter and buffer
-//   (float32, or float16 when saved with half), plus whatever `extra` writes (training state).
+//   (float32, or float16 parameters when saved with half; buffers always float32), plus whatever `extra` writes (training state).
 #pragma once
 
 #include <torch/torch.h>

@@ -1,11 +1,11 @@
-#include "movedepth/core/depth_estimator.h"
+#include "movedepth/net/depth_estimator.h"
 
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
 #include "checkpoint.h"
 #include "movedepth/core/file_util.h"
-#include "movedepth/core/torch_runtime.h"
+#include "movedepth/net/torch_runtime.h"
 #include "movedepth_model.h"
 #include "pth_reader.h"
 
@@ -58,20 +58,7 @@ Pose3 ToPose(const torch::Tensor& m4) {
 
 // Quarter-resolution K (4x4) for the cost volume.
 torch::Tensor QuarterK(const Intrinsics& k, const ModelProfile& p) {
-  const int wq = p.width / 4, hq = p.height / 4;
-  double fx, fy, cx, cy;
-  if (p.legacy_intrinsics) {
-    fx = k.fx / k.width * wq;
-    fy = k.fy / k.height * hq;
-    cx = k.cx / k.width * wq;
-    cy = k.cy / k.height * hq;
-  } else {
-    const Intrinsics q = k.Resized(p.width, p.height).Resized(wq, hq);
-    fx = q.fx, fy = q.fy, cx = q.cx, cy = q.cy;
-  }
-  return torch::tensor({static_cast<float>(fx), 0.f, static_cast<float>(cx), 0.f, 0.f, static_cast<float>(fy),
-                        static_cast<float>(cy), 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 1.f})
-      .view({1, 4, 4});
+  return net::K4x4(CostVolumeIntrinsics(k, p)).unsqueeze(0);  // 1 x 4 x 4
 }
 
 cv::Mat ToMat(const torch::Tensor& t) {
@@ -105,9 +92,11 @@ Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Create(const ModelProfil
 
 Result<std::unique_ptr<DepthEstimator>> DepthEstimator::Load(const std::string& path, const EstimatorOptions& o,
                                                              const std::string& expected_profile) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel model, net::LoadCheckpoint(path, expected_profile));
-  MOVEDEPTH_ASSIGN_OR_RETURN(auto impl, MakeImpl(model, o));
-  return std::unique_ptr<DepthEstimator>(new DepthEstimator(std::move(impl)));
+  return GuardExceptions(path, [&]() -> Result<std::unique_ptr<DepthEstimator>> {
+    MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel model, net::LoadCheckpoint(path, expected_profile));
+    MOVEDEPTH_ASSIGN_OR_RETURN(auto impl, MakeImpl(model, o));
+    return std::unique_ptr<DepthEstimator>(new DepthEstimator(std::move(impl)));
+  });
 }
 
 Result<std::unique_ptr<DepthEstimator>> DepthEstimator::ImportOfficial(const std::string& dir,
@@ -126,7 +115,7 @@ Result<std::unique_ptr<DepthEstimator>> DepthEstimator::ImportOfficial(const std
 }
 
 Status DepthEstimator::Save(const std::string& path, bool half) const {
-  return net::SaveCheckpoint(path, *impl_->model, half);
+  return GuardExceptions(path, [&] { return net::SaveCheckpoint(path, *impl_->model, half); });
 }
 
 const ModelProfile& DepthEstimator::profile() const { return impl_->model->profile(); }
@@ -138,23 +127,27 @@ int64_t DepthEstimator::num_parameters() const {
 }
 
 Result<Pose3> DepthEstimator::EstimatePose(const cv::Mat& a, const cv::Mat& b) {
+  return GuardExceptions("pose network", [&]() -> Result<Pose3> { return EstimatePoseUnguarded(a, b); });
+}
+
+Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                               const EstimateOptions& eo) {
+  return GuardExceptions("depth network", [&]() -> Result<DepthEstimate> { return EstimateUnguarded(prev, cur, k, eo); });
+}
+
+Result<Pose3> DepthEstimator::EstimatePoseUnguarded(const cv::Mat& a, const cv::Mat& b) {
   if (a.empty() || a.type() != CV_8UC3 || b.size() != a.size() || b.type() != a.type()) {
     return InvalidArgument("pose estimation needs two 8-bit BGR images of the same size");
   }
   const ModelProfile& p = profile();
   torch::NoGradGuard no_grad;
-  net::MoveDepthModel& m = impl_->model;
   const torch::Tensor ta = ToInput(a, p.width, p.height, impl_->device);
   const torch::Tensor tb = ToInput(b, p.width, p.height, impl_->device);
-  const torch::Tensor pose6 = m->pose->forward(m->pose_encoder->forward(torch::cat({ta, tb}, 1))[4]);
-  const torch::Tensor a_from_b = net::TransformationFromParameters(
-      pose6.index({torch::indexing::Slice(), torch::indexing::Slice(0, 3)}),
-      pose6.index({torch::indexing::Slice(), torch::indexing::Slice(3, 6)}), true);
-  return ToPose(a_from_b[0]);
+  return ToPose(impl_->model->PoseForward(ta, tb, true)[0]);
 }
 
-Result<DepthEstimate> DepthEstimator::Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
-                                               const EstimateOptions& eo) {
+Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                                        const EstimateOptions& eo) {
   if (cur.empty() || cur.type() != CV_8UC3) return InvalidArgument("current frame must be an 8-bit BGR image");
   if (prev && (prev->size() != cur.size() || prev->type() != cur.type())) {
     return InvalidArgument("previous and current frames differ in size or type");

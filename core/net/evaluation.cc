@@ -1,4 +1,4 @@
-#include "movedepth/core/evaluation.h"
+#include "movedepth/net/evaluation.h"
 
 #include <cmath>
 #include <filesystem>
@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
-#include "movedepth/core/depth_estimator.h"
+#include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/sources.h"

@@ -9,6 +9,12 @@ namespace movedepth::net {
 namespace F = torch::nn::functional;
 using torch::indexing::Slice;
 
+torch::Tensor K4x4(const Intrinsics& k) {
+  return torch::tensor({static_cast<float>(k.fx), 0.f, static_cast<float>(k.cx), 0.f, 0.f, static_cast<float>(k.fy),
+                        static_cast<float>(k.cy), 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 1.f})
+      .view({4, 4});
+}
+
 torch::Tensor RotationFromAxisAngle(const torch::Tensor& vec) {
   const torch::Tensor angle = torch::norm(vec, 2, {1}, true);  // B x 1
   const torch::Tensor axis = vec / (angle + 1e-7);
@@ -71,7 +77,7 @@ torch::Tensor HypothesesFromHalfWidth(const torch::Tensor& prior, const torch::T
 torch::Tensor DepthHypotheses(const torch::Tensor& prior, const torch::Tensor& velocity, const ModelProfile& p,
                               torch::Tensor* half_width) {
   const torch::Tensor s = p.velocity_rule == VelocityRule::kOfficial
-                              ? (velocity * p.z_scale) * p.depth_bin_fac
+                              ? (velocity * p.velocity_ratio) * p.depth_bin_fac
                               : torch::clamp(p.beta * velocity, 0.0, p.s_max);
   if (half_width) *half_width = s;
   return HypothesesFromHalfWidth(prior, s, p);
@@ -137,58 +143,100 @@ MoveDepthModelImpl::MoveDepthModelImpl(const ModelProfile& p) : profile_(p) {
   mask_cnn = register_module("mask_cnn", UncertNet());
 }
 
-ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
+torch::Tensor MoveDepthModelImpl::PoseForward(const torch::Tensor& a, const torch::Tensor& b, bool invert,
+                                              torch::Tensor* pose6_out) {
+  const torch::Tensor pose6 = pose->forward(pose_encoder->forward(torch::cat({a, b}, 1))[4]);
+  if (pose6_out) *pose6_out = pose6;
+  return TransformationFromParameters(pose6.index({Slice(), Slice(0, 3)}), pose6.index({Slice(), Slice(3, 6)}), invert);
+}
+
+std::vector<torch::Tensor> MoveDepthModelImpl::MonoForward(const torch::Tensor& img) {
+  return mono_depth->forward(mono_encoder->forward(img));
+}
+
+torch::Tensor MoveDepthModelImpl::VelocityFromPose(const torch::Tensor& prev_from_cur) const {
+  const torch::Tensor t = prev_from_cur.index({Slice(), Slice(0, 3), 3});
+  if (profile_.velocity_rule == VelocityRule::kOfficial) return t.select(1, 2).clone();
+  return profile_.velocity_ratio * t.norm(2, {1});
+}
+
+torch::Tensor MoveDepthModelImpl::Hypotheses(const torch::Tensor& disp2, const torch::Tensor& velocity,
+                                             std::optional<double> fixed, torch::Tensor* half_width) const {
   const ModelProfile& p = profile_;
-  ForwardOutputs o;
-  o.disp = mono_depth->forward(mono_encoder->forward(in.cur));
-  const torch::Tensor pose6 = pose->forward(pose_encoder->forward(torch::cat({in.prev, in.cur}, 1))[4]);
-  o.axisangle = pose6.index({Slice(), Slice(0, 3)});
-  o.translation = pose6.index({Slice(), Slice(3, 6)});
-  const int64_t b = in.cur.size(0);
-  {
-    torch::NoGradGuard no_grad;
-    o.prev_from_cur = in.static_camera
-                          ? torch::eye(4, in.cur.options()).unsqueeze(0).repeat({b, 1, 1})
-                          : TransformationFromParameters(o.axisangle.detach(), o.translation.detach(), true);
-    const torch::Tensor t = o.prev_from_cur.index({Slice(), Slice(0, 3), 3});
-    if (p.velocity_rule == VelocityRule::kOfficial) {
-      o.velocity = t.select(1, 2).clone();
-    } else if (in.static_camera) {
-      o.velocity = torch::zeros({b}, in.cur.options());
-    } else if (in.metric_translation_m) {
-      o.velocity = in.metric_translation_m->to(in.cur.options());
-    } else {
-      o.velocity = p.velocity_ratio * t.norm(2, {1});
-    }
-    o.prior = DispToDepth(o.disp[2].detach(), p.min_depth, p.max_depth);
-    if (in.fixed_half_width) {
-      o.half_width = torch::full({b}, *in.fixed_half_width, in.cur.options());
-      o.hypotheses = HypothesesFromHalfWidth(o.prior, o.half_width, p);
-    } else {
-      o.hypotheses = DepthHypotheses(o.prior, o.velocity, p, &o.half_width);
-    }
-  }
-  const auto [feat_cur, context] = mvs_encoder->forward(in.cur);
-  const torch::Tensor feat_prev = mvs_encoder->forward(in.prev).first;
-  torch::Tensor cost = CostVolume(feat_cur, feat_prev, o.hypotheses, in.K_quarter, in.invK_quarter,
-                                  o.prev_from_cur, p.num_groups, p.strided_grouping);
+  const torch::Tensor prior = DispToDepth(disp2.detach(), p.min_depth, p.max_depth);
+  if (!fixed) return DepthHypotheses(prior, velocity, p, half_width);
+  const torch::Tensor s = torch::full({prior.size(0)}, *fixed, prior.options());
+  if (half_width) *half_width = s;
+  return HypothesesFromHalfWidth(prior, s, p);
+}
+
+std::pair<torch::Tensor, torch::Tensor> MoveDepthModelImpl::MvsEncode(const torch::Tensor& img) {
+  auto [feat, context] = mvs_encoder->forward(img);
+  return {feat, context};
+}
+
+MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context,
+                                          const torch::Tensor& feat_prev, const torch::Tensor& hyp,
+                                          const torch::Tensor& K_quarter, const torch::Tensor& invK_quarter,
+                                          const torch::Tensor& prev_from_cur, bool fast_inference, bool full) {
+  const ModelProfile& p = profile_;
+  MvsOutputs o;
+  torch::Tensor cost = CostVolume(feat_cur, feat_prev, hyp, K_quarter, invK_quarter, prev_from_cur, p.num_groups,
+                                  p.strided_grouping);
   o.cost_mean_g = cost.mean(2);
   if (p.one_source_weighting) {
     const torch::Tensor weight = std::get<0>(torch::softmax(o.cost_mean_g, 1).max(1)).unsqueeze(1).unsqueeze(1);
     cost = (weight * cost + 0) / (weight + 1e-8);
   }
   o.cost = cost;
-  const torch::Tensor logits = reg3d->forward(cost.permute({0, 2, 1, 3, 4}), in.fast_inference);
-  o.prob = torch::softmax(logits, 1);
-  o.depth_mvs_quarter = LocalMaxDepth(o.prob, o.hypotheses, p.legacy_reversed_bins);
-  o.depth_mvs = up->forward(o.depth_mvs_quarter, context);
+  o.prob = torch::softmax(reg3d->forward(cost.permute({0, 2, 1, 3, 4}), fast_inference), 1);
+  o.depth_quarter = LocalMaxDepth(o.prob, hyp, p.legacy_reversed_bins);
+  if (!full) return o;
+  o.depth = up->forward(o.depth_quarter, context);
   o.entropy = Entropy(o.prob);
   o.uncertainty = mask_cnn->forward(o.entropy);
-  const int64_t hh = in.cur.size(2), ww = in.cur.size(3);
-  o.uncertainty_full = F::interpolate(o.uncertainty, F::InterpolateFuncOptions()
-                                                         .size(std::vector<int64_t>{hh, ww})
-                                                         .mode(torch::kBilinear)
-                                                         .align_corners(true));
+  const int64_t hh = o.depth.size(-2), ww = o.depth.size(-1);
+  o.uncertainty_full = F::interpolate(
+      o.uncertainty,
+      F::InterpolateFuncOptions().size(std::vector<int64_t>{hh, ww}).mode(torch::kBilinear).align_corners(true));
+  return o;
+}
+
+ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
+  const ModelProfile& p = profile_;
+  ForwardOutputs o;
+  o.disp = MonoForward(in.cur);
+  torch::Tensor pose6;
+  const torch::Tensor prev_from_cur = PoseForward(in.prev, in.cur, true, &pose6);
+  o.axisangle = pose6.index({Slice(), Slice(0, 3)});
+  o.translation = pose6.index({Slice(), Slice(3, 6)});
+  const int64_t b = in.cur.size(0);
+  {
+    torch::NoGradGuard no_grad;
+    o.prev_from_cur = in.static_camera ? torch::eye(4, in.cur.options()).unsqueeze(0).repeat({b, 1, 1})
+                                       : prev_from_cur.detach();
+    if (p.velocity_rule == VelocityRule::kPaper && in.static_camera) {
+      o.velocity = torch::zeros({b}, in.cur.options());
+    } else if (p.velocity_rule == VelocityRule::kPaper && in.metric_translation_m) {
+      o.velocity = in.metric_translation_m->to(in.cur.options());
+    } else {
+      o.velocity = VelocityFromPose(o.prev_from_cur);
+    }
+    o.prior = DispToDepth(o.disp[2].detach(), p.min_depth, p.max_depth);
+    o.hypotheses = Hypotheses(o.disp[2], o.velocity, in.fixed_half_width, &o.half_width);
+  }
+  const auto [feat_cur, context] = MvsEncode(in.cur);
+  const torch::Tensor feat_prev = MvsEncode(in.prev).first;
+  MvsOutputs m = MvsForward(feat_cur, context, feat_prev, o.hypotheses, in.K_quarter, in.invK_quarter, o.prev_from_cur,
+                            in.fast_inference);
+  o.cost = m.cost;
+  o.cost_mean_g = m.cost_mean_g;
+  o.prob = m.prob;
+  o.depth_mvs_quarter = m.depth_quarter;
+  o.depth_mvs = m.depth;
+  o.entropy = m.entropy;
+  o.uncertainty = m.uncertainty;
+  o.uncertainty_full = m.uncertainty_full;
   o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth);
   o.depth_fuse = (1 - o.uncertainty_full) * o.depth_mvs.unsqueeze(1) + o.uncertainty_full * o.depth_mono;
   return o;

@@ -45,10 +45,43 @@ struct ForwardInputs {
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
 };
 
+// The multi-view branch on encoded features (MvsEncode): cost volume around the hypotheses,
+// 3-D UNet, localmax depth; with `full`, also the convex-upsampled depth and the uncertainty.
+struct MvsOutputs {
+  torch::Tensor cost;              // B x D x G x H' x W' (after the optional one-source weighting)
+  torch::Tensor cost_mean_g;       // B x D x H' x W'
+  torch::Tensor prob;              // B x D x H' x W'
+  torch::Tensor depth_quarter;     // B x H' x W'
+  torch::Tensor depth;             // B x H x W (full only)
+  torch::Tensor entropy;           // B x 1 x H' x W' (full only)
+  torch::Tensor uncertainty;       // U: B x 1 x H' x W' (full only)
+  torch::Tensor uncertainty_full;  // B x 1 x H x W (full only)
+};
+
 class MoveDepthModelImpl : public torch::nn::Module {
  public:
   explicit MoveDepthModelImpl(const ModelProfile& profile);
+  // Inference: every stage below in order (parity tests compare the intermediates).
   ForwardOutputs Forward(const ForwardInputs& in);
+
+  // The pieces, shared by Forward and the trainer (one definition of the network's forward).
+  // Pose network on the pair (a, b) (channels concatenated in that order): with `invert`,
+  // T_{b->a} = a_from_b (the official "invert" for the previous frame), else b_from_a. B x 4 x 4;
+  // the raw 6-vector goes to *pose6 if given.
+  torch::Tensor PoseForward(const torch::Tensor& a, const torch::Tensor& b, bool invert,
+                            torch::Tensor* pose6 = nullptr);
+  // Monocular disparities sigma_0..sigma_3 of `img`.
+  std::vector<torch::Tensor> MonoForward(const torch::Tensor& img);
+  // The profile's velocity from PoseNet's prev_from_cur (official: t_z; paper: velocity_ratio |t|).
+  torch::Tensor VelocityFromPose(const torch::Tensor& prev_from_cur) const;
+  // Depth hypotheses around the (detached) prior from disp[2] for velocity v (B) or a fixed s.
+  torch::Tensor Hypotheses(const torch::Tensor& disp2, const torch::Tensor& velocity,
+                           std::optional<double> fixed_half_width, torch::Tensor* half_width = nullptr) const;
+  std::pair<torch::Tensor, torch::Tensor> MvsEncode(const torch::Tensor& img);  // features, context
+  MvsOutputs MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context, const torch::Tensor& feat_prev,
+                        const torch::Tensor& hypotheses, const torch::Tensor& K_quarter,
+                        const torch::Tensor& invK_quarter, const torch::Tensor& prev_from_cur, bool fast_inference,
+                        bool full = true);
   const ModelProfile& profile() const { return profile_; }
 
   ResnetEncoder mono_encoder{nullptr}, pose_encoder{nullptr};
@@ -63,6 +96,9 @@ class MoveDepthModelImpl : public torch::nn::Module {
   ModelProfile profile_;
 };
 TORCH_MODULE(MoveDepthModel);
+
+// 4 x 4 K (pixels) of `k`, float32 on the CPU.
+torch::Tensor K4x4(const Intrinsics& k);
 
 // Geometry and MVS pieces (batch-size agnostic), exposed for tests and training.
 torch::Tensor RotationFromAxisAngle(const torch::Tensor& axisangle);  // B x 3 -> B x 4 x 4

@@ -1,14 +1,32 @@
-#include "movedepth/core/torch_runtime.h"
+#include "movedepth/net/torch_runtime.h"
 
 #include <torch/torch.h>
 
+#include <atomic>
 #include <thread>
 
 namespace movedepth {
 
+namespace {
+std::atomic<int> g_threads{0};  // the process-wide count (0 = not configured yet)
+thread_local int t_applied = 0;  // what this thread's OpenMP runtime was told
+}  // namespace
+
 void ConfigureTorchThreads(int threads) {
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  torch::set_num_threads(threads);
+  g_threads = threads;
+  if (t_applied != threads) {
+    torch::set_num_threads(threads);
+    t_applied = threads;
+  }
+}
+
+void UseConfiguredTorchThreads() {
+  const int n = g_threads.load();
+  if (n > 0 && t_applied != n) {
+    torch::set_num_threads(n);
+    t_applied = n;
+  }
 }
 
 TorchRuntimeInfo GetTorchRuntimeInfo() {

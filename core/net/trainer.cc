@@ -18,9 +18,10 @@
 #include "movedepth/core/kitti.h"
 #include "movedepth/core/parallel.h"
 #include "movedepth/core/progress.h"
-#include "movedepth/core/torch_runtime.h"
-#include "movedepth/core/training.h"
+#include "movedepth/net/torch_runtime.h"
+#include "movedepth/net/training.h"
 #include "movedepth_model.h"
+#include "training_forward.h"
 
 namespace movedepth {
 namespace {
@@ -46,13 +47,7 @@ Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelPr
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> src, OpenFrameSource(o));
   Sequence s;
   s.path = path;
-  const Intrinsics& k = src->intrinsics();
-  if (p.legacy_intrinsics) {
-    s.k = Intrinsics{k.fx / k.width * p.width, k.fy / k.height * p.height, k.cx / k.width * p.width,
-                     k.cy / k.height * p.height, p.width, p.height};
-  } else {
-    s.k = k.Resized(p.width, p.height);
-  }
+  s.k = NetworkIntrinsics(src->intrinsics(), p);
   for (int i = 0; i < src->NumFrames(); ++i) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, src->Read(i));
     cv::Mat small, rgb;
@@ -123,23 +118,13 @@ torch::Tensor ToTensor(const cv::Mat& rgb) {
   return torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat) / 255.0f;
 }
 
-// K at `scale` of the network size: exact pixel-centre rescaling, or the authors' plain scaling.
-torch::Tensor K4(const Intrinsics& k, double scale, bool legacy) {
-  const double cx = legacy ? k.cx * scale : (k.cx + 0.5) * scale - 0.5;
-  const double cy = legacy ? k.cy * scale : (k.cy + 0.5) * scale - 0.5;
-  return torch::tensor({static_cast<float>(k.fx * scale), 0.f, static_cast<float>(cx), 0.f,
-                        0.f, static_cast<float>(k.fy * scale), static_cast<float>(cy), 0.f,
-                        0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 1.f})
-      .view({4, 4});
-}
-
 struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
   torch::Tensor K, invK, Kq, invKq;
 };
 
 Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
-                int64_t step, torch::Device dev, bool legacy) {
+                int64_t step, torch::Device dev, IntrinsicsRule rule) {
   Batch b;
   std::vector<torch::Tensor> raw[3], aug[3], ks, kqs;
   std::uniform_real_distribution<double> u(0, 1);
@@ -163,8 +148,7 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
     std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
     const bool flip = u(rng) < c.flip_prob;
     const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
-    Intrinsics k = q.k;
-    if (flip) k.cx = (legacy ? k.width : k.width - 1) - k.cx;
+    const Intrinsics k = flip ? FlippedIntrinsics(q.k, rule) : q.k;
     for (int f = 0; f < 3; ++f) {
       // Flip into a new image: the cached frame must stay as it is.
       cv::Mat img;
@@ -177,8 +161,8 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
       raw[f].push_back(ToTensor(img));
       aug[f].push_back(ToTensor(ApplyJitter(img, j)));
     }
-    ks.push_back(K4(k, 1.0, legacy));
-    kqs.push_back(K4(k, 0.25, legacy));
+    ks.push_back(net::K4x4(k));
+    kqs.push_back(net::K4x4(ResizedIntrinsics(k, k.width / 4, k.height / 4, rule)));
   }
   for (int f = 0; f < 3; ++f) {
     b.raw[f] = torch::stack(raw[f]).to(dev);
@@ -195,18 +179,44 @@ struct Losses {
   torch::Tensor total, mono, mvs, fuse, mask;
 };
 
+}  // namespace
+
+namespace net {
+
+TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tensor frames[3], const torch::Tensor& Kq,
+                                       const torch::Tensor& invKq, bool velocity_warmup) {
+  const ModelProfile& p = m.profile();
+  TrainingForwardOutputs o;
+  // Poses: T_{0->-1} (inverted) and T_{0->+1}.
+  o.t_m1 = m.PoseForward(frames[0], frames[1], true);
+  o.t_p1 = m.PoseForward(frames[1], frames[2], false);
+  o.disp = m.MonoForward(frames[1]);
+  {
+    // MVS branch: detached prior and pose.
+    torch::NoGradGuard ng;
+    const torch::Tensor v = m.VelocityFromPose(o.t_m1.detach());
+    o.hypotheses = m.Hypotheses(o.disp[2], v, velocity_warmup ? std::optional<double>(p.depth_bin_fac) : std::nullopt);
+  }
+  std::tie(o.feat_cur, o.context) = m.MvsEncode(frames[1]);
+  o.feat_prev = m.MvsEncode(frames[0]).first;
+  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_m1.detach(), false);
+  o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth).detach();
+  o.depth_fuse = o.mvs.uncertainty_full * o.depth_mono + (1 - o.mvs.uncertainty_full) * o.mvs.depth.unsqueeze(1).detach();
+  return o;
+}
+
+}  // namespace net
+
+namespace {
+
 Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step) {
   const ModelProfile& p = m.profile();
   const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
   Losses L;
-  // Poses: T_{0->-1} (inverted) and T_{0->+1}.
-  auto pose = [&](const torch::Tensor& a, const torch::Tensor& bb, bool invert) {
-    const torch::Tensor p6 = m.pose->forward(m.pose_encoder->forward(torch::cat({a, bb}, 1))[4]);
-    return net::TransformationFromParameters(p6.index({Slice(), Slice(0, 3)}), p6.index({Slice(), Slice(3, 6)}), invert);
-  };
-  const torch::Tensor t_m1 = pose(b.aug[0], b.aug[1], true);
-  const torch::Tensor t_p1 = pose(b.aug[1], b.aug[2], false);
-  const std::vector<torch::Tensor> disp = m.mono_depth->forward(m.mono_encoder->forward(b.aug[1]));
+  const net::TrainingForwardOutputs fw = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps);
+  const torch::Tensor& t_m1 = fw.t_m1;
+  const torch::Tensor& t_p1 = fw.t_p1;
+  const std::vector<torch::Tensor>& disp = fw.disp;
   const torch::Tensor* targets[2] = {&b.raw[0], &b.raw[2]};
   const torch::Tensor transforms[2] = {t_m1, t_p1};
   // Identity reprojection for the auto-mask (same for all scales).
@@ -236,29 +246,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   }
   L.mono = L.mono / 4;
 
-  // MVS branch: detached prior and pose.
-  torch::Tensor hyp;
-  {
-    torch::NoGradGuard ng;
-    const torch::Tensor prior = net::DispToDepth(disp[2].detach(), p.min_depth, p.max_depth);
-    if (step < c.velocity_warmup_steps) {
-      hyp = net::HypothesesFromHalfWidth(prior, torch::full({bs}, p.depth_bin_fac, prior.options()), p);
-    } else {
-      const torch::Tensor t = t_m1.detach().index({Slice(), Slice(0, 3), 3});
-      const torch::Tensor v = p.velocity_rule == VelocityRule::kOfficial ? t.select(1, 2) : p.velocity_ratio * t.norm(2, {1});
-      hyp = net::DepthHypotheses(prior, v, p, nullptr);
-    }
-  }
-  const auto [feat0, ctx] = m.mvs_encoder->forward(b.aug[1]);
-  const torch::Tensor feat_m1 = m.mvs_encoder->forward(b.aug[0]).first;
+  const torch::Tensor& hyp = fw.hypotheses;
   const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
-  auto mvs_depth = [&](const torch::Tensor& f0) {
-    const torch::Tensor cost = net::CostVolume(f0, feat_m1, hyp, b.Kq, b.invKq, t_m1d, p.num_groups, p.strided_grouping);
-    const torch::Tensor prob = torch::softmax(m.reg3d->forward(cost.permute({0, 2, 1, 3, 4}), false), 1);
-    return std::make_pair(net::LocalMaxDepth(prob, hyp, p.legacy_reversed_bins), prob);
-  };
-  const auto [dq, prob] = mvs_depth(feat0);
-  const torch::Tensor dmvs = m.up->forward(dq, ctx).unsqueeze(1);
+  const torch::Tensor& dq = fw.mvs.depth_quarter;
+  const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
   const torch::Tensor detached[2] = {t_m1d, t_p1d};
   auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
     torch::Tensor r;
@@ -269,11 +260,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     return r.mean();
   };
   L.mvs = min_reprojection(dmvs, c.ssim_weight);
-  const torch::Tensor u = m.mask_cnn->forward(net::Entropy(prob));
-  const torch::Tensor uu = F::interpolate(u, F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(true));
-  const torch::Tensor dmono = net::DispToDepth(disp[0], p.min_depth, p.max_depth).detach();
-  const torch::Tensor dfuse = uu * dmono + (1 - uu) * dmvs.detach();
-  L.fuse = min_reprojection(dfuse, c.fuse_ssim ? c.ssim_weight : 0.0);
+  L.fuse = min_reprojection(fw.depth_fuse, c.fuse_ssim ? c.ssim_weight : 0.0);
   L.total = L.mono + L.mvs + L.fuse;
   L.mask = torch::zeros({}, L.total.options());
   if (c.mask_loss) {
@@ -283,7 +270,9 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     const int x0 = std::uniform_int_distribution<int>(0, static_cast<int>(w) - mw - 1)(rng);
     torch::Tensor keep = torch::ones({1, 1, h, w}, b.aug[1].options());
     keep.index_put_({Slice(), Slice(), Slice(y0, y0 + mh), Slice(x0, x0 + mw)}, 0);
-    const torch::Tensor dq_aug = mvs_depth(m.mvs_encoder->forward(b.aug[1] * keep).first).first;
+    const torch::Tensor dq_aug =
+        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, hyp, b.Kq, b.invKq, t_m1d, false, false)
+            .depth_quarter;
     const torch::Tensor sel = F::interpolate(keep, F::InterpolateFuncOptions().size(std::vector<int64_t>{h / 4, w / 4})
                                                        .mode(torch::kBilinear).align_corners(true)).squeeze(1) > 0;
     const torch::Tensor selb = sel.expand_as(dq);
@@ -293,8 +282,8 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   return L;
 }
 
-void WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts) {
-  if (pts.size() < 2) return;
+Status WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts) {
+  if (pts.size() < 2) return Status::Ok();
   const int W = 800, H = 400, m = 50;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   double lo = 1e30, hi = -1e30;
@@ -312,7 +301,7 @@ void WriteLossCurve(const std::string& path, const std::vector<std::pair<int, do
   char buf[128];
   std::snprintf(buf, sizeof(buf), "total loss  %.4f .. %.4f   steps %d .. %d", lo, hi, pts.front().first, pts.back().first);
   cv::putText(img, buf, cv::Point(m, m - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  (void)WriteImageAtomically(path, img);
+  return WriteImageAtomically(path, img);
 }
 
 // Copies every parameter and buffer of the checkpoint at `path` into `model` by name (any dtype).
@@ -337,7 +326,16 @@ Status InitWeightsFrom(const std::string& path, net::MoveDepthModelImpl& model) 
 
 }  // namespace
 
+namespace {
+Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress);
+}  // namespace
+
 Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
+  return GuardExceptions("train", [&] { return RunTrainingUnguarded(c, resume, max_steps_this_run, progress); });
+}
+
+namespace {
+Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
   const auto t_start = Clock::now();
   Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
   if (!prof.ok()) prof = LoadModelProfile(c.profile);
@@ -450,7 +448,7 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
       if (std::sscanf(line.c_str(), "%d,%lf,%lf", &st, &lr, &loss) == 3) curve.push_back({st, loss});
     }
   }
-  (void)WriteFileAtomically(c.out_dir + "/train_config.yaml", TrainConfigToYaml(c));
+  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(c.out_dir + "/train_config.yaml", TrainConfigToYaml(c)));
 
   TrainSummary sum;
   const int64_t end = max_steps_this_run > 0 ? std::min<int64_t>(c.steps, step + max_steps_this_run) : c.steps;
@@ -468,8 +466,8 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
   };
   // The next batch is built on a background thread while this step runs (a pure function of step).
   auto make = [&](int64_t s) {
-    ConfigureTorchThreads(c.threads);  // a fresh (OpenMP) thread would otherwise use every core
-    return MakeBatch(seqs, samples, c, s, dev, p.legacy_intrinsics);
+    UseConfiguredTorchThreads();  // once per thread: a fresh (OpenMP) thread would otherwise use every core
+    return MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p));
   };
   std::future<Batch> next_batch;
   while (step < end) {
@@ -495,7 +493,7 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
                     std::chrono::duration<double>(Clock::now() - t_start).count());
       csv += row;
       curve.push_back({static_cast<int>(step), loss});
-      (void)WriteFileAtomically(csv_path, csv);
+      MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(csv_path, csv));
       if (progress) {
         const double el = bar.ElapsedSeconds();
         const double rate = el > 0 ? (step - first) / el : 0;
@@ -506,7 +504,7 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
     }
     if (step % c.checkpoint_every == 0 || step == end) {
       MOVEDEPTH_RETURN_IF_ERROR(save());
-      WriteLossCurve(c.out_dir + "/loss_curve.png", curve);
+      MOVEDEPTH_RETURN_IF_ERROR(WriteLossCurve(c.out_dir + "/loss_curve.png", curve));
       sum.checkpoint = ckpt;
     }
   }
@@ -518,5 +516,7 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
   sum.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   return sum;
 }
+
+}  // namespace
 
 }  // namespace movedepth

@@ -73,4 +73,15 @@ std::string Intrinsics::ToString() const {
   return s.str();
 }
 
+Intrinsics ResizedIntrinsics(const Intrinsics& k, int w, int h, IntrinsicsRule rule) {
+  if (rule == IntrinsicsRule::kPixelCentre) return k.Resized(w, h);
+  return Intrinsics{k.fx / k.width * w, k.fy / k.height * h, k.cx / k.width * w, k.cy / k.height * h, w, h};
+}
+
+Intrinsics FlippedIntrinsics(const Intrinsics& k, IntrinsicsRule rule) {
+  Intrinsics f = k;
+  f.cx = (rule == IntrinsicsRule::kLegacyScaling ? k.width : k.width - 1) - k.cx;
+  return f;
+}
+
 }  // namespace movedepth

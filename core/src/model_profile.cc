@@ -1,5 +1,7 @@
 #include "movedepth/core/model_profile.h"
 
+#include <cmath>
+
 #include "movedepth/core/yaml_fields.h"
 
 namespace movedepth {
@@ -71,10 +73,21 @@ Result<ModelProfile> ProfileFromNode(const YAML::Node& root, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(f.String("velocity_rule", &rule, {"official", "paper"}));
   p.velocity_rule = rule == "official" ? VelocityRule::kOfficial : VelocityRule::kPaper;
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("depth_bin_fac", &p.depth_bin_fac, 0, 10));
-  MOVEDEPTH_RETURN_IF_ERROR(f.Double("z_scale", &p.z_scale, 0, 1e4));
+  double z_scale = -1;  // legacy key (checkpoints before the two were one constant)
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("z_scale", &z_scale, 1e-6, 1e6));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("beta", &p.beta, 0, 10));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("s_max", &p.s_max, 1e-3, 0.999999));
+  const double before = p.velocity_ratio;
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_ratio", &p.velocity_ratio, 1e-6, 1e6));
+  if (z_scale > 0) {
+    const bool ratio_given = p.velocity_ratio != before || root["velocity_ratio"].IsDefined();
+    if (ratio_given && std::abs(z_scale - p.velocity_ratio) > 1e-9 * p.velocity_ratio) {
+      return InvalidArgument(path + ": z_scale (" + std::to_string(z_scale) + ") and velocity_ratio (" +
+                             std::to_string(p.velocity_ratio) +
+                             ") differ: they are one constant, metres per network unit (write velocity_ratio only)");
+    }
+    p.velocity_ratio = z_scale;
+  }
   MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());
   MOVEDEPTH_RETURN_IF_ERROR(p.Validate(path));
   return p;
@@ -122,12 +135,23 @@ std::string ModelProfileToYaml(const ModelProfile& p) {
   e << YAML::Key << "velocity_rule" << YAML::Value
     << (p.velocity_rule == VelocityRule::kOfficial ? "official" : "paper");
   e << YAML::Key << "depth_bin_fac" << YAML::Value << p.depth_bin_fac;
-  e << YAML::Key << "z_scale" << YAML::Value << p.z_scale;
   e << YAML::Key << "beta" << YAML::Value << p.beta;
   e << YAML::Key << "s_max" << YAML::Value << p.s_max;
   e << YAML::Key << "velocity_ratio" << YAML::Value << p.velocity_ratio;
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
+}
+
+IntrinsicsRule ProfileIntrinsicsRule(const ModelProfile& p) {
+  return p.legacy_intrinsics ? IntrinsicsRule::kLegacyScaling : IntrinsicsRule::kPixelCentre;
+}
+
+Intrinsics NetworkIntrinsics(const Intrinsics& k, const ModelProfile& p) {
+  return ResizedIntrinsics(k, p.width, p.height, ProfileIntrinsicsRule(p));
+}
+
+Intrinsics CostVolumeIntrinsics(const Intrinsics& k, const ModelProfile& p) {
+  return ResizedIntrinsics(NetworkIntrinsics(k, p), p.width / 4, p.height / 4, ProfileIntrinsicsRule(p));
 }
 
 }  // namespace movedepth

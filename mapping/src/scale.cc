@@ -76,8 +76,8 @@ Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, co
   return g;
 }
 
-std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double t_norm) {
-  if (!(t_norm > 1e-6) || !(speed_mps > 0.3) || !(dt_s > 0)) return std::nullopt;
+std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double t_norm, double min_speed_mps) {
+  if (!(t_norm > 1e-6) || !(speed_mps > min_speed_mps) || !(dt_s > 0)) return std::nullopt;
   return speed_mps * dt_s / t_norm;
 }
 

@@ -8,7 +8,7 @@
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
-#include "movedepth/core/depth_estimator.h"
+#include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
@@ -227,7 +227,9 @@ TEST(Cli, ReconstructsTheSample) {
     std::vector<std::string> cols;
     std::stringstream ls(l);
     for (std::string c; std::getline(ls, c, ',');) cols.push_back(c);
-    ASSERT_EQ(cols.size(), 10u) << l;
+    ASSERT_EQ(cols.size(), 11u) << l;
+    EXPECT_TRUE(cols[10] == "speed" || cols[10] == "camera_height" || cols[10] == "running" || cols[10] == "fallback")
+        << "scale_source: " << l;
     EXPECT_FALSE(cols[3].empty()) << "the sample has OXTS speeds: " << l;
     statics += cols[7] == "1";
   }

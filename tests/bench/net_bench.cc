@@ -4,7 +4,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "movedepth/core/depth_estimator.h"
+#include "movedepth/net/depth_estimator.h"
 
 namespace {
 

@@ -55,49 +55,5 @@ TEST(IntrinsicsYaml, ErrorsNameFileAndKey) {
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
 }
 
-TEST(ReconstructConfig, DefaultsYamlAndRoundTrip) {
-  TempDir dir;
-  WriteText(dir / "r.yaml", "input:\n  camera: 3\n  on_bad_frame: skip\nthreads: 4\n");
-  auto c = LoadReconstructConfig(dir / "r.yaml");
-  ASSERT_TRUE(c.ok()) << c.status().message();
-  EXPECT_EQ(c->input.camera, 3);
-  EXPECT_EQ(c->input.on_bad_frame, BadFramePolicy::kSkip);
-  EXPECT_EQ(c->input.kind, "auto");  // default kept
-  EXPECT_EQ(c->threads, 4);
-  WriteText(dir / "r2.yaml", ReconstructConfigToYaml(*c));
-  auto c2 = LoadReconstructConfig(dir / "r2.yaml");
-  ASSERT_TRUE(c2.ok()) << c2.status().message();
-  EXPECT_EQ(ReconstructConfigToYaml(*c2), ReconstructConfigToYaml(*c));
-}
-
-TEST(ReconstructConfig, RejectsUnknownNestedKeyAndBadEnum) {
-  TempDir dir;
-  WriteText(dir / "r.yaml", "input:\n  camra: 3\n");
-  auto c = LoadReconstructConfig(dir / "r.yaml");
-  ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.status().message().find("unknown key 'input.camra'"), std::string::npos)
-      << c.status().message();
-  WriteText(dir / "r.yaml", "input:\n  on_bad_frame: ignore\n");
-  c = LoadReconstructConfig(dir / "r.yaml");
-  ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.status().message().find("'input.on_bad_frame' = 'ignore' is not one of stop | skip"),
-            std::string::npos)
-      << c.status().message();
-  WriteText(dir / "r.yaml", "input:\n  camera: 7\n");
-  c = LoadReconstructConfig(dir / "r.yaml");
-  ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.status().message().find("'input.camera' = 7 is out of range [0, 3]"),
-            std::string::npos);
-  WriteText(dir / "r.yaml", "input: 3\n");
-  c = LoadReconstructConfig(dir / "r.yaml");
-  ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.status().message().find("'input' must be a mapping"), std::string::npos);
-}
-
-TEST(ShippedConfigs, Load) {
-  auto c = LoadReconstructConfig(std::string(MOVEDEPTH_SOURCE_DIR) + "/configs/reconstruct.yaml");
-  ASSERT_TRUE(c.ok()) << c.status().message();
-}
-
 }  // namespace
 }  // namespace movedepth

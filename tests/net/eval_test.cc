@@ -5,9 +5,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "movedepth/core/depth_estimator.h"
+#include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/depth_metrics.h"
-#include "movedepth/core/evaluation.h"
+#include "movedepth/net/evaluation.h"
 #include "test_util.h"
 
 namespace movedepth {

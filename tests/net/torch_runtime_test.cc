@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "movedepth/core/torch_runtime.h"
+#include "movedepth/net/torch_runtime.h"
 
 namespace movedepth {
 namespace {

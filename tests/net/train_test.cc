@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include "movedepth/core/depth_estimator.h"
-#include "movedepth/core/training.h"
+#include "movedepth/net/depth_estimator.h"
+#include "movedepth/net/training.h"
 #include "movedepth/viz/synthetic_world.h"
 #include "checkpoint.h"
 #include "test_util.h"

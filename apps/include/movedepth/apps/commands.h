@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "movedepth/apps/reconstruct_config.h"
 #include "movedepth/core/status.h"
 
 namespace movedepth {
@@ -20,11 +21,9 @@ struct ReconstructOptions {
   std::string config_path;  // reconstruct YAML (configs/reconstruct.yaml)
   std::string out_dir;
   bool overwrite = false;
-  std::optional<std::string> kind;  // overrides input.kind
-  std::optional<int> camera;        // overrides input.camera
-  std::optional<int> max_frames;    // overrides input.max_frames
-  std::optional<int> threads;       // overrides threads
-  std::optional<std::string> speed_csv;  // overrides scale.speed_csv
+  // Command-line overrides of config keys (--camera -> input.camera, --set KEY=VALUE, ...),
+  // applied after the YAML file, in order, with the YAML's ranges.
+  std::vector<ConfigOverride> overrides;
   bool progress = true;
 };
 Status RunReconstruct(const ReconstructOptions& options);
@@ -87,7 +86,7 @@ Status RunEval(const EvalCommandOptions& options);
 
 struct ExportModelOptions {
   std::string in, out;  // a training or inference checkpoint -> an inference checkpoint
-  bool half = true;     // float16 weights (half the size)
+  bool half = true;     // float16 weights (half the size; BatchNorm statistics stay float32)
 };
 // Writes the weights and profile of `in` as an inference checkpoint (no optimiser state).
 Status RunExportModel(const ExportModelOptions& options);
@@ -95,7 +94,7 @@ Status RunExportModel(const ExportModelOptions& options);
 struct ImportOfficialOptions {
   std::string dir;  // folder with the authors' eight .pth files
   std::string out;  // movedepth checkpoint to write
-  bool half = false;
+  bool half = true;  // float16 weights (BatchNorm statistics stay float32), as export-model
 };
 // Converts the authors' release into a movedepth checkpoint of the `official` profile.
 Status RunImportOfficial(const ImportOfficialOptions& options);

@@ -47,4 +47,14 @@ struct Intrinsics {
   std::string ToString() const;
 };
 
+// How intrinsics follow an image resize. kPixelCentre is the exact rule above (cv::resize);
+// kLegacyScaling is the authors' release: every entry scaled by the size ratio, no half-pixel
+// shift (fx' = fx W'/W, cx' = cx W'/W), the convention their weights were trained with.
+enum class IntrinsicsRule { kPixelCentre, kLegacyScaling };
+
+// `k` for the image resized to new_width x new_height under `rule`.
+Intrinsics ResizedIntrinsics(const Intrinsics& k, int new_width, int new_height, IntrinsicsRule rule);
+// `k` for the image mirrored left-right: cx' = width - 1 - cx (pixel centres) or width - cx (legacy).
+Intrinsics FlippedIntrinsics(const Intrinsics& k, IntrinsicsRule rule);
+
 }  // namespace movedepth

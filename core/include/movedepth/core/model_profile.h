@@ -10,12 +10,14 @@
 
 #include <string>
 
+#include "movedepth/core/camera.h"
+
 #include "movedepth/core/status.h"
 
 namespace movedepth {
 
 enum class VelocityRule {
-  kOfficial,  // s = depth_bin_fac * z_scale * t_z; d_min = D0 / (1 + s), d_max = D0 * (1 + s)
+  kOfficial,  // s = depth_bin_fac * velocity_ratio * t_z; d_min = D0 / (1 + s), d_max = D0 * (1 + s)
   kPaper,     // s = clamp(beta * v, 0, s_max), v in m/frame; d_min = D0 (1 - s), d_max = D0 (1 + s)
 };
 
@@ -45,14 +47,23 @@ struct ModelProfile {
   // Velocity guidance.
   VelocityRule velocity_rule = VelocityRule::kPaper;
   double depth_bin_fac = 0.3;   // official rule
-  double z_scale = 30.0;        // official rule
   double beta = 0.15;           // paper rule, per metre per frame
   double s_max = 0.99;          // paper rule clamp
-  double velocity_ratio = 30.0;  // metres per network unit when no metric speed is known
+  // Metres per network unit: the official rule's z_scale (s = depth_bin_fac * ratio * t_z), the
+  // paper rule's metric velocity (ratio * |t|) when no speed is known, and the odometry's scale
+  // before its first estimate. One constant; `z_scale` in older YAML is read as this key.
+  double velocity_ratio = 30.0;
 
   // Checks ranges and divisibility; `where` names the source (file) in messages.
   Status Validate(const std::string& where) const;
 };
+
+// The rule that maps the input camera's intrinsics to the network's resolutions.
+IntrinsicsRule ProfileIntrinsicsRule(const ModelProfile& profile);
+// Intrinsics at the network input size (profile.width x profile.height) of a camera `k`.
+Intrinsics NetworkIntrinsics(const Intrinsics& k, const ModelProfile& profile);
+// Intrinsics of the cost volume (a quarter of the network size) of a camera `k`.
+Intrinsics CostVolumeIntrinsics(const Intrinsics& k, const ModelProfile& profile);
 
 // Built-in profiles by name: "official", "paper", "lite".
 Result<ModelProfile> BuiltinModelProfile(const std::string& name);

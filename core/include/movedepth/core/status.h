@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cassert>
+#include <functional>
 #include <optional>
 #include <string>
 #include <utility>
@@ -87,7 +88,33 @@ class [[nodiscard]] Result {
   Status status_;
 };
 
+// The failed Status for the exception being handled: "<what>: unexpected error: <first line of
+// e.what()>" (LibTorch appends a backtrace), or "<what>: out of memory". Call inside a catch.
+Status StatusFromCurrentException(const std::string& what);
+
+// Runs `body` (returning Status or Result<T>); an exception escaping it (LibTorch's c10::Error,
+// std::filesystem_error, bad_alloc, ...) becomes a failed Status. The error boundary of the
+// torch-free API and of main: no exception reaches the user as a crash.
+template <typename F>
+auto GuardExceptions(const std::string& what, F&& body) -> decltype(body()) {
+  try {
+    return body();
+  } catch (...) {
+    return StatusFromCurrentException(what);
+  }
+}
+
+// Aborts with the file, line and condition (programming errors only; user input gets a Status).
+[[noreturn]] void CheckFailed(const char* file, int line, const char* condition, const std::string& detail);
+
 }  // namespace movedepth
+
+// Invariant check, active in every build type: MOVEDEPTH_CHECK(i < n) << not available; pass a
+// detail string with MOVEDEPTH_CHECK_MSG.
+#define MOVEDEPTH_CHECK(cond) \
+  ((cond) ? static_cast<void>(0) : ::movedepth::CheckFailed(__FILE__, __LINE__, #cond, ""))
+#define MOVEDEPTH_CHECK_MSG(cond, detail) \
+  ((cond) ? static_cast<void>(0) : ::movedepth::CheckFailed(__FILE__, __LINE__, #cond, (detail)))
 
 // Returns early from the enclosing function when `expr` (a Status) failed.
 #define MOVEDEPTH_RETURN_IF_ERROR(expr)         \

@@ -18,16 +18,11 @@
 #include <vector>
 
 #include "movedepth/core/camera.h"
+#include "movedepth/core/map_point.h"
 #include "movedepth/core/pose.h"
 #include "movedepth/core/status.h"
 
 namespace movedepth {
-
-struct MapPoint {
-  Eigen::Vector3f position;  // world frame, metres
-  uint8_t r = 0, g = 0, b = 0;
-  float confidence = 0;      // summed fusion weight of the voxel
-};
 
 struct FusionOptions {
   double voxel_m = 0.10;

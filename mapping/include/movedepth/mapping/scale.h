@@ -38,8 +38,10 @@ struct GroundPlane {
 // inliers): the caller skips that frame's estimate.
 Result<GroundPlane> FitGroundPlane(const cv::Mat& depth, const Intrinsics& k, const GroundPlaneOptions& options = {});
 
-// metres per network unit from a known speed; nullopt when |t| is ~0 (static) or speed unknown.
-std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double translation_norm_units);
+// Metres per network unit from a known speed: speed * dt / |t|. nullopt when |t| is ~0, dt <= 0 or
+// the speed is not above `min_speed_mps` (a static camera: its translation is noise).
+std::optional<double> ScaleFromSpeed(double speed_mps, double dt_s, double translation_norm_units,
+                                     double min_speed_mps);
 
 // A user's speed log: CSV lines "timestamp_s,speed_mps" (seconds on the frames' clock, metres per
 // second; a header line and '#' comments are skipped). Speeds are interpolated linearly between

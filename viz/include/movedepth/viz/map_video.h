@@ -11,7 +11,7 @@
 
 #include "movedepth/core/pose.h"
 #include "movedepth/core/status.h"
-#include "movedepth/mapping/fusion.h"
+#include "movedepth/core/map_point.h"
 
 namespace movedepth {
 

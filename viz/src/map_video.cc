@@ -1,4 +1,4 @@
-#include "map_video.h"
+#include "movedepth/viz/map_video.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>

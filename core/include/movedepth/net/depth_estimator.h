@@ -63,7 +63,8 @@ class DepthEstimator {
                                                                 const EstimatorOptions& options = {});
 
   // Writes an inference checkpoint (weights + profile + format version), atomically.
-  // `half` stores weights as float16 (half the size; loaded back as float32).
+  // `half` stores weights as float16 (half the size; loaded back as float32); BatchNorm running
+  // statistics stay float32. Every method of this class returns LibTorch errors as a Status.
   Status Save(const std::string& path, bool half = false) const;
 
   // `prev` = nullptr for the first frame of a sequence (static fall-back). Images are 8-bit BGR of
@@ -82,6 +83,9 @@ class DepthEstimator {
 
  private:
   explicit DepthEstimator(std::unique_ptr<Impl> impl);
+  Result<DepthEstimate> EstimateUnguarded(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                          const EstimateOptions& options);
+  Result<Pose3> EstimatePoseUnguarded(const cv::Mat& a, const cv::Mat& b);
   std::unique_ptr<Impl> impl_;
 };
 

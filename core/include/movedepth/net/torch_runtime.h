@@ -14,9 +14,13 @@ struct TorchRuntimeInfo {
   int cuda_devices = 0;
 };
 
-// LibTorch starts with one thread on Debian's build: set intra-op threads to `threads`
-// (<= 0: the number of hardware threads). Call once before any network work.
+// LibTorch starts with one thread on Debian's build: sets the process-wide intra-op thread count
+// to `threads` (<= 0: the number of hardware threads) and applies it to the calling thread. A
+// repeated call with the same count does nothing.
 void ConfigureTorchThreads(int threads);
+// In a thread the program started itself (e.g. a prefetch thread): applies the process-wide
+// count to this thread's OpenMP runtime, once (an OpenMP thread count is per thread).
+void UseConfiguredTorchThreads();
 
 TorchRuntimeInfo GetTorchRuntimeInfo();
 

@@ -1,6 +1,6 @@
 #include <yaml-cpp/yaml.h>
 
-#include "movedepth/core/training.h"
+#include "movedepth/net/training.h"
 #include "movedepth/core/yaml_fields.h"
 
 namespace movedepth {

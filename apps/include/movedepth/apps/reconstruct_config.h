@@ -1,0 +1,68 @@
+// The settings of `movedepth reconstruct` (configs/reconstruct.yaml). Its sections are the
+// library option structs of the stages (OdometryOptions, FusionOptions, MapVideoOptions), bound
+// once in BindReconstructConfig for YAML load, YAML emit and command-line overrides.
+//
+// Precedence: defaults in these structs < the YAML file < command-line overrides (`--camera`,
+// `--set scale.camera_height_m=1.7`, ...). Errors name the file or flag and the dotted key.
+// Cross-field checks (depth limits in order, ...) run in ValidateReconstructConfig, before any
+// frame is read.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "movedepth/core/frame_source.h"
+#include "movedepth/core/option_table.h"
+#include "movedepth/core/status.h"
+#include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/odometry.h"
+#include "movedepth/viz/map_video.h"
+
+namespace movedepth {
+
+enum class BadFramePolicy { kStop, kSkip };
+
+struct InputConfig {
+  SourceKind kind = SourceKind::kAuto;
+  int camera = 2;             // KITTI camera index: raw 2|3, odometry 0..3
+  BadFramePolicy on_bad_frame = BadFramePolicy::kStop;  // a frame that cannot be decoded
+  int first_frame = 0;        // first frame index to use
+  int max_frames = 0;         // 0 = all
+};
+
+struct RenderConfig {
+  bool depth_video = true;    // videos/depth.mp4
+  int video_height = 192;     // panel height of depth.mp4, pixels
+  bool flythrough = true;     // videos/map_flythrough.mp4
+  MapVideoOptions flythrough_video;  // its size and point size (camera follow, colour rgb)
+};
+
+struct ReconstructConfig {
+  InputConfig input;
+  std::string speed_csv;      // user speed log "timestamp_s,speed_mps" (replaces the input's speed)
+  OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
+  FusionOptions fusion;       // threads and spill_dir are set at run time
+  RenderConfig render;
+  int threads = 2;            // CPU threads for every compute stage
+};
+
+// Binds every key of the reconstruct YAML to `config` (which must outlive `table`).
+void BindReconstructConfig(ReconstructConfig* config, OptionTable* table);
+
+// Cross-field and library-level checks (FusionOptions, OdometryOptions, MapVideoOptions);
+// `source` names where the values came from.
+Status ValidateReconstructConfig(const ReconstructConfig& config, const std::string& source);
+
+// A command-line override of one key: `source` is the flag that gave it (for messages).
+struct ConfigOverride {
+  std::string key, value, source;
+};
+
+// Defaults < `path` (if non-empty) < `overrides`, validated.
+Result<ReconstructConfig> LoadReconstructConfig(const std::string& path,
+                                                const std::vector<ConfigOverride>& overrides = {});
+// Every key (the effective configuration), parseable by LoadReconstructConfig.
+std::string ReconstructConfigToYaml(const ReconstructConfig& config);
+
+}  // namespace movedepth

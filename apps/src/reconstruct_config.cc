@@ -1,0 +1,97 @@
+#include "movedepth/apps/reconstruct_config.h"
+
+namespace movedepth {
+
+void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
+  InputConfig& in = c->input;
+  t->AddEnum("input.kind", &in.kind,
+             {{"auto", SourceKind::kAuto}, {"kitti_raw", SourceKind::kKittiRaw},
+              {"kitti_odometry", SourceKind::kKittiOdometry}, {"image_folder", SourceKind::kImageFolder},
+              {"video", SourceKind::kVideo}},
+             "auto | kitti_raw | kitti_odometry | image_folder | video");
+  t->AddInt("input.camera", &in.camera, 0, 3, "KITTI camera: raw 2 (left colour) | 3; odometry 0..3");
+  t->AddEnum("input.on_bad_frame", &in.on_bad_frame, {{"stop", BadFramePolicy::kStop}, {"skip", BadFramePolicy::kSkip}},
+             "a frame that cannot be decoded: stop | skip (with a warning)");
+  t->AddInt("input.first_frame", &in.first_frame, 0, 100000000);
+  t->AddInt("input.max_frames", &in.max_frames, 0, 100000000, "0 = all");
+
+  OdometryOptions& od = c->odometry;
+  t->AddEnum("scale.source", &od.scale_source,
+             {{"auto", ScaleSourcePolicy::kAuto}, {"speed", ScaleSourcePolicy::kSpeed},
+              {"camera_height", ScaleSourcePolicy::kCameraHeight}},
+             "auto (known speed where a frame has one, else camera height) | speed | camera_height");
+  t->AddDouble("scale.camera_height_m", &od.camera_height_m, 0.1, 10, "camera above the road, metres");
+  t->AddDouble("scale.static_speed_mps", &od.static_speed_mps, 0, 5, "below this the camera counts as static");
+  t->AddInt("scale.smoothing_window", &od.smoothing_window, 1, 1000, "frames in the scale's running median");
+  t->AddRemoved("scale.fallback_ratio",
+                "the metres per network unit before the first estimate is the model profile's velocity_ratio");
+  t->AddString("scale.speed_csv", &c->speed_csv, {}, "speed log 'timestamp_s,speed_mps' on the frames' clock");
+
+  t->AddBool("mapping.pose_graph", &od.pose_graph, "smooth the trajectory with the Ceres pose graph");
+  t->AddBool("mapping.skip_edges", &od.skip_edges, "also (t-2, t) edges from the pose network");
+  FusionOptions& fu = c->fusion;
+  t->AddDouble("mapping.voxel_m", &fu.voxel_m, 0.005, 10, "fusion voxel, metres");
+  t->AddDouble("mapping.min_depth_m", &fu.min_depth_m, 0, 1000);
+  t->AddDouble("mapping.max_depth_m", &fu.max_depth_m, 0.1, 1000);
+  t->AddDouble("mapping.max_uncertainty", &fu.max_uncertainty, 0, 1, "fuse pixels with U (weight of mono) up to this");
+  t->AddInt("mapping.pixel_stride", &fu.pixel_stride, 1, 64);
+  t->AddDouble("mapping.flush_distance_m", &fu.flush_distance_m, 1, 100000, "voxels this far from the camera are finished");
+  t->AddInt("mapping.outlier_neighbours", &fu.outlier_neighbours, 0, 256, "statistical outlier removal, k (0 = off)");
+  t->AddDouble("mapping.outlier_std", &fu.outlier_std, 0.1, 100, "drop points whose mean distance > mean + this x std");
+  t->AddDouble("mapping.outlier_tile_m", &fu.outlier_tile_m, 5, 10000, "outlier removal in x-z tiles of this size");
+  t->AddDouble("mapping.outlier_margin_m", &fu.outlier_margin_m, 0, 10000, "neighbours seen beyond a tile's border");
+
+  t->AddDouble("odometry.static_sigma_translation_m", &od.static_sigma_translation_m, 1e-6, 100);
+  t->AddDouble("odometry.static_sigma_rotation_rad", &od.static_sigma_rotation_rad, 1e-8, 10);
+  t->AddDouble("odometry.sigma_translation_base_m", &od.sigma_translation_base_m, 1e-6, 100);
+  t->AddDouble("odometry.sigma_translation_per_m", &od.sigma_translation_per_m, 0, 100,
+               "sigma_t = base + per_m x step x (uncertainty_offset + mean U)");
+  t->AddDouble("odometry.uncertainty_offset", &od.uncertainty_offset, 0, 100);
+  t->AddDouble("odometry.sigma_rotation_rad", &od.sigma_rotation_rad, 1e-8, 10);
+  t->AddDouble("odometry.skip_sigma_translation_base_m", &od.skip_sigma_translation_base_m, 1e-6, 100);
+  t->AddDouble("odometry.skip_sigma_rotation_rad", &od.skip_sigma_rotation_rad, 1e-8, 10);
+  t->AddDouble("odometry.ground_plane_resize", &od.ground_plane_resize, 0.05, 1, "depth resized by this for the plane fit");
+  t->AddDouble("odometry.huber_delta", &od.pose_graph_options.huber_delta, 1e-3, 1e3, "robust loss, in sigmas");
+  t->AddInt("odometry.max_iterations", &od.pose_graph_options.max_iterations, 1, 100000, "pose-graph solver iterations");
+
+  RenderConfig& r = c->render;
+  t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
+  t->AddBool("render.flythrough", &r.flythrough, "videos/map_flythrough.mp4");
+  t->AddInt("render.video_height", &r.video_height, 32, 4096, "panel height of depth.mp4");
+  t->AddInt("render.flythrough_width", &r.flythrough_video.width, 32, 8192);
+  t->AddInt("render.flythrough_height", &r.flythrough_video.height, 32, 8192);
+  t->AddDouble("render.point_size", &r.flythrough_video.point_size, 0.5, 64);
+
+  t->AddInt("threads", &c->threads, 1, 1024, "CPU threads for the compute stages");
+  t->AddRemoved("gt_depth", "reconstruct never used it; `movedepth eval --convention` chooses the GT depth convention");
+}
+
+Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& source) {
+  FusionOptions fo = c.fusion;
+  fo.threads = c.threads;
+  Status s = ValidateFusionOptions(fo);
+  if (!s.ok()) return s.WithContext(source + ": mapping");
+  MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
+  s = ValidateMapVideoOptions(c.render.flythrough_video);
+  if (!s.ok()) return s.WithContext(source + ": render");
+  return Status::Ok();
+}
+
+Result<ReconstructConfig> LoadReconstructConfig(const std::string& path, const std::vector<ConfigOverride>& overrides) {
+  ReconstructConfig c;
+  OptionTable table;
+  BindReconstructConfig(&c, &table);
+  if (!path.empty()) MOVEDEPTH_RETURN_IF_ERROR(table.LoadFile(path));
+  for (const ConfigOverride& o : overrides) MOVEDEPTH_RETURN_IF_ERROR(table.Set(o.key, o.value, o.source));
+  MOVEDEPTH_RETURN_IF_ERROR(ValidateReconstructConfig(c, path.empty() ? "reconstruct settings" : path));
+  return c;
+}
+
+std::string ReconstructConfigToYaml(const ReconstructConfig& config) {
+  ReconstructConfig copy = config;
+  OptionTable table;
+  BindReconstructConfig(&copy, &table);
+  return table.ToYaml();
+}
+
+}  // namespace movedepth

@@ -1,0 +1,254 @@
+#include "reconstruct_stages.h"
+
+#include <chrono>
+#include <cstdio>
+
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/progress.h"
+#include "movedepth/core/trajectory_io.h"
+#include "movedepth/mapping/alignment.h"
+#include "movedepth/viz/colormap.h"
+#include "movedepth/viz/map_video.h"
+#include "movedepth/viz/video.h"
+
+namespace movedepth::reconstruct {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+
+const std::vector<Pose3>& Poses(const FrontEndResult& fe) { return fe.odometry.track.world_from_cam; }
+
+}  // namespace
+
+void StageTimes::Add(const std::string& name, double seconds, nlohmann::json breakdown) {
+  nlohmann::json s = {{"stage", name}, {"seconds", seconds}};
+  if (!breakdown.is_null()) s["breakdown_seconds"] = std::move(breakdown);
+  stages_.push_back(std::move(s));
+}
+
+std::string StageTimes::Table(double total_s, int frames, int threads) const {
+  std::string table = "stage timings:";
+  char line[160];
+  for (const auto& s : stages_) {
+    std::snprintf(line, sizeof(line), "\n  %-16s %8.2f s", s["stage"].get<std::string>().c_str(), s["seconds"].get<double>());
+    table += line;
+  }
+  std::snprintf(line, sizeof(line), "\n  %-16s %8.2f s (%.2f frames/s, %d threads)", "total", total_s,
+                total_s > 0 ? frames / total_s : 0.0, threads);
+  return table + line;
+}
+
+Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& o) {
+  std::vector<ConfigOverride> overrides = o.overrides;
+  MOVEDEPTH_ASSIGN_OR_RETURN(ReconstructConfig c, LoadReconstructConfig(o.config_path, overrides));
+  return c;
+}
+
+Result<Inputs> OpenInputs(const ReconstructOptions& o, const ReconstructConfig& config) {
+  if (o.input.empty()) return InvalidArgument("--input: no input given");
+  if (o.model.empty()) return InvalidArgument("--model: no network checkpoint given (the sample model is data_samples/model_lite.ckpt)");
+  Inputs in;
+  FrameSourceOptions so;
+  so.path = o.input;
+  so.kind = config.input.kind;
+  so.calib_path = o.calib;
+  so.camera = config.input.camera;
+  MOVEDEPTH_ASSIGN_OR_RETURN(in.source, OpenFrameSource(so));
+  in.first = config.input.first_frame;
+  if (in.first >= in.source->NumFrames()) {
+    return InvalidArgument("input.first_frame = " + std::to_string(in.first) + " but " + o.input + " has " +
+                           std::to_string(in.source->NumFrames()) + " frames");
+  }
+  in.end = in.source->NumFrames();
+  if (config.input.max_frames > 0) in.end = std::min(in.end, in.first + config.input.max_frames);
+  EstimatorOptions eo;
+  eo.threads = config.threads;
+  MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(o.model, eo, o.expected_profile));
+  if (!config.speed_csv.empty()) {
+    Result<SpeedLog> sl = SpeedLog::Load(config.speed_csv);
+    if (!sl.ok()) return sl.status().WithContext("scale.speed_csv");
+    in.speed_log = std::move(sl).value();
+  }
+  return in;
+}
+
+Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
+                                   bool progress_on, spdlog::logger& log) {
+  OdometryOptions oo = config.odometry;
+  // One constant: the metres per network unit before any estimate is the profile's own.
+  oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<MetricOdometry> odometry, MetricOdometry::Create(oo));
+  FrameSource& source = *in.source;
+  const Intrinsics k = source.intrinsics();
+  Progress progress("depth", in.end - in.first);
+  progress.set_enabled(progress_on);
+  FrontEndResult fe;
+  std::optional<Frame> prev, prev2;
+  for (int i = in.first; i < in.end; ++i) {
+    Result<Frame> fr = source.Read(i);
+    if (!fr.ok()) {
+      if (fr.status().code() == StatusCode::kOutOfRange) break;
+      if (config.input.on_bad_frame == BadFramePolicy::kStop) return fr.status().WithContext("input.on_bad_frame = stop");
+      log.warn("skipping bad frame: {}", fr.status().message());
+      fe.skipped.push_back({{"index", i}, {"error", fr.status().message()}});
+      continue;
+    }
+    Frame& f = *fr;
+    if (in.speed_log) f.speed_mps = in.speed_log->At(f.timestamp_s);  // the user's log replaces the input's
+    EstimateOptions eopt;
+    eopt.metric_translation_m = odometry->KnownTranslationM(f.timestamp_s, f.speed_mps);
+    Result<DepthEstimate> r = in.estimator->Estimate(prev ? &prev->image : nullptr, f.image, k, eopt);
+    if (!r.ok()) return r.status().WithContext("frame " + std::to_string(i));
+    OdometryFrame obs;
+    obs.timestamp_s = f.timestamp_s;
+    obs.known_speed_mps = f.speed_mps;
+    obs.cam_prev_from_cam_cur_units = r->cam_prev_from_cam_cur;
+    obs.depth_units = r->depth_fused;
+    obs.intrinsics = k;
+    obs.mean_uncertainty = cv::mean(r->uncertainty)[0];
+    obs.image = f.image;
+    SkipPoseQuery skip;
+    if (prev2) skip = [&]() { return in.estimator->EstimatePose(prev2->image, f.image); };
+    Result<OdometryFrameRecord> rec = odometry->AddFrame(obs, skip);
+    if (!rec.ok()) return rec.status().WithContext("frame " + std::to_string(i));
+    const int n = odometry->num_frames() - 1;
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->metres_per_unit));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
+    fe.source_indices.push_back(i);
+    fe.range_half_width.push_back(r->range_half_width);
+    prev2 = std::move(prev);
+    prev = std::move(f);
+    progress.Update(i - in.first + 1);
+  }
+  progress.Finish();
+  if (odometry->num_frames() == 0) return InvalidArgument(source.Describe() + ": no frame could be read");
+  MOVEDEPTH_ASSIGN_OR_RETURN(fe.odometry, odometry->Finish());
+  const OdometryResult& od = fe.odometry;
+  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
+           od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
+           od.track.skip_edges);
+  if (od.pose_graph) {
+    log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", od.pose_graph->initial_cost, od.pose_graph->final_cost,
+             od.pose_graph->iterations);
+  }
+  return fe;
+}
+
+double OutputFps(const FrontEndResult& fe) {
+  const auto& fr = fe.odometry.track.frames;
+  const size_t n = fr.size();
+  return n > 1 && fr.back().timestamp_s > fr.front().timestamp_s ? (n - 1) / (fr.back().timestamp_s - fr.front().timestamp_s)
+                                                                 : 10.0;
+}
+
+Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout) {
+  const auto& frames = fe.odometry.track.frames;
+  const auto& w = Poses(fe);
+  std::string csv =
+      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = metric scale of the network depth;\n"
+      "# known_speed_mps empty where the input has none; velocity_mps from the written trajectory (after the pose graph);\n"
+      "# scale_source: speed | camera_height (this frame's own estimate) | running (earlier frames') | fallback\n"
+      "frame,source_index,timestamp_s,known_speed_mps,front_end_speed_mps,velocity_mps,metres_per_unit,static,"
+      "mean_uncertainty,range_half_width,scale_source\n";
+  std::vector<TimedPose> timed;
+  for (size_t j = 0; j < frames.size(); ++j) {
+    const OdometryFrameRecord& rec = frames[j];
+    const double dt = j > 0 ? rec.timestamp_s - frames[j - 1].timestamp_s : 0.0;
+    const double v = dt > 0 ? (w[j].translation() - w[j - 1].translation()).norm() / dt : 0.0;
+    char row[360];
+    std::snprintf(row, sizeof(row), "%zu,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f,%s\n", j, fe.source_indices[j],
+                  rec.timestamp_s, rec.known_speed_mps ? std::to_string(*rec.known_speed_mps).c_str() : "",
+                  rec.front_end_speed_mps, v, rec.metres_per_unit, rec.is_static ? 1 : 0, rec.mean_uncertainty,
+                  fe.range_half_width[j], FrameScaleSourceName(rec.scale_source));
+    csv += row;
+    timed.push_back({rec.timestamp_s, w[j]});
+  }
+  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(layout.FramesCsv(), csv));
+  MOVEDEPTH_RETURN_IF_ERROR(WriteKittiTrajectory(layout.TrajectoryKitti(), w));
+  return WriteTumTrajectory(layout.TrajectoryTum(), timed,
+                            "movedepth reconstruct: world_from_cam of every frame\nunits: seconds, metres; world = the camera "
+                            "at the first frame (x right, y down, z forward)\nformat: timestamp tx ty tz qx qy qz qw "
+                            "(Hamilton, x y z w)\nscale source: " + fe.odometry.scale_source);
+}
+
+Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
+                           const ReconstructLayout& layout, spdlog::logger& log) {
+  FusionOptions fo = config.fusion;
+  fo.threads = config.threads;
+  fo.spill_dir = layout.dir();  // finished map tiles wait on disk (removed when fusion ends)
+  MapFuser fuser(fo);
+  const Intrinsics k = in.source->intrinsics();
+  const double fps = OutputFps(fe);
+  std::unique_ptr<Mp4Writer> depth_video;
+  double read_s = 0, add_s = 0, video_s = 0;
+  for (size_t j = 0; j < fe.source_indices.size(); ++j) {
+    auto t = Clock::now();
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(static_cast<int>(j))));
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(layout.UncertaintyPng(static_cast<int>(j))));
+    read_s += Seconds(t);
+    t = Clock::now();
+    MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, Poses(fe)[j]));
+    add_s += Seconds(t);
+    t = Clock::now();
+    if (config.render.depth_video) {
+      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
+      if (!depth_video) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(depth_video, Mp4Writer::Open(layout.DepthVideo(), fps, panel.size()));
+      }
+      MOVEDEPTH_RETURN_IF_ERROR(depth_video->Write(panel));
+    }
+    video_s += Seconds(t);
+  }
+  if (depth_video) MOVEDEPTH_RETURN_IF_ERROR(depth_video->Close());
+  const auto tf = Clock::now();
+  // The map streams from the fuser's tile files into PLY and PCD; only a thinned copy (at most
+  // the fly-through's point budget) stays in memory for the rendering.
+  MapOutcome out;
+  MOVEDEPTH_ASSIGN_OR_RETURN(out.summary, fuser.FinalizeToFiles({layout.MapPly(), layout.MapPcd()}, &out.sample,
+                                                                config.render.flythrough_video.max_points));
+  const double finalize_s = Seconds(tf);
+  const MapSummary& ms = out.summary;
+  out.breakdown = {{"read_frames_and_depth", read_s}, {"fuse_frames", add_s}, {"depth_video", video_s},
+                   {"finalize", finalize_s}, {"outlier_statistics", ms.outlier_seconds},
+                   {"filter_and_write_ply_pcd", ms.write_seconds}};
+  log.info("fusion: read {:.1f} s, fuse {:.1f} s, depth video {:.1f} s, finalize {:.1f} s (outlier statistics {:.1f} s, "
+           "filter + PLY/PCD {:.1f} s)", read_s, add_s, video_s, finalize_s, ms.outlier_seconds, ms.write_seconds);
+  log.info("map: {} points ({} outliers removed, {} tiles, largest {} points)", ms.points, ms.outliers_removed, ms.tiles,
+           ms.largest_tile_points);
+  return out;
+}
+
+Status RenderFlythrough(const MapOutcome& map, const FrontEndResult& fe, const ReconstructConfig& config,
+                        const ReconstructLayout& layout) {
+  if (!config.render.flythrough || map.sample.empty()) return Status::Ok();
+  const MapVideoOptions& mv = config.render.flythrough_video;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<Mp4Writer> video,
+                             Mp4Writer::Open(layout.FlythroughVideo(), OutputFps(fe), cv::Size(mv.width & ~1, mv.height & ~1)));
+  MOVEDEPTH_RETURN_IF_ERROR(
+      RenderMapVideo(map.sample, Poses(fe), mv, [&](int, const cv::Mat& img) { return video->Write(img); }));
+  return video->Close();
+}
+
+nlohmann::json TrajectoryError(const Inputs& in, const FrontEndResult& fe, spdlog::logger& log) {
+  const std::vector<Pose3>& est = Poses(fe);
+  std::vector<Pose3> gt;
+  for (int idx : fe.source_indices) {
+    if (auto p = in.source->GroundTruthWorldFromCam(idx)) gt.push_back(*p);
+  }
+  if (gt.size() != est.size() || est.size() < 3) return nullptr;
+  const Pose3 g0 = gt.front().inverse();  // ground truth relative to the first kept frame, like ours
+  for (Pose3& p : gt) p = g0 * p;
+  auto none = ComputeAte(est, gt, AlignmentKind::kNone);
+  auto se3 = ComputeAte(est, gt, AlignmentKind::kSE3);
+  auto sim3 = ComputeAte(est, gt, AlignmentKind::kSim3);
+  if (!none.ok() || !se3.ok() || !sim3.ok()) return nullptr;
+  log.info("trajectory vs ground truth: ATE {:.3f} m (no alignment), {:.3f} m (SE3), scale {:.3f}", none->rmse_m,
+           se3->rmse_m, sim3->gt_from_est.scale);
+  return {{"ate_rmse_m_no_alignment", none->rmse_m}, {"ate_rmse_m_se3", se3->rmse_m},
+          {"ate_rmse_m_sim3", sim3->rmse_m}, {"sim3_scale", sim3->gt_from_est.scale},
+          {"scale_error", sim3->gt_from_est.scale - 1.0}, {"gt_distance_m", PathLengthM(gt)}};
+}
+
+}  // namespace movedepth::reconstruct

@@ -1,0 +1,74 @@
+// Internal: the stages of `movedepth reconstruct`, each one call from RunReconstruct.
+//
+//   OpenInputs        input frames, network, speed log (before the output folder is touched)
+//   RunFrontEnd       MOVEDepth per frame -> MetricOdometry; metric depth/U PNGs streamed to disk
+//   WriteTrajectory   frames.csv, trajectory_kitti.txt, trajectory_tum.txt
+//   FuseMap           PNGs read back, fused with the optimised poses; depth video in the same pass
+//   RenderFlythrough  the map sample rendered along the trajectory
+//   TrajectoryError   ATE against the input's ground truth where it has one
+#pragma once
+
+#include <spdlog/spdlog.h>
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "movedepth/apps/commands.h"
+#include "movedepth/apps/output_layout.h"
+#include "movedepth/apps/reconstruct_config.h"
+#include "movedepth/net/depth_estimator.h"
+#include "movedepth/core/frame_source.h"
+#include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/odometry.h"
+#include "movedepth/mapping/scale.h"
+
+namespace movedepth::reconstruct {
+
+struct Inputs {
+  std::unique_ptr<FrameSource> source;
+  std::unique_ptr<DepthEstimator> estimator;
+  std::optional<SpeedLog> speed_log;
+  int first = 0, end = 0;  // source frame range [first, end)
+};
+
+// Per-stage wall time, in the order the stages ran (summary.json "stages").
+class StageTimes {
+ public:
+  void Add(const std::string& name, double seconds, nlohmann::json breakdown = nullptr);
+  const nlohmann::json& json() const { return stages_; }
+  std::string Table(double total_s, int frames, int threads) const;
+
+ private:
+  nlohmann::json stages_ = nlohmann::json::array();
+};
+
+struct FrontEndResult {
+  OdometryResult odometry;          // metric, pose-graph smoothed trajectory and per-frame records
+  std::vector<int> source_indices;  // input index of every kept frame
+  std::vector<double> range_half_width;
+  nlohmann::json skipped = nlohmann::json::array();  // {index, error} of skipped bad frames
+};
+
+struct MapOutcome {
+  MapSummary summary;
+  std::vector<MapPoint> sample;  // thinned copy of the map for the fly-through
+  nlohmann::json breakdown;
+};
+
+Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& options);
+Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructConfig& config);
+Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
+                                   bool progress, spdlog::logger& log);
+Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
+Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
+                           const ReconstructLayout& layout, spdlog::logger& log);
+Status RenderFlythrough(const MapOutcome& map, const FrontEndResult& fe, const ReconstructConfig& config,
+                        const ReconstructLayout& layout);
+nlohmann::json TrajectoryError(const Inputs& in, const FrontEndResult& fe, spdlog::logger& log);
+// Frames per second of the output videos (from the timestamps; 10 if they do not tell).
+double OutputFps(const FrontEndResult& fe);
+
+}  // namespace movedepth::reconstruct
