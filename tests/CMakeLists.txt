@@ -25,10 +25,13 @@ endfunction()
 movedepth_test(core_tests
   core/camera_test.cc
   core/config_test.cc
+  core/depth_metrics_test.cc
+  core/file_util_test.cc
   core/kitti_test.cc
   core/kitti_real_test.cc
   core/sources_test.cc
   core/trajectory_io_test.cc
+  core/yaml_fields_test.cc
 )
 target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_imgproc opencv_videoio)
 
@@ -50,7 +53,7 @@ movedepth_test(app_tests apps/cli_test.cc apps/reconstruct_config_test.cc)
 target_link_libraries(app_tests PRIVATE movedepth_commands movedepth_mapping opencv_imgcodecs opencv_videoio)
 
 if(MOVEDEPTH_WITH_TORCH)
-  movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc net/fast_conv_test.cc)
+  movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc net/fast_conv_test.cc net/one_forward_test.cc)
   target_link_libraries(net_tests PRIVATE movedepth_net movedepth_viz ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
   target_include_directories(net_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/net)
 endif()

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include "movedepth/core/camera.h"
+#include "movedepth/core/model_profile.h"
 #include "movedepth/core/pose.h"
 
 namespace movedepth {
@@ -85,6 +86,57 @@ TEST(Pose, KittiRowsAndOrthonormalization) {
   const Pose3 o = Orthonormalized(noisy);
   EXPECT_NEAR((o.linear() * o.linear().transpose() - Eigen::Matrix3d::Identity()).norm(), 0, 1e-12);
   EXPECT_NEAR(RotationAngleRad(p), M_PI / 2, 1e-12);
+}
+
+TEST(NetworkIntrinsics, PixelCentreRuleFollowsCvResize) {
+  const Intrinsics k{721.5, 721.5, 609.6, 172.9, 1242, 375};
+  const Intrinsics r = ResizedIntrinsics(k, 320, 96, IntrinsicsRule::kPixelCentre);
+  const double sx = 320.0 / 1242, sy = 96.0 / 375;
+  EXPECT_NEAR(r.fx, k.fx * sx, 1e-12);
+  EXPECT_NEAR(r.cx, (k.cx + 0.5) * sx - 0.5, 1e-12);
+  EXPECT_NEAR(r.cy, (k.cy + 0.5) * sy - 0.5, 1e-12);
+  EXPECT_EQ(r.width, 320);
+  // A point projects to the same continuous position of the resized image.
+  const Eigen::Vector3d x(2.0, -0.5, 10.0);
+  const Eigen::Vector2d uv = k.Project(x), uv_r = r.Project(x);
+  EXPECT_NEAR(uv_r.x(), (uv.x() + 0.5) * sx - 0.5, 1e-9);
+  EXPECT_NEAR(uv_r.y(), (uv.y() + 0.5) * sy - 0.5, 1e-9);
+}
+
+TEST(NetworkIntrinsics, LegacyRuleScalesWithoutTheHalfPixel) {
+  const Intrinsics k{721.5, 721.5, 609.6, 172.9, 1242, 375};
+  const Intrinsics r = ResizedIntrinsics(k, 640, 192, IntrinsicsRule::kLegacyScaling);
+  EXPECT_NEAR(r.fx, 721.5 / 1242 * 640, 1e-12);
+  EXPECT_NEAR(r.cx, 609.6 / 1242 * 640, 1e-12);
+  EXPECT_NEAR(r.cy, 172.9 / 375 * 192, 1e-12);
+}
+
+TEST(NetworkIntrinsics, FlipMirrorsProjectionsAndIsAnInvolution) {
+  const Intrinsics k{200, 210, 150.2, 48.7, 320, 96};
+  for (IntrinsicsRule rule : {IntrinsicsRule::kPixelCentre, IntrinsicsRule::kLegacyScaling}) {
+    const Intrinsics f = FlippedIntrinsics(k, rule);
+    const Intrinsics ff = FlippedIntrinsics(f, rule);
+    EXPECT_NEAR(ff.cx, k.cx, 1e-12);
+    // A point mirrored in x lands on the mirrored column: u' = W - 1 - u (pixel centres).
+    const Eigen::Vector3d x(1.5, 0.3, 8.0), xm(-1.5, 0.3, 8.0);
+    const double mirrored = (rule == IntrinsicsRule::kPixelCentre ? k.width - 1 : k.width) - k.Project(x).x();
+    EXPECT_NEAR(f.Project(xm).x(), mirrored, 1e-9);
+  }
+}
+
+TEST(NetworkIntrinsics, ProfilesPickTheirRule) {
+  const Intrinsics k{721.5, 721.5, 609.6, 172.9, 1242, 375};
+  const ModelProfile lite = BuiltinModelProfile("lite").value();
+  const ModelProfile official = BuiltinModelProfile("official").value();
+  EXPECT_EQ(ProfileIntrinsicsRule(lite), IntrinsicsRule::kPixelCentre);
+  EXPECT_EQ(ProfileIntrinsicsRule(official), IntrinsicsRule::kLegacyScaling);
+  const Intrinsics n = NetworkIntrinsics(k, lite);
+  EXPECT_EQ(n.width, lite.width);
+  const Intrinsics q = CostVolumeIntrinsics(k, lite);
+  EXPECT_EQ(q.width, lite.width / 4);
+  EXPECT_NEAR(q.cx, (k.cx + 0.5) * (lite.width / 4.0) / k.width - 0.5, 1e-9);
+  const Intrinsics qo = CostVolumeIntrinsics(k, official);
+  EXPECT_NEAR(qo.fx, k.fx / k.width * (official.width / 4), 1e-9);
 }
 
 }  // namespace
