@@ -20,12 +20,10 @@ int Report(const movedepth::Status& s) {
 
 }  // namespace
 
-int Main(int argc, char** argv) {
-  CLI::App app{"movedepth: MOVEDepth monocular depth, metric trajectory, fused map and videos"};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", "movedepth 0.1.0");
+namespace {
 
-  movedepth::ReconstructOptions rec;
+// `reconstruct`: each config flag becomes an override of its YAML key (checked with its ranges).
+CLI::App* AddReconstruct(CLI::App& app, movedepth::ReconstructOptions& rec) {
   CLI::App* r = app.add_subcommand("reconstruct", "Reconstruct a drive: depth, trajectory, map, videos");
   r->add_option("--input", rec.input, "KITTI raw drive, KITTI odometry sequence, image folder or video")
       ->required();
@@ -57,6 +55,37 @@ int Main(int argc, char** argv) {
        "Override any reconstruct YAML key: --set scale.camera_height_m=1.7 (repeatable)")
       ->take_all();
   r->add_flag("!--no-progress", rec.progress, "Do not print progress");
+  return r;
+}
+
+CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
+  CLI::App* e = app.add_subcommand("eval", "Evaluate depth (Eigen protocol): mono, MVS fixed range, MVS, fused");
+  e->add_option("--model", ev.model, "movedepth checkpoint")->required();
+  e->add_option("--input", ev.input, "KITTI raw drive (real or synthetic)")->required();
+  e->add_option("--split", ev.split, "Eigen split file: evaluate its frames of this drive");
+  e->add_option("--gt", ev.gt, "auto | dense | velodyne");
+  e->add_option("--convention", ev.convention, "velodyne GT depth: lidar_forward (published) | camera_z");
+  e->add_option("--crop", ev.crop, "auto | garg | none");
+  e->add_flag("!--no-median-scaling", ev.median_scaling, "Report without per-image median scaling");
+  e->add_option("--stride", ev.stride, "Evaluate every n-th frame (dense GT)");
+  e->add_flag("--known-speed", ev.known_speed,
+              "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
+              "instead of PoseNet's translation x the profile's velocity_ratio");
+  e->add_option("--threads", ev.threads, "CPU threads");
+  e->add_option("--out", ev.out, "JSON report to write");
+  e->add_flag("!--no-progress", ev.progress, "Do not print progress");
+  return e;
+}
+
+}  // namespace
+
+int Main(int argc, char** argv) {
+  CLI::App app{"movedepth: MOVEDepth monocular depth, metric trajectory, fused map and videos"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "movedepth 0.1.0");
+
+  movedepth::ReconstructOptions rec;
+  CLI::App* r = AddReconstruct(app, rec);
 
   movedepth::InfoOptions info;
   CLI::App* i = app.add_subcommand("info", "Describe an input as the loaders see it");
@@ -101,21 +130,7 @@ int Main(int argc, char** argv) {
   t->add_flag("!--no-progress", tr.progress, "Do not print progress");
 
   movedepth::EvalCommandOptions ev;
-  CLI::App* e = app.add_subcommand("eval", "Evaluate depth (Eigen protocol): mono, MVS fixed range, MVS, fused");
-  e->add_option("--model", ev.model, "movedepth checkpoint")->required();
-  e->add_option("--input", ev.input, "KITTI raw drive (real or synthetic)")->required();
-  e->add_option("--split", ev.split, "Eigen split file: evaluate its frames of this drive");
-  e->add_option("--gt", ev.gt, "auto | dense | velodyne");
-  e->add_option("--convention", ev.convention, "velodyne GT depth: lidar_forward (published) | camera_z");
-  e->add_option("--crop", ev.crop, "auto | garg | none");
-  e->add_flag("!--no-median-scaling", ev.median_scaling, "Report without per-image median scaling");
-  e->add_option("--stride", ev.stride, "Evaluate every n-th frame (dense GT)");
-  e->add_flag("--known-speed", ev.known_speed,
-              "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
-              "instead of PoseNet's translation x the profile's velocity_ratio");
-  e->add_option("--threads", ev.threads, "CPU threads");
-  e->add_option("--out", ev.out, "JSON report to write");
-  e->add_flag("!--no-progress", ev.progress, "Do not print progress");
+  CLI::App* e = AddEval(app, ev);
 
   movedepth::ExportModelOptions exm;
   CLI::App* xm = app.add_subcommand("export-model", "Turn a (training) checkpoint into an inference checkpoint");

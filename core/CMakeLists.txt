@@ -13,6 +13,7 @@ add_library(movedepth_core
   src/progress.cc
   src/sources.cc
   src/status.cc
+  src/synth_layout.cc
   src/text_util.cc
   src/trajectory_io.cc
   src/warp.cc

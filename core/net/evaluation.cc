@@ -8,6 +8,7 @@
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
+#include "movedepth/core/synth_layout.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/sources.h"
 
@@ -41,7 +42,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   EstimatorOptions eo;
   eo.threads = o.threads;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.model, eo));
-  const std::string dense_dir = o.input + "/proj_depth/groundtruth/image_02";
+  const std::string dense_dir = o.input + "/" + synth_layout::kDenseDepthDir;
   std::string gt = o.gt;
   if (gt == "auto") gt = IsDirectory(dense_dir) ? "dense" : "velodyne";
   if (gt != "dense" && gt != "velodyne") return InvalidArgument("--gt must be auto, dense or velodyne");
@@ -70,8 +71,8 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   // Synthetic frame kinds.
   std::vector<double> speed(src->NumFrames(), -1.0);
   std::vector<int> moving(src->NumFrames(), 0);
-  if (FileExists(o.input + "/synth.json")) {
-    std::ifstream in(o.input + "/synth.json");
+  if (FileExists(synth_layout::MetadataPath(o.input))) {
+    std::ifstream in(synth_layout::MetadataPath(o.input));
     try {
       const nlohmann::json meta = nlohmann::json::parse(in);
       for (const auto& f : meta.at("per_frame")) {
@@ -82,7 +83,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
         }
       }
     } catch (const nlohmann::json::exception& e) {
-      return ParseError(o.input + "/synth.json: " + e.what());
+      return ParseError(synth_layout::MetadataPath(o.input) + ": " + e.what());
     }
   }
 
@@ -105,10 +106,8 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     }
     cv::Mat gt_depth, moving_mask;
     if (gt == "dense") {
-      char name[32];
-      std::snprintf(name, sizeof(name), "/%010d.png", src->FrameNumber(i));
-      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, ReadDepthPng(dense_dir + name));
-      const std::string mask_path = o.input + "/moving_masks/image_02" + name;
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, ReadDepthPng(synth_layout::DenseDepthPath(o.input, src->FrameNumber(i))));
+      const std::string mask_path = synth_layout::MovingMaskPath(o.input, src->FrameNumber(i));
       if (FileExists(mask_path)) {
         MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat m, ReadColorImage(mask_path));
         cv::extractChannel(m, moving_mask, 0);

@@ -335,22 +335,14 @@ Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_step
 }
 
 namespace {
-Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
-  const auto t_start = Clock::now();
-  Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
-  if (!prof.ok()) prof = LoadModelProfile(c.profile);
-  if (!prof.ok()) return prof.status().WithContext("profile '" + c.profile + "'");
-  ModelProfile p = *prof;
-  ConfigureTorchThreads(c.threads);
-  torch::Device dev = torch::kCPU;
-  if (c.device == "cuda") {
-    if (!torch::cuda::is_available()) return InvalidArgument("device cuda asked for but LibTorch has no CUDA device");
-    dev = torch::kCUDA;
-  }
-  std::error_code ec;
-  std::filesystem::create_directories(c.out_dir, ec);
-  if (ec) return IoError(c.out_dir + ": cannot create output folder (" + ec.message() + ")");
 
+struct TrainingData {
+  std::vector<Sequence> seqs;
+  std::vector<SampleRef> samples;
+};
+
+// Every sequence (and the split's frames) decoded once into the cache, `loader_threads` at a time.
+Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& p) {
   // Data, cached once.
   std::vector<std::string> paths = c.sequences;
   std::vector<std::vector<int>> wanted;  // per sequence: centre frame indices from the split (empty = all)
@@ -377,8 +369,9 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
       loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
     }
   });
-  std::vector<Sequence> seqs;
-  std::vector<SampleRef> samples;
+  TrainingData d;
+  std::vector<Sequence>& seqs = d.seqs;
+  std::vector<SampleRef>& samples = d.samples;
   for (size_t i = 0; i < paths.size(); ++i) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Sequence s, std::move(*loaded[i]));
     const int n = static_cast<int>(s.rgb.size());
@@ -396,9 +389,19 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     seqs.push_back(std::move(s));
   }
   if (samples.empty()) return InvalidArgument("no training samples");
+  return d;
 
-  // Model and optimiser, fresh or resumed.
-  const std::string ckpt = c.out_dir + "/last.ckpt";
+}
+
+struct ModelState {
+  net::MoveDepthModel model{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt;
+  int64_t step = 0;
+};
+
+// Model and optimiser: fresh (seeded, optionally from init_weights) or resumed from `ckpt`.
+Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool resume, const std::string& ckpt,
+                             torch::Device dev) {
   torch::manual_seed(c.seed);
   net::MoveDepthModel model(p);
   int64_t step = 0;
@@ -430,6 +433,38 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     model->to(dev);
     make_opt();
   }
+  ModelState st;
+  st.model = model;
+  st.opt = std::move(opt);
+  st.step = step;
+  return st;
+}
+
+Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
+  const auto t_start = Clock::now();
+  Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
+  if (!prof.ok()) prof = LoadModelProfile(c.profile);
+  if (!prof.ok()) return prof.status().WithContext("profile '" + c.profile + "'");
+  ModelProfile p = *prof;
+  ConfigureTorchThreads(c.threads);
+  torch::Device dev = torch::kCPU;
+  if (c.device == "cuda") {
+    if (!torch::cuda::is_available()) return InvalidArgument("device cuda asked for but LibTorch has no CUDA device");
+    dev = torch::kCUDA;
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(c.out_dir, ec);
+  if (ec) return IoError(c.out_dir + ": cannot create output folder (" + ec.message() + ")");
+
+  MOVEDEPTH_ASSIGN_OR_RETURN(TrainingData data, LoadTrainingData(c, p));
+  const std::vector<Sequence>& seqs = data.seqs;
+  const std::vector<SampleRef>& samples = data.samples;
+
+  const std::string ckpt = c.out_dir + "/last.ckpt";
+  MOVEDEPTH_ASSIGN_OR_RETURN(ModelState state, InitModel(c, p, resume, ckpt, dev));
+  net::MoveDepthModel model = state.model;
+  std::unique_ptr<torch::optim::Adam> opt = std::move(state.opt);
+  int64_t step = state.step;
   model->train();
 
   // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.

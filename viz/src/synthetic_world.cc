@@ -1,5 +1,7 @@
 #include "movedepth/viz/synthetic_world.h"
 
+#include "movedepth/core/synth_layout.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -516,11 +518,11 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
 
   // ---- Output folders and calibration.
   const std::string drive = out_dir + "/synth_sync";
-  for (const char* sub : {"/image_02/data", "/oxts/data", "/proj_depth/groundtruth/image_02",
-                          "/moving_masks/image_02"}) {
+  for (const char* sub : {synth_layout::kImageDir, synth_layout::kOxtsDir, synth_layout::kDenseDepthDir,
+                          synth_layout::kMovingMaskDir}) {
     std::error_code ec;
-    fs::create_directories(drive + sub, ec);
-    if (ec) return IoError(drive + sub + ": cannot create folder (" + ec.message() + ")");
+    fs::create_directories(drive + "/" + sub, ec);
+    if (ec) return IoError(drive + "/" + sub + ": cannot create folder (" + ec.message() + ")");
   }
   Intrinsics k;
   k.width = c.width;
@@ -595,8 +597,8 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
     char name[32];
     std::snprintf(name, sizeof(name), "%010d.png", i);
     MOVEDEPTH_RETURN_IF_ERROR(WriteImageAtomically(drive + "/image_02/data/" + name, out.color));
-    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(drive + "/proj_depth/groundtruth/image_02/" + name, out.depth_m));
-    MOVEDEPTH_RETURN_IF_ERROR(WriteImageAtomically(drive + "/moving_masks/image_02/" + name, mask));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(synth_layout::DenseDepthPath(drive, i), out.depth_m));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteImageAtomically(synth_layout::MovingMaskPath(drive, i), mask));
     // OXTS record of the camera position and heading (IMU = camera centre).
     double lat, lon;
     const Vector3d pos = scene_from_cam.translation();
@@ -672,7 +674,7 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
       {"warp_error", "frame t-1 warped into t with GT depth and poses: mean |diff|, grey levels 0..255"},
       {"per_frame", frames_json}};
   // Written last: its presence marks a complete sequence.
-  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(drive + "/synth.json", meta.dump(1) + "\n"));
+  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(synth_layout::MetadataPath(drive), meta.dump(1) + "\n"));
   return result;
 }
 
