@@ -39,4 +39,6 @@ render:
   flythrough_width: 640
   flythrough_height: 360
   point_size: 2.0
+  flythrough_camera: follow   # follow | birdseye | orbit
+  flythrough_color: rgb       # rgb | height | depth | uncertainty
 threads: 2              # CPU threads for the compute stages

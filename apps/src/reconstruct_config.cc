@@ -61,6 +61,13 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddInt("render.flythrough_width", &r.flythrough_video.width, 32, 8192);
   t->AddInt("render.flythrough_height", &r.flythrough_video.height, 32, 8192);
   t->AddDouble("render.point_size", &r.flythrough_video.point_size, 0.5, 64);
+  t->AddEnum("render.flythrough_camera", &r.flythrough_video.camera,
+             {{"follow", MapCamera::kFollow}, {"birdseye", MapCamera::kBirdseye}, {"orbit", MapCamera::kOrbit}},
+             "follow | birdseye | orbit");
+  t->AddEnum("render.flythrough_color", &r.flythrough_video.color,
+             {{"rgb", MapColor::kRgb}, {"height", MapColor::kHeight}, {"depth", MapColor::kDepth},
+              {"uncertainty", MapColor::kUncertainty}},
+             "rgb | height | depth | uncertainty");
 
   t->AddInt("threads", &c->threads, 1, 1024, "CPU threads for the compute stages");
   t->AddRemoved("gt_depth", "reconstruct never used it; `movedepth eval --convention` chooses the GT depth convention");

@@ -85,13 +85,13 @@ Status RunRender(const RenderOptions& o) {
   if (o.video != "map" && o.video != "depth") return InvalidArgument("--video: '" + o.video + "' is not one of map, depth");
   if (o.format != "mp4" && o.format != "png") return InvalidArgument("--format: '" + o.format + "' is not one of mp4, png");
   MapVideoOptions mv;
-  mv.camera = o.camera;
+  MOVEDEPTH_ASSIGN_OR_RETURN(mv.camera, ParseMapCamera(o.camera));
   mv.width = o.width;
   mv.height = o.height;
   mv.point_size = o.point_size;
   if (o.max_points < 1) return InvalidArgument("--max-points must be >= 1");
   mv.max_points = static_cast<size_t>(o.max_points);
-  mv.color = o.color;
+  MOVEDEPTH_ASSIGN_OR_RETURN(mv.color, ParseMapColor(o.color));
   mv.first = o.first;
   mv.last = o.last;
   MOVEDEPTH_RETURN_IF_ERROR(ValidateMapVideoOptions(mv));

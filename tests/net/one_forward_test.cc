@@ -78,3 +78,35 @@ TEST(OneForward, TrainerForwardEqualsEstimateInEvalMode) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+TEST(Checkpoint, HalfPrecisionKeepsBatchNormStatisticsInFloat32) {
+  testing::TempDir dir;
+  torch::manual_seed(4);
+  net::MoveDepthModel model(BuiltinModelProfile("lite").value());
+  ASSERT_TRUE(net::SaveCheckpoint(dir / "h.ckpt", *model, true).ok());
+  torch::serialize::InputArchive archive;
+  archive.load_from(dir / "h.ckpt");
+  int buffers = 0, params = 0;
+  for (const auto& kv : model->named_buffers(true)) {
+    torch::Tensor t;
+    ASSERT_TRUE(archive.try_read("model/" + kv.key(), t, true)) << kv.key();
+    if (kv.value().is_floating_point()) {
+      EXPECT_EQ(t.scalar_type(), torch::kFloat) << kv.key();
+      ++buffers;
+    }
+  }
+  for (const auto& kv : model->named_parameters(true)) {
+    torch::Tensor t;
+    ASSERT_TRUE(archive.try_read("model/" + kv.key(), t, false)) << kv.key();
+    EXPECT_EQ(t.scalar_type(), torch::kHalf) << kv.key();
+    ++params;
+  }
+  EXPECT_GT(buffers, 10);  // running_mean / running_var of every BatchNorm
+  EXPECT_GT(params, 10);
+}
+
+}  // namespace
+}  // namespace movedepth

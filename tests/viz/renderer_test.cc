@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "movedepth/viz/map_video.h"
 #include "movedepth/viz/renderer.h"
 
 namespace movedepth {
@@ -125,6 +126,19 @@ TEST_F(RendererTest, PolylineIsDrawn) {
   ASSERT_TRUE(out.ok());
   EXPECT_EQ(out->color.at<cv::Vec3b>(100, 300), cv::Vec3b(0, 255, 0));
   EXPECT_EQ(out->color.at<cv::Vec3b>(110, 300), cv::Vec3b(0, 0, 0));
+}
+
+TEST(MapVideo, CameraAndColourNamesRoundTripAndBadNamesListTheChoices) {
+  for (MapCamera c : {MapCamera::kFollow, MapCamera::kBirdseye, MapCamera::kOrbit}) {
+    EXPECT_EQ(ParseMapCamera(MapCameraName(c)).value(), c);
+  }
+  for (MapColor c : {MapColor::kRgb, MapColor::kHeight, MapColor::kDepth, MapColor::kUncertainty}) {
+    EXPECT_EQ(ParseMapColor(MapColorName(c)).value(), c);
+  }
+  Result<MapCamera> bad = ParseMapCamera("drone");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().message(), "--camera: 'drone' is not one of follow, birdseye, orbit");
+  EXPECT_FALSE(ParseMapColor("RGB").ok());
 }
 
 }  // namespace

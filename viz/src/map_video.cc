@@ -8,6 +8,40 @@
 #include "movedepth/viz/renderer.h"
 
 namespace movedepth {
+
+const char* MapCameraName(MapCamera c) {
+  switch (c) {
+    case MapCamera::kFollow: return "follow";
+    case MapCamera::kBirdseye: return "birdseye";
+    case MapCamera::kOrbit: return "orbit";
+  }
+  return "?";
+}
+
+const char* MapColorName(MapColor c) {
+  switch (c) {
+    case MapColor::kRgb: return "rgb";
+    case MapColor::kHeight: return "height";
+    case MapColor::kDepth: return "depth";
+    case MapColor::kUncertainty: return "uncertainty";
+  }
+  return "?";
+}
+
+Result<MapCamera> ParseMapCamera(const std::string& name, const std::string& flag) {
+  for (MapCamera c : {MapCamera::kFollow, MapCamera::kBirdseye, MapCamera::kOrbit}) {
+    if (name == MapCameraName(c)) return c;
+  }
+  return InvalidArgument(flag + ": '" + name + "' is not one of follow, birdseye, orbit");
+}
+
+Result<MapColor> ParseMapColor(const std::string& name, const std::string& flag) {
+  for (MapColor c : {MapColor::kRgb, MapColor::kHeight, MapColor::kDepth, MapColor::kUncertainty}) {
+    if (name == MapColorName(c)) return c;
+  }
+  return InvalidArgument(flag + ": '" + name + "' is not one of rgb, height, depth, uncertainty");
+}
+
 namespace {
 
 const Eigen::Vector3d kDown(0, 1, 0);  // world "down" (camera y at the first frame)
@@ -53,12 +87,6 @@ std::vector<cv::Vec3b> ScalarColors(const std::vector<float>& values) {
 }  // namespace
 
 Status ValidateMapVideoOptions(const MapVideoOptions& o) {
-  if (o.camera != "follow" && o.camera != "birdseye" && o.camera != "orbit") {
-    return InvalidArgument("--camera: '" + o.camera + "' is not one of follow, birdseye, orbit");
-  }
-  if (o.color != "rgb" && o.color != "height" && o.color != "depth" && o.color != "uncertainty") {
-    return InvalidArgument("--color: '" + o.color + "' is not one of rgb, height, depth, uncertainty");
-  }
   if (o.width < 32 || o.height < 32 || o.width > 8192 || o.height > 8192) {
     return InvalidArgument("--width/--height must be 32..8192 pixels");
   }
@@ -92,8 +120,8 @@ Status RenderMapVideo(const std::vector<MapPoint>& map, const std::vector<Pose3>
     const MapPoint& p = map[i];
     pts.push_back(p.position);
     cols.emplace_back(p.b, p.g, p.r);
-    if (o.color == "height") scalar.push_back(-p.position.y());
-    if (o.color == "uncertainty") scalar.push_back(-std::log(std::max(p.confidence, 1e-12f)));
+    if (o.color == MapColor::kHeight) scalar.push_back(-p.position.y());
+    if (o.color == MapColor::kUncertainty) scalar.push_back(-std::log(std::max(p.confidence, 1e-12f)));
     lo = lo.cwiseMin(p.position);
     hi = hi.cwiseMax(p.position);
   }
@@ -116,13 +144,13 @@ Status RenderMapVideo(const std::vector<MapPoint>& map, const std::vector<Pose3>
   for (int f = 0; f < frames; ++f) {
     const int j = o.first + f;
     const Eigen::Vector3d p = world_from_cam[j].translation();
-    if (o.camera == "follow") {
+    if (o.camera == MapCamera::kFollow) {
       // 8 m behind and 4 m above the car, looking slightly down.
       Pose3 chase = Pose3::Identity();
       chase.linear() = Eigen::AngleAxisd(-0.35, Eigen::Vector3d::UnitX()).matrix();  // pitch down (y is down)
       chase.translation() = Eigen::Vector3d(0, -4.0, -8.0);
       cam.cam_from_world = (world_from_cam[j] * chase).inverse();
-    } else if (o.camera == "birdseye") {
+    } else if (o.camera == MapCamera::kBirdseye) {
       // Straight down from 35 m, the direction of travel pointing up in the image.
       cam.cam_from_world = LookAlong(p - 35.0 * kDown, kDown, -Heading(world_from_cam, j));
     } else {
@@ -134,7 +162,7 @@ Status RenderMapVideo(const std::vector<MapPoint>& map, const std::vector<Pose3>
     }
     MOVEDEPTH_ASSIGN_OR_RETURN(RenderOutput img, renderer->Render(cam));
     cv::Mat frame = img.color;
-    if (o.color == "depth") {
+    if (o.color == MapColor::kDepth) {
       // Colour by the distance from this view: the renderer's own depth read-back.
       const cv::Mat colored = ColorizeDepth(img.depth_m);
       colored.copyTo(frame, img.depth_m > 0);

@@ -35,7 +35,7 @@ struct RenderConfig {
   bool depth_video = true;    // videos/depth.mp4
   int video_height = 192;     // panel height of depth.mp4, pixels
   bool flythrough = true;     // videos/map_flythrough.mp4
-  MapVideoOptions flythrough_video;  // its size and point size (camera follow, colour rgb)
+  MapVideoOptions flythrough_video;  // its size, point size, camera and colouring
 };
 
 struct ReconstructConfig {

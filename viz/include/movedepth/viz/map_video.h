@@ -15,11 +15,19 @@
 
 namespace movedepth {
 
+enum class MapCamera { kFollow, kBirdseye, kOrbit };
+enum class MapColor { kRgb, kHeight, kDepth, kUncertainty };
+const char* MapCameraName(MapCamera camera);  // "follow" | "birdseye" | "orbit"
+const char* MapColorName(MapColor color);     // "rgb" | "height" | "depth" | "uncertainty"
+// Errors name `flag` and list the choices.
+Result<MapCamera> ParseMapCamera(const std::string& name, const std::string& flag = "--camera");
+Result<MapColor> ParseMapColor(const std::string& name, const std::string& flag = "--color");
+
 struct MapVideoOptions {
-  std::string camera = "follow";  // follow (8 m behind, 4 m above) | birdseye (35 m above) | orbit
+  MapCamera camera = MapCamera::kFollow;  // follow (8 m behind, 4 m above) | birdseye (35 m above) | orbit
   int width = 640, height = 360;  // rounded down to even
   double point_size = 2.0;        // splat size, pixels
-  std::string color = "rgb";      // rgb | height | depth | uncertainty (1 / fused confidence)
+  MapColor color = MapColor::kRgb;  // rgb | height | depth | uncertainty (1 / fused confidence)
   int first = 0, last = -1;       // trajectory frames to follow (inclusive; -1 = the last)
   size_t max_points = 2000000;    // larger maps are thinned (every k-th point) for speed
   bool show_trajectory = true;
