@@ -1,11 +1,13 @@
 # movedepth_mapping: metric scale, Ceres pose graph, PCL fusion and export, trajectory metrics.
 # Ceres and PCL stay private: the public headers speak Eigen, OpenCV and std types.
 find_package(Ceres REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d video)
 find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_consensus)
 
 add_library(movedepth_mapping
   src/alignment.cc
   src/fusion.cc
+  src/geometric_refinement.cc
   src/map_io.cc
   src/odometry.cc
   src/pose_graph.cc
@@ -22,4 +24,4 @@ if(MOVEDEPTH_SANITIZE)
   target_compile_definitions(movedepth_mapping PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 target_link_libraries(movedepth_mapping PUBLIC movedepth_core opencv_core
-                                        PRIVATE Ceres::ceres ${PCL_LIBRARIES})
+                                        PRIVATE Ceres::ceres ${PCL_LIBRARIES} opencv_imgproc opencv_calib3d opencv_video)

@@ -38,13 +38,14 @@ target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_
 movedepth_test(mapping_tests
   mapping/alignment_test.cc
   mapping/fusion_test.cc
+  mapping/geometric_refinement_test.cc
   mapping/map_io_test.cc
   mapping/odometry_test.cc
   mapping/pose_graph_test.cc
   mapping/scale_test.cc
   mapping/trajectory_metrics_test.cc
 )
-target_link_libraries(mapping_tests PRIVATE movedepth_mapping)
+target_link_libraries(mapping_tests PRIVATE movedepth_mapping opencv_imgproc)
 
 movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)
 target_link_libraries(viz_tests PRIVATE movedepth_viz opencv_imgproc opencv_imgcodecs)

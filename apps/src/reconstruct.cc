@@ -107,6 +107,10 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"map_points", map.summary.points},
       {"map_outliers_removed", map.summary.outliers_removed},
       {"pose_graph", pg},
+      {"geometry", config.geometry ? nlohmann::json{{"frames_from_geometry", fe.geometry_frames},
+                                                    {"seconds", fe.geometry_seconds},
+                                                    {"ms_per_frame", n > 0 ? 1000.0 * fe.geometry_seconds / n : 0.0}}
+                                   : nlohmann::json(nullptr)},
       {"trajectory_error", traj},
       {"stages", times.json()},
       {"total_seconds", total_s},

@@ -54,6 +54,24 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("odometry.huber_delta", &od.pose_graph_options.huber_delta, 1e-3, 1e3, "robust loss, in sigmas");
   t->AddInt("odometry.max_iterations", &od.pose_graph_options.max_iterations, 1, 100000, "pose-graph solver iterations");
 
+  GeometricRefinementOptions& g = c->geometry_options;
+  t->AddBool("geometry.enabled", &c->geometry, "feature tracks + essential matrix replace PoseNet's rotation and direction");
+  t->AddInt("geometry.max_features", &g.max_features, 8, 100000, "corners per frame");
+  t->AddInt("geometry.grid_cols", &g.grid_cols, 1, 64, "bucketing grid");
+  t->AddInt("geometry.grid_rows", &g.grid_rows, 1, 64);
+  t->AddDouble("geometry.min_corner_distance_px", &g.min_corner_distance_px, 0.5, 1000);
+  t->AddDouble("geometry.corner_quality", &g.corner_quality, 1e-6, 0.999);
+  t->AddInt("geometry.klt_window_px", &g.klt_window_px, 5, 201);
+  t->AddInt("geometry.klt_levels", &g.klt_levels, 0, 8);
+  t->AddDouble("geometry.fb_max_error_px", &g.fb_max_error_px, 1e-3, 100, "forward-backward tracking check");
+  t->AddDouble("geometry.ransac_threshold_px", &g.ransac_threshold_px, 1e-3, 100, "essential-matrix inlier distance");
+  t->AddInt("geometry.min_inliers", &g.min_inliers, 8, 100000, "fewer: the network's pose for that frame");
+  t->AddDouble("geometry.min_parallax_px", &g.min_parallax_px, 0, 1000, "median de-rotated flow below: no baseline");
+  t->AddDouble("geometry.max_rotation_gap_deg", &g.max_rotation_gap_deg, 1e-3, 180, "vs the network, above: rejected");
+  t->AddDouble("geometry.max_direction_gap_deg", &g.max_direction_gap_deg, 1e-3, 180, "vs the network, above: rejected");
+  t->AddDouble("geometry.sigma_rotation_rad", &g.sigma_rotation_rad, 1e-8, 10, "pose-graph rotation sigma of geometric edges");
+  t->AddDouble("geometry.image_scale", &g.image_scale, 0.11, 1, "frames resized by this before tracking");
+
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
   t->AddBool("render.flythrough", &r.flythrough, "videos/map_flythrough.mp4");
@@ -79,6 +97,7 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   Status s = ValidateFusionOptions(fo);
   if (!s.ok()) return s.WithContext(source + ": mapping");
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

@@ -1,12 +1,14 @@
 #include "reconstruct_stages.h"
 
 #include <chrono>
+#include <algorithm>
 #include <cstdio>
 
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
+#include "movedepth/mapping/geometric_refinement.h"
 #include "movedepth/viz/colormap.h"
 #include "movedepth/viz/map_video.h"
 #include "movedepth/viz/video.h"
@@ -79,6 +81,12 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<MetricOdometry> odometry, MetricOdometry::Create(oo));
+  const GeometricRefinement* geometry = nullptr;
+  if (config.geometry) {
+    auto g = std::make_unique<GeometricRefinement>(config.geometry_options);
+    geometry = g.get();
+    odometry->AddRefinement(std::move(g));
+  }
   FrameSource& source = *in.source;
   const Intrinsics k = source.intrinsics();
   Progress progress("depth", in.end - in.first);
@@ -125,6 +133,14 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   if (odometry->num_frames() == 0) return InvalidArgument(source.Describe() + ": no frame could be read");
   MOVEDEPTH_ASSIGN_OR_RETURN(fe.odometry, odometry->Finish());
   const OdometryResult& od = fe.odometry;
+  if (geometry) {
+    int used = 0;
+    for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
+    fe.geometry_seconds = geometry->tracking_seconds();
+    fe.geometry_frames = used;
+    log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
+             1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
+  }
   log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
            od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
            od.track.skip_edges);
@@ -150,18 +166,21 @@ Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout
       "# known_speed_mps empty where the input has none; velocity_mps from the written trajectory (after the pose graph);\n"
       "# scale_source: speed | camera_height (this frame's own estimate) | running (earlier frames') | fallback\n"
       "frame,source_index,timestamp_s,known_speed_mps,front_end_speed_mps,velocity_mps,metres_per_unit,static,"
-      "mean_uncertainty,range_half_width,scale_source\n";
+      "mean_uncertainty,range_half_width,scale_source,pose_source,pose_inliers,pose_note\n";
   std::vector<TimedPose> timed;
   for (size_t j = 0; j < frames.size(); ++j) {
     const OdometryFrameRecord& rec = frames[j];
     const double dt = j > 0 ? rec.timestamp_s - frames[j - 1].timestamp_s : 0.0;
     const double v = dt > 0 ? (w[j].translation() - w[j - 1].translation()).norm() / dt : 0.0;
     char row[360];
-    std::snprintf(row, sizeof(row), "%zu,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f,%s\n", j, fe.source_indices[j],
+    std::snprintf(row, sizeof(row), "%zu,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f,%s,%s,%d,", j, fe.source_indices[j],
                   rec.timestamp_s, rec.known_speed_mps ? std::to_string(*rec.known_speed_mps).c_str() : "",
                   rec.front_end_speed_mps, v, rec.metres_per_unit, rec.is_static ? 1 : 0, rec.mean_uncertainty,
-                  fe.range_half_width[j], FrameScaleSourceName(rec.scale_source));
-    csv += row;
+                  fe.range_half_width[j], FrameScaleSourceName(rec.scale_source), rec.pose_source.c_str(),
+                  rec.pose_inliers);
+    std::string note = rec.pose_note;
+    std::replace(note.begin(), note.end(), ',', ';');
+    csv += row + note + "\n";
     timed.push_back({rec.timestamp_s, w[j]});
   }
   MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(layout.FramesCsv(), csv));

@@ -50,6 +50,8 @@ struct FrontEndResult {
   std::vector<int> source_indices;  // input index of every kept frame
   std::vector<double> range_half_width;
   nlohmann::json skipped = nlohmann::json::array();  // {index, error} of skipped bad frames
+  double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
+  int geometry_frames = 0;      // frames whose pose came from geometry
 };
 
 struct MapOutcome {

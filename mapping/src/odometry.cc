@@ -131,7 +131,10 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
   rec.front_end_speed_mps = dt > 0 ? prev_from_cur.translation().norm() / dt : 0.0;
   const double speed_for_static = f.known_speed_mps ? *f.known_speed_mps : rec.front_end_speed_mps;
   rec.is_static = has_prev && speed_for_static < options_.static_speed_mps;
-  if (rec.is_static) prev_from_cur = Pose3::Identity();
+  if (rec.is_static) {
+    prev_from_cur = Pose3::Identity();
+    rec.pose_source = "static";
+  }
   track_.world_from_cam.push_back(has_prev ? track_.world_from_cam.back() * prev_from_cur : Pose3::Identity());
 
   // 5. Edges.

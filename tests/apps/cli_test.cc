@@ -227,7 +227,7 @@ TEST(Cli, ReconstructsTheSample) {
     std::vector<std::string> cols;
     std::stringstream ls(l);
     for (std::string c; std::getline(ls, c, ',');) cols.push_back(c);
-    ASSERT_EQ(cols.size(), 11u) << l;
+    ASSERT_GE(cols.size(), 13u) << l;  // pose_note may be empty (then 13 fields)
     EXPECT_TRUE(cols[10] == "speed" || cols[10] == "camera_height" || cols[10] == "running" || cols[10] == "fallback")
         << "scale_source: " << l;
     EXPECT_FALSE(cols[3].empty()) << "the sample has OXTS speeds: " << l;

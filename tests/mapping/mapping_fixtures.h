@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 #include <tuple>
@@ -15,6 +16,7 @@
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
 #include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/odometry.h"
 #include "movedepth/mapping/pose_graph.h"
 #include "movedepth/mapping/scale.h"
 #include "test_util.h"

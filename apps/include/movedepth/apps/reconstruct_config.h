@@ -16,6 +16,7 @@
 #include "movedepth/core/option_table.h"
 #include "movedepth/core/status.h"
 #include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/geometric_refinement.h"
 #include "movedepth/mapping/odometry.h"
 #include "movedepth/viz/map_video.h"
 
@@ -42,6 +43,8 @@ struct ReconstructConfig {
   InputConfig input;
   std::string speed_csv;      // user speed log "timestamp_s,speed_mps" (replaces the input's speed)
   OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
+  bool geometry = false;      // feature tracks + two-view geometry refine the network's poses
+  GeometricRefinementOptions geometry_options;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   RenderConfig render;
   int threads = 2;            // CPU threads for every compute stage

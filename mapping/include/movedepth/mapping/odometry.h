@@ -110,6 +110,11 @@ struct OdometryFrameRecord {
   double front_end_speed_mps = 0;   // metric step / dt before the pose graph
   bool is_static = false;
   double mean_uncertainty = 0;
+  // Where the relative pose (t-1, t) came from: "network" | "static" | what a refinement set
+  // (e.g. "geometry"), with its inlier count and, where it fell back, the reason.
+  std::string pose_source = "network";
+  int pose_inliers = 0;
+  std::string pose_note;
 };
 
 // The chained trajectory and its constraints: what refinements and the pose graph work on.

@@ -1,0 +1,79 @@
+// Geometric pose refinement: sparse feature tracks and two-view geometry replace the pose
+// network's rotation and translation direction, an OdometryRefinement stage of MetricOdometry.
+//
+// Per frame pair (t-1, t):
+//   1. Corners (Shi-Tomasi) on frame t-1, spread over a grid of buckets, tracked into frame t with
+//      pyramidal Lucas-Kanade and checked backwards (forward-backward error below fb_max_error_px).
+//   2. The essential matrix (5-point RANSAC) of the tracks and its decomposition (cheirality):
+//      R and the unit direction of t, cam_prev_from_cam_cur.
+//   3. The step length stays the odometry's (known speed x dt, else network translation x scale):
+//      monocular geometry has no scale.
+//   4. Degenerate cases fall back to the pose network for that frame, with the reason recorded:
+//      a static frame (no baseline), too few tracks or inliers (low texture), a median flow
+//      below min_parallax_px with the inliers explained by a rotation alone (pure rotation: R is
+//      kept, the direction stays the network's), and a geometric rotation or direction that
+//      disagrees grossly with the network's (a failed estimate, never a jump).
+//   5. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma),
+//      drops the network's skip edges over geometric frames (the pose graph then has nothing
+//      to pull the geometry back towards the network's rotation) and re-chains world_from_cam.
+// Frames: the images and intrinsics of OdometryFrame (BGR, pixels). Units: pixels, radians,
+// metres. OpenCV types stay in the implementation; nothing throws.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "movedepth/mapping/odometry.h"
+
+namespace movedepth {
+
+struct GeometricRefinementOptions {
+  int max_features = 500;            // corners detected per frame
+  int grid_cols = 8, grid_rows = 3;  // buckets: at most max_features / (cols x rows) each
+  double min_corner_distance_px = 8;
+  double corner_quality = 0.005;     // Shi-Tomasi quality level (relative to the best corner)
+  int klt_window_px = 21;
+  int klt_levels = 3;
+  double fb_max_error_px = 1.0;      // forward-backward tracking check
+  double ransac_threshold_px = 1.0;  // essential-matrix inlier distance
+  int min_inliers = 30;
+  double min_parallax_px = 1.0;      // median flow after removing the rotation, below: no baseline
+  double max_rotation_gap_deg = 5.0; // geometric vs network rotation, above: rejected
+  double max_direction_gap_deg = 45; // geometric vs network translation direction, above: rejected
+  double sigma_rotation_rad = 0.0005;  // rotation sigma of a geometric edge in the pose graph
+  double image_scale = 1.0;          // frames are resized by this before tracking (speed)
+
+  Status Validate(const std::string& context = "geometry") const;
+};
+
+enum class PoseSource { kNetwork, kGeometry, kStatic };
+const char* PoseSourceName(PoseSource source);  // "network" | "geometry" | "static"
+
+// What the refinement decided for one frame (frame 0: network, no pair).
+struct GeometricFrameInfo {
+  PoseSource source = PoseSource::kNetwork;
+  int tracks = 0, inliers = 0;
+  double median_flow_px = 0;
+  std::string reason;  // why the network pose was kept ("" where geometry was used)
+};
+
+class GeometricRefinement : public OdometryRefinement {
+ public:
+  // `options` must be valid (Validate).
+  explicit GeometricRefinement(const GeometricRefinementOptions& options);
+  ~GeometricRefinement() override;
+
+  std::string name() const override { return "geometry"; }
+  Status Observe(int frame, const OdometryFrame& observation, const OdometryTrack& track) override;
+  Status Refine(OdometryTrack* track) override;
+
+  const std::vector<GeometricFrameInfo>& frames() const;
+  double tracking_seconds() const;  // total time spent in Observe
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace movedepth

@@ -1,0 +1,309 @@
+#include "movedepth/mapping/geometric_refinement.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <ceres/sphere_manifold.h>
+
+namespace movedepth {
+namespace {
+
+// Sampson distance of a correspondence (normalised coordinates) under E = [t]x R, for
+// x_cur = R x_prev + t; scaled by the focal length so that it reads in pixels.
+struct SampsonError {
+  SampsonError(const Eigen::Vector2d& prev, const Eigen::Vector2d& cur, double focal)
+      : x1(prev), x2(cur), f(focal) {}
+  template <typename T>
+  bool operator()(const T* q, const T* t, T* residual) const {  // q: Eigen order x y z w
+    const Eigen::Quaternion<T> rq(q[3], q[0], q[1], q[2]);
+    const Eigen::Matrix<T, 3, 3> R = rq.toRotationMatrix();
+    Eigen::Matrix<T, 3, 3> tx;
+    tx << T(0), -t[2], t[1], t[2], T(0), -t[0], -t[1], t[0], T(0);
+    const Eigen::Matrix<T, 3, 3> E = tx * R;
+    const Eigen::Matrix<T, 3, 1> a(T(x1.x()), T(x1.y()), T(1)), b(T(x2.x()), T(x2.y()), T(1));
+    const Eigen::Matrix<T, 3, 1> Ea = E * a, Etb = E.transpose() * b;
+    const T e = b.dot(Ea);
+    const T d = Ea(0) * Ea(0) + Ea(1) * Ea(1) + Etb(0) * Etb(0) + Etb(1) * Etb(1) + T(1e-18);
+    residual[0] = T(f) * e / ceres::sqrt(d);
+    return true;
+  }
+  Eigen::Vector2d x1, x2;
+  double f;
+};
+
+// Refines (R, unit t) of x_cur = R x_prev + t on the inliers: Sampson error, Huber loss (pixels).
+void RefineTwoView(const std::vector<Eigen::Vector2d>& prev, const std::vector<Eigen::Vector2d>& cur, double focal,
+                   double huber_px, Eigen::Matrix3d* R, Eigen::Vector3d* t) {
+  Eigen::Quaterniond q(*R);
+  double qd[4] = {q.x(), q.y(), q.z(), q.w()};
+  double td[3] = {t->x(), t->y(), t->z()};
+  ceres::Problem problem;
+  for (size_t i = 0; i < prev.size(); ++i) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SampsonError, 1, 4, 3>(new SampsonError(prev[i], cur[i], focal)),
+                             new ceres::HuberLoss(huber_px), qd, td);
+  }
+  problem.SetManifold(qd, new ceres::EigenQuaternionManifold);
+  problem.SetManifold(td, new ceres::SphereManifold<3>);
+  ceres::Solver::Options opts;
+  opts.max_num_iterations = 20;
+  opts.linear_solver_type = ceres::DENSE_QR;
+  opts.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(opts, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return;
+  *R = Eigen::Quaterniond(qd[3], qd[0], qd[1], qd[2]).normalized().toRotationMatrix();
+  *t = Eigen::Vector3d(td[0], td[1], td[2]).normalized();
+}
+
+}  // namespace
+
+const char* PoseSourceName(PoseSource s) {
+  switch (s) {
+    case PoseSource::kNetwork: return "network";
+    case PoseSource::kGeometry: return "geometry";
+    case PoseSource::kStatic: return "static";
+  }
+  return "?";
+}
+
+Status GeometricRefinementOptions::Validate(const std::string& ctx) const {
+  if (max_features < 8) return InvalidArgument(ctx + ".max_features must be >= 8");
+  if (grid_cols < 1 || grid_rows < 1) return InvalidArgument(ctx + ".grid_cols and grid_rows must be >= 1");
+  if (!(min_corner_distance_px > 0) || !(corner_quality > 0 && corner_quality < 1)) {
+    return InvalidArgument(ctx + ": min_corner_distance_px must be > 0 and corner_quality in (0, 1)");
+  }
+  if (klt_window_px < 5 || klt_levels < 0) return InvalidArgument(ctx + ": klt_window_px >= 5, klt_levels >= 0");
+  if (!(fb_max_error_px > 0) || !(ransac_threshold_px > 0)) {
+    return InvalidArgument(ctx + ": fb_max_error_px and ransac_threshold_px must be > 0");
+  }
+  if (min_inliers < 8) return InvalidArgument(ctx + ".min_inliers must be >= 8 (the 5-point solver needs spare points)");
+  if (!(min_parallax_px >= 0) || !(max_rotation_gap_deg > 0) || !(max_direction_gap_deg > 0)) {
+    return InvalidArgument(ctx + ": min_parallax_px >= 0, max_rotation_gap_deg and max_direction_gap_deg > 0");
+  }
+  if (!(sigma_rotation_rad > 0)) return InvalidArgument(ctx + ".sigma_rotation_rad must be > 0");
+  if (!(image_scale > 0.1 && image_scale <= 1)) return InvalidArgument(ctx + ".image_scale must be in (0.1, 1]");
+  return Status::Ok();
+}
+
+struct GeometricRefinement::Impl {
+  GeometricRefinementOptions o;
+  cv::Mat prev_gray;
+  std::vector<GeometricFrameInfo> info;
+  std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
+  double seconds = 0;
+
+  std::vector<cv::Point2f> Detect(const cv::Mat& gray) const {
+    std::vector<cv::Point2f> all;
+    const int per = std::max(1, o.max_features / (o.grid_cols * o.grid_rows));
+    for (int r = 0; r < o.grid_rows; ++r) {
+      for (int c = 0; c < o.grid_cols; ++c) {
+        const cv::Rect cell(c * gray.cols / o.grid_cols, r * gray.rows / o.grid_rows, gray.cols / o.grid_cols,
+                            gray.rows / o.grid_rows);
+        std::vector<cv::Point2f> pts;
+        cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px);
+        for (const auto& p : pts) all.emplace_back(p.x + cell.x, p.y + cell.y);
+      }
+    }
+    return all;
+  }
+
+  // Tracks prev -> cur with the forward-backward check; returns matched pairs.
+  void Track(const cv::Mat& cur, std::vector<cv::Point2f>* p0, std::vector<cv::Point2f>* p1) const {
+    std::vector<cv::Point2f> fwd, back;
+    std::vector<uchar> st1, st2;
+    std::vector<float> err;
+    const cv::Size win(o.klt_window_px, o.klt_window_px);
+    cv::calcOpticalFlowPyrLK(prev_gray, cur, *p0, fwd, st1, err, win, o.klt_levels);
+    cv::calcOpticalFlowPyrLK(cur, prev_gray, fwd, back, st2, err, win, o.klt_levels);
+    std::vector<cv::Point2f> a, b;
+    for (size_t i = 0; i < p0->size(); ++i) {
+      if (!st1[i] || !st2[i]) continue;
+      const cv::Point2f d = back[i] - (*p0)[i];
+      if (d.x * d.x + d.y * d.y > o.fb_max_error_px * o.fb_max_error_px) continue;
+      if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x > cur.cols - 1 || fwd[i].y > cur.rows - 1) continue;
+      a.push_back((*p0)[i]);
+      b.push_back(fwd[i]);
+    }
+    *p0 = std::move(a);
+    *p1 = std::move(b);
+  }
+
+  // Two-view geometry of one pair; fills info and, on success, *prev_from_cur (unit translation).
+  void Estimate(const cv::Mat& cur, const Intrinsics& k, const Pose3& network_prev_from_cur, GeometricFrameInfo* fi,
+                Pose3* prev_from_cur) const {
+    std::vector<cv::Point2f> p0 = Detect(prev_gray), p1;
+    if (!p0.empty()) Track(cur, &p0, &p1);
+    fi->tracks = static_cast<int>(p0.size());
+    if (fi->tracks < o.min_inliers) {
+      fi->reason = "low texture: " + std::to_string(fi->tracks) + " tracks";
+      return;
+    }
+    std::vector<double> raw;
+    for (size_t i = 0; i < p0.size(); ++i) raw.push_back(std::hypot(p1[i].x - p0[i].x, p1[i].y - p0[i].y));
+    std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
+    if (raw[raw.size() / 2] < o.min_parallax_px) {  // the essential matrix is undefined without motion
+      fi->median_flow_px = raw[raw.size() / 2];
+      fi->reason = "no parallax (no image motion): median flow " + std::to_string(fi->median_flow_px) + " px";
+      return;
+    }
+    cv::Mat K;
+    cv::eigen2cv(k.K(), K);
+    cv::Mat mask;
+    const cv::Mat E = cv::findEssentialMat(p0, p1, K, cv::RANSAC, 0.999, o.ransac_threshold_px, mask);
+    if (E.rows != 3 || E.cols != 3) {
+      fi->reason = "no essential matrix";
+      return;
+    }
+    cv::Mat R, t;
+    fi->inliers = cv::recoverPose(E, p0, p1, K, R, t, mask);
+    Eigen::Matrix3d Re, Ke = k.K();
+    Eigen::Vector3d te;
+    cv::cv2eigen(R, Re);
+    cv::cv2eigen(t, te);
+    {  // Least-squares refinement on the RANSAC inliers (the minimal-sample model is coarse).
+      std::vector<Eigen::Vector2d> a, b;
+      for (size_t i = 0; i < p0.size(); ++i) {
+        if (!mask.at<uchar>(static_cast<int>(i))) continue;
+        a.emplace_back((p0[i].x - k.cx) / k.fx, (p0[i].y - k.cy) / k.fy);
+        b.emplace_back((p1[i].x - k.cx) / k.fx, (p1[i].y - k.cy) / k.fy);
+      }
+      if (a.size() >= 8) RefineTwoView(a, b, 0.5 * (k.fx + k.fy), o.ransac_threshold_px, &Re, &te);
+    }
+    // Parallax: flow left after removing the rotation (the homography K R K^-1 of a pure rotation).
+    const Eigen::Matrix3d H = Ke * Re * Ke.inverse();
+    std::vector<double> flow;
+    for (size_t i = 0; i < p0.size(); ++i) {
+      if (!mask.at<uchar>(static_cast<int>(i))) continue;
+      const Eigen::Vector3d q = H * Eigen::Vector3d(p0[i].x, p0[i].y, 1.0);
+      flow.push_back(std::hypot(q.x() / q.z() - p1[i].x, q.y() / q.z() - p1[i].y));
+    }
+    if (fi->inliers < o.min_inliers || flow.empty()) {
+      fi->reason = "few inliers: " + std::to_string(fi->inliers);
+      return;
+    }
+    std::nth_element(flow.begin(), flow.begin() + flow.size() / 2, flow.end());
+    fi->median_flow_px = flow[flow.size() / 2];
+    if (fi->median_flow_px < o.min_parallax_px) {
+      fi->reason = "no parallax (pure rotation or stop): median " + std::to_string(fi->median_flow_px) + " px";
+      return;
+    }
+    // recoverPose: x_cur = R x_prev + t, i.e. cur_from_prev; we need prev_from_cur.
+    Pose3 p = Pose3::Identity();
+    p.linear() = Re.transpose();
+    p.translation() = (-Re.transpose() * te).normalized();
+    const double rot_gap = RotationAngleRad(Pose3(network_prev_from_cur.linear().transpose() * p.linear())) * 180 / M_PI;
+    if (rot_gap > o.max_rotation_gap_deg) {
+      fi->reason = "rotation differs from the network's by " + std::to_string(rot_gap) + " deg";
+      return;
+    }
+    const Eigen::Vector3d tn = network_prev_from_cur.translation();
+    if (tn.norm() > 1e-9) {
+      const double dir_gap = std::acos(std::clamp(tn.normalized().dot(p.translation()), -1.0, 1.0)) * 180 / M_PI;
+      if (dir_gap > o.max_direction_gap_deg) {
+        fi->reason = "direction differs from the network's by " + std::to_string(dir_gap) + " deg";
+        return;
+      }
+    }
+    fi->source = PoseSource::kGeometry;
+    *prev_from_cur = p;
+  }
+};
+
+GeometricRefinement::GeometricRefinement(const GeometricRefinementOptions& o) : impl_(std::make_unique<Impl>()) {
+  impl_->o = o;
+}
+GeometricRefinement::~GeometricRefinement() = default;
+
+const std::vector<GeometricFrameInfo>& GeometricRefinement::frames() const { return impl_->info; }
+double GeometricRefinement::tracking_seconds() const { return impl_->seconds; }
+
+Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const OdometryTrack& track) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Impl& m = *impl_;
+  if (frame != static_cast<int>(m.info.size())) return InvalidArgument("geometry: frames must come in order");
+  if (obs.image.empty() || obs.image.type() != CV_8UC3) return InvalidArgument("geometry: frame " + std::to_string(frame) + " has no BGR image");
+  cv::Mat gray;
+  cv::cvtColor(obs.image, gray, cv::COLOR_BGR2GRAY);
+  Intrinsics k = obs.intrinsics;
+  if (m.o.image_scale < 1) {
+    cv::resize(gray, gray, cv::Size(), m.o.image_scale, m.o.image_scale, cv::INTER_AREA);
+    k = k.Resized(gray.cols, gray.rows);
+  } else if (k.width != gray.cols || k.height != gray.rows) {
+    k = k.Resized(gray.cols, gray.rows);
+  }
+  GeometricFrameInfo fi;
+  Pose3 geo = Pose3::Identity();
+  if (frame == 0 || m.prev_gray.empty()) {
+    fi.reason = "first frame";
+  } else if (track.frames[frame].is_static) {
+    fi.source = PoseSource::kStatic;
+    fi.reason = "static";
+  } else {
+    const PoseGraphEdge* edge = nullptr;
+    for (auto it = track.edges.rbegin(); it != track.edges.rend(); ++it) {
+      if (it->a == frame - 1 && it->b == frame) {
+        edge = &*it;
+        break;
+      }
+    }
+    if (!edge) return InvalidArgument("geometry: frame " + std::to_string(frame) + " has no odometry edge");
+    try {
+      m.Estimate(gray, k, edge->a_from_b, &fi, &geo);
+    } catch (const cv::Exception& e) {
+      fi = GeometricFrameInfo();
+      fi.reason = std::string("OpenCV error: ") + e.what();
+      fi.reason.erase(std::remove(fi.reason.begin(), fi.reason.end(), '\n'), fi.reason.end());
+    }
+  }
+  m.info.push_back(fi);
+  m.geo_prev_from_cur.push_back(geo);
+  m.prev_gray = gray;
+  m.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return Status::Ok();
+}
+
+Status GeometricRefinement::Refine(OdometryTrack* track) {
+  Impl& m = *impl_;
+  const int n = static_cast<int>(track->frames.size());
+  if (static_cast<int>(m.info.size()) != n) return InvalidArgument("geometry: observed " + std::to_string(m.info.size()) + " of " + std::to_string(n) + " frames");
+  auto geometric = [&](int i) { return i > 0 && i < n && m.info[i].source == PoseSource::kGeometry; };
+  std::vector<PoseGraphEdge> edges;
+  std::vector<const PoseGraphEdge*> consecutive(n, nullptr);
+  int skip = 0;
+  for (PoseGraphEdge e : track->edges) {
+    if (e.b - e.a == 1 && geometric(e.b)) {
+      const double len = e.a_from_b.translation().norm();
+      const Pose3& g = m.geo_prev_from_cur[e.b];
+      e.a_from_b.linear() = g.linear();
+      e.a_from_b.translation() = g.translation() * len;
+      e.sigma_rotation_rad = m.o.sigma_rotation_rad;
+    }
+    if (e.b - e.a == 2 && (geometric(e.a + 1) || geometric(e.b))) continue;  // the network's rotation
+    skip += e.b - e.a == 2;
+    edges.push_back(e);
+  }
+  for (const PoseGraphEdge& e : edges) {
+    if (e.b - e.a == 1) consecutive[e.b] = &e;
+  }
+  for (int i = 1; i < n; ++i) {
+    if (!consecutive[i]) return InvalidArgument("geometry: frame " + std::to_string(i) + " has no consecutive edge");
+    track->world_from_cam[i] = track->world_from_cam[i - 1] * consecutive[i]->a_from_b;
+  }
+  for (int i = 0; i < n; ++i) {
+    track->frames[i].pose_source = PoseSourceName(m.info[i].source);
+    track->frames[i].pose_inliers = m.info[i].inliers;
+    track->frames[i].pose_note = m.info[i].reason;
+  }
+  track->edges = std::move(edges);
+  track->skip_edges = skip;
+  return Status::Ok();
+}
+
+}  // namespace movedepth

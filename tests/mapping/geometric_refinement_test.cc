@@ -1,0 +1,119 @@
+// Geometric pose refinement (mapping/geometric_refinement.h): feature tracks and the essential
+// matrix recover the true relative rotation of the synthetic sample from noisy network poses;
+// degenerate pairs fall back to the network pose with a reason.
+#include "movedepth/mapping/geometric_refinement.h"
+
+#include <random>
+
+#include "mapping/mapping_fixtures.h"
+
+namespace movedepth {
+namespace {
+
+using namespace mapping_test;  // NOLINT
+
+double AngleDeg(const Pose3& a, const Pose3& b) { return RotationAngleRad(Pose3(a.linear().transpose() * b.linear())) * 180 / M_PI; }
+
+TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
+  FrameSourceOptions so;
+  so.path = SampleDrive();
+  auto src = OpenFrameSource(so);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  OdometryOptions oo;
+  oo.pose_graph = false;  // compare the refined chain itself
+  auto odo = MetricOdometry::Create(oo);
+  ASSERT_TRUE(odo.ok());
+  auto geo = std::make_unique<GeometricRefinement>(GeometricRefinementOptions{});
+  const GeometricRefinement* g = geo.get();
+  (*odo)->AddRefinement(std::move(geo));
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.3 * M_PI / 180);  // 0.3 deg per axis: a poor pose network
+  std::vector<Pose3> gt;
+  const int n = 24;
+  for (int i = 0; i < n; ++i) {
+    Result<Frame> f = (*src)->Read(i);
+    ASSERT_TRUE(f.ok());
+    gt.push_back(*(*src)->GroundTruthWorldFromCam(i));
+    OdometryFrame obs;
+    obs.timestamp_s = f->timestamp_s;
+    obs.known_speed_mps = f->speed_mps;
+    obs.image = f->image;
+    obs.intrinsics = (*src)->intrinsics();
+    if (i > 0) {
+      Pose3 rel = gt[i - 1].inverse() * gt[i];
+      rel.linear() = rel.linear() * Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitY()).toRotationMatrix() *
+                     Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitX()).toRotationMatrix();
+      rel.translation() *= 0.05;  // network units
+      obs.cam_prev_from_cam_cur_units = rel;
+    }
+    ASSERT_TRUE((*odo)->AddFrame(obs).ok());
+  }
+  Result<OdometryResult> r = (*odo)->Finish();
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  std::vector<double> err;
+  int geometric = 0;
+  for (int i = 1; i < n; ++i) {
+    const GeometricFrameInfo& fi = g->frames()[i];
+    EXPECT_EQ(r->track.frames[i].pose_source, PoseSourceName(fi.source));
+    if (fi.source != PoseSource::kGeometry) continue;
+    ++geometric;
+    const Pose3 est = r->track.world_from_cam[i - 1].inverse() * r->track.world_from_cam[i];
+    err.push_back(AngleDeg(est, gt[i - 1].inverse() * gt[i]));
+    EXPECT_GT(fi.inliers, 30) << "frame " << i;
+  }
+  ASSERT_GE(geometric, n / 2) << "the sample moves through textured streets: most pairs have geometry";
+  std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
+  EXPECT_LT(err[err.size() / 2], 0.05) << "median per-frame rotation error, degrees";
+  EXPECT_EQ(r->track.skip_edges, 0);
+}
+
+OdometryFrame Still(const cv::Mat& image, double t, double speed) {
+  OdometryFrame f;
+  f.timestamp_s = t;
+  f.known_speed_mps = speed;
+  f.image = image;
+  f.intrinsics = Intrinsics{300, 300, image.cols / 2.0 - 0.5, image.rows / 2.0 - 0.5, image.cols, image.rows};
+  f.cam_prev_from_cam_cur_units.translation() = Eigen::Vector3d(0, 0, 0.05);
+  return f;
+}
+
+TEST(GeometricRefinement, DegeneratePairsFallBackToTheNetworkWithAReason) {
+  cv::Mat textured(192, 640, CV_8UC3);
+  cv::randu(textured, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(textured, textured, cv::Size(5, 5), 1.5);
+  const cv::Mat flat(192, 640, CV_8UC3, cv::Scalar::all(128));
+  struct Case {
+    cv::Mat a, b;
+    double speed;
+    PoseSource expect;
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {textured, textured, 10.0, PoseSource::kNetwork, "no parallax"},  // moving by speed, images identical
+      {flat, flat, 10.0, PoseSource::kNetwork, "low texture"},
+      {textured, textured, 0.0, PoseSource::kStatic, "static"},
+  };
+  for (const Case& c : cases) {
+    auto odo = MetricOdometry::Create(OdometryOptions{});
+    ASSERT_TRUE(odo.ok());
+    auto geo = std::make_unique<GeometricRefinement>(GeometricRefinementOptions{});
+    const GeometricRefinement* g = geo.get();
+    (*odo)->AddRefinement(std::move(geo));
+    ASSERT_TRUE((*odo)->AddFrame(Still(c.a, 0.0, c.speed)).ok());
+    ASSERT_TRUE((*odo)->AddFrame(Still(c.b, 0.1, c.speed)).ok());
+    Result<OdometryResult> r = (*odo)->Finish();
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    EXPECT_EQ(g->frames()[1].source, c.expect) << c.reason;
+    EXPECT_NE(g->frames()[1].reason.find(c.reason), std::string::npos) << g->frames()[1].reason;
+    EXPECT_EQ(r->track.frames[1].pose_note, g->frames()[1].reason);
+    // The network (or static) pose is kept: no jump.
+    const double expect_len = c.expect == PoseSource::kStatic ? 0.0 : 1.0;  // 10 m/s x 0.1 s
+    EXPECT_NEAR(r->track.world_from_cam[1].translation().norm(), expect_len, 1e-6);
+  }
+  GeometricRefinementOptions bad;
+  bad.min_inliers = 3;
+  EXPECT_FALSE(bad.Validate().ok());
+}
+
+}  // namespace
+}  // namespace movedepth
