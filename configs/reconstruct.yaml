@@ -32,6 +32,19 @@ odometry:               # pose-graph edge standard deviations (metres, radians);
   sigma_rotation_rad: 0.004
   skip_sigma_translation_base_m: 0.03
   skip_sigma_rotation_rad: 0.006
+geometry:               # feature tracks + essential matrix refine PoseNet's poses (mapping/geometric_refinement.h)
+  enabled: true
+  max_features: 500     # corners per frame, over a grid_cols x grid_rows bucket grid
+  grid_cols: 8
+  grid_rows: 3
+  fb_max_error_px: 1.0  # forward-backward KLT check
+  ransac_threshold_px: 1.0
+  min_inliers: 30       # fewer: the network's pose for that frame (reason in frames.csv)
+  min_parallax_px: 1.0  # below: rotation from a pure-rotation fit, direction from the network
+  max_rotation_gap_deg: 5.0   # vs the network, above: rejected as a failed estimate
+  max_direction_gap_deg: 45.0
+  sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
+  image_scale: 1.0      # frames resized by this before tracking
 render:
   depth_video: true
   flythrough: true

@@ -62,12 +62,59 @@ void RefineTwoView(const std::vector<Eigen::Vector2d>& prev, const std::vector<E
   *t = Eigen::Vector3d(td[0], td[1], td[2]).normalized();
 }
 
+// Pixel error of a pure-rotation homography x_cur ~ K R K^-1 x_prev (no baseline).
+struct RotationOnlyError {
+  RotationOnlyError(const Eigen::Vector2d& prev, const Eigen::Vector2d& cur, const Eigen::Matrix3d& K)
+      : x1(prev), x2(cur), k(K) {}
+  template <typename T>
+  bool operator()(const T* q, T* residual) const {
+    const Eigen::Quaternion<T> rq(q[3], q[0], q[1], q[2]);
+    const Eigen::Matrix<T, 3, 1> ray((T(x1.x()) - T(k(0, 2))) / T(k(0, 0)), (T(x1.y()) - T(k(1, 2))) / T(k(1, 1)), T(1));
+    const Eigen::Matrix<T, 3, 1> r = rq.toRotationMatrix() * ray;
+    residual[0] = T(k(0, 0)) * r(0) / r(2) + T(k(0, 2)) - T(x2.x());
+    residual[1] = T(k(1, 1)) * r(1) / r(2) + T(k(1, 2)) - T(x2.y());
+    return true;
+  }
+  Eigen::Vector2d x1, x2;
+  Eigen::Matrix3d k;
+};
+
+// cur_from_prev rotation of a pair without baseline; returns the inlier count (residual within
+// `inlier_px`) and writes *R.
+int FitRotationOnly(const std::vector<cv::Point2f>& p0, const std::vector<cv::Point2f>& p1, const Eigen::Matrix3d& K,
+                    double inlier_px, Eigen::Matrix3d* R) {
+  Eigen::Quaterniond q(*R);
+  double qd[4] = {q.x(), q.y(), q.z(), q.w()};
+  ceres::Problem problem;
+  for (size_t i = 0; i < p0.size(); ++i) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RotationOnlyError, 2, 4>(new RotationOnlyError(
+                                 Eigen::Vector2d(p0[i].x, p0[i].y), Eigen::Vector2d(p1[i].x, p1[i].y), K)),
+                             new ceres::CauchyLoss(inlier_px), qd);
+  }
+  problem.SetManifold(qd, new ceres::EigenQuaternionManifold);
+  ceres::Solver::Options opts;
+  opts.max_num_iterations = 20;
+  opts.linear_solver_type = ceres::DENSE_QR;
+  ceres::Solver::Summary summary;
+  ceres::Solve(opts, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return 0;
+  *R = Eigen::Quaterniond(qd[3], qd[0], qd[1], qd[2]).normalized().toRotationMatrix();
+  int inliers = 0;
+  const Eigen::Matrix3d H = K * *R * K.inverse();
+  for (size_t i = 0; i < p0.size(); ++i) {
+    const Eigen::Vector3d x = H * Eigen::Vector3d(p0[i].x, p0[i].y, 1.0);
+    inliers += std::hypot(x.x() / x.z() - p1[i].x, x.y() / x.z() - p1[i].y) < inlier_px;
+  }
+  return inliers;
+}
+
 }  // namespace
 
 const char* PoseSourceName(PoseSource s) {
   switch (s) {
     case PoseSource::kNetwork: return "network";
     case PoseSource::kGeometry: return "geometry";
+    case PoseSource::kGeometryRotation: return "geometry_rotation";
     case PoseSource::kStatic: return "static";
   }
   return "?";
@@ -135,6 +182,30 @@ struct GeometricRefinement::Impl {
     *p1 = std::move(b);
   }
 
+  // Without a usable baseline the rotation is still observable: a pure-rotation fit of the tracks
+  // (translation direction stays the network's). Fails into the network pose with `why`.
+  void RotationOnly(const std::vector<cv::Point2f>& p0, const std::vector<cv::Point2f>& p1, const Intrinsics& k,
+                    const Pose3& network_prev_from_cur, const std::string& why, GeometricFrameInfo* fi,
+                    Pose3* prev_from_cur) const {
+    Eigen::Matrix3d R = network_prev_from_cur.linear().transpose();  // cur_from_prev, initial guess
+    const int inliers = FitRotationOnly(p0, p1, k.K(), 2 * o.ransac_threshold_px, &R);
+    fi->inliers = inliers;
+    if (inliers < o.min_inliers || inliers < 0.5 * p0.size()) {
+      fi->reason = why + "; rotation-only fit: " + std::to_string(inliers) + " of " + std::to_string(p0.size()) +
+                   " tracks agree";
+      return;
+    }
+    const double gap = RotationAngleRad(Pose3(network_prev_from_cur.linear() * R)) * 180 / M_PI;
+    if (gap > o.max_rotation_gap_deg) {
+      fi->reason = why + "; rotation-only fit differs from the network's by " + std::to_string(gap) + " deg";
+      return;
+    }
+    fi->source = PoseSource::kGeometryRotation;
+    fi->reason = why + " (rotation from the tracks, direction from the network)";
+    prev_from_cur->linear() = R.transpose();
+    prev_from_cur->translation() = network_prev_from_cur.translation().normalized();
+  }
+
   // Two-view geometry of one pair; fills info and, on success, *prev_from_cur (unit translation).
   void Estimate(const cv::Mat& cur, const Intrinsics& k, const Pose3& network_prev_from_cur, GeometricFrameInfo* fi,
                 Pose3* prev_from_cur) const {
@@ -150,7 +221,8 @@ struct GeometricRefinement::Impl {
     std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
     if (raw[raw.size() / 2] < o.min_parallax_px) {  // the essential matrix is undefined without motion
       fi->median_flow_px = raw[raw.size() / 2];
-      fi->reason = "no parallax (no image motion): median flow " + std::to_string(fi->median_flow_px) + " px";
+      RotationOnly(p0, p1, k, network_prev_from_cur, "no parallax (no image motion): median flow " +
+                   std::to_string(fi->median_flow_px) + " px", fi, prev_from_cur);
       return;
     }
     cv::Mat K;
@@ -185,13 +257,15 @@ struct GeometricRefinement::Impl {
       flow.push_back(std::hypot(q.x() / q.z() - p1[i].x, q.y() / q.z() - p1[i].y));
     }
     if (fi->inliers < o.min_inliers || flow.empty()) {
-      fi->reason = "few inliers: " + std::to_string(fi->inliers);
+      RotationOnly(p0, p1, k, network_prev_from_cur, "few essential-matrix inliers: " + std::to_string(fi->inliers), fi,
+                   prev_from_cur);
       return;
     }
     std::nth_element(flow.begin(), flow.begin() + flow.size() / 2, flow.end());
     fi->median_flow_px = flow[flow.size() / 2];
     if (fi->median_flow_px < o.min_parallax_px) {
-      fi->reason = "no parallax (pure rotation or stop): median " + std::to_string(fi->median_flow_px) + " px";
+      RotationOnly(p0, p1, k, network_prev_from_cur, "no parallax (pure rotation or slow): median " +
+                   std::to_string(fi->median_flow_px) + " px", fi, prev_from_cur);
       return;
     }
     // recoverPose: x_cur = R x_prev + t, i.e. cur_from_prev; we need prev_from_cur.
@@ -273,7 +347,10 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
   Impl& m = *impl_;
   const int n = static_cast<int>(track->frames.size());
   if (static_cast<int>(m.info.size()) != n) return InvalidArgument("geometry: observed " + std::to_string(m.info.size()) + " of " + std::to_string(n) + " frames");
-  auto geometric = [&](int i) { return i > 0 && i < n && m.info[i].source == PoseSource::kGeometry; };
+  auto geometric = [&](int i) {
+    return i > 0 && i < n &&
+           (m.info[i].source == PoseSource::kGeometry || m.info[i].source == PoseSource::kGeometryRotation);
+  };
   std::vector<PoseGraphEdge> edges;
   std::vector<const PoseGraphEdge*> consecutive(n, nullptr);
   int skip = 0;
@@ -282,7 +359,7 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
       const double len = e.a_from_b.translation().norm();
       const Pose3& g = m.geo_prev_from_cur[e.b];
       e.a_from_b.linear() = g.linear();
-      e.a_from_b.translation() = g.translation() * len;
+      if (m.info[e.b].source == PoseSource::kGeometry) e.a_from_b.translation() = g.translation() * len;
       e.sigma_rotation_rad = m.o.sigma_rotation_rad;
     }
     if (e.b - e.a == 2 && (geometric(e.a + 1) || geometric(e.b))) continue;  // the network's rotation

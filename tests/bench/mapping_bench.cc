@@ -10,7 +10,11 @@
 #include <random>
 #include <string>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "movedepth/mapping/fusion.h"
+#include "movedepth/mapping/geometric_refinement.h"
+#include "movedepth/mapping/odometry.h"
 #include "movedepth/mapping/pose_graph.h"
 
 namespace {
@@ -150,5 +154,46 @@ void BM_FusionMemory(benchmark::State& state) {
 BENCHMARK(BM_FusionMemory)->Arg(100)->Arg(400)->Arg(1600)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
+
+// Tracking + two-view refinement per frame on the real KITTI drive (1242 x 375); the code is
+// single-threaded (OpenCV may use its own threads inside): corners, KLT both ways, RANSAC, Ceres refinement.
+// Skips (with a message) where ../shared/data is absent.
+void BM_GeometricRefinement(benchmark::State& state) {
+  const std::string dir = std::string(MOVEDEPTH_SHARED_DATA_DIR) + "/kitti_raw/2011_09_26/2011_09_26_drive_0013_sync/image_02/data/";
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < 20; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%010d.png", i);
+    cv::Mat img = cv::imread(dir + name);
+    if (img.empty()) break;
+    frames.push_back(img);
+  }
+  if (frames.size() < 2) {
+    state.SkipWithError("the real KITTI drive in ../shared/data is absent");
+    return;
+  }
+  const movedepth::Intrinsics k{721.5377, 721.5377, 609.5593, 172.854, frames[0].cols, frames[0].rows};
+  int64_t done = 0;
+  for (auto _ : state) {
+    auto odo = movedepth::MetricOdometry::Create(movedepth::OdometryOptions{}).value();
+    odo->AddRefinement(std::make_unique<movedepth::GeometricRefinement>(movedepth::GeometricRefinementOptions{}));
+    for (size_t i = 0; i < frames.size(); ++i) {
+      movedepth::OdometryFrame f;
+      f.timestamp_s = 0.1 * i;
+      f.known_speed_mps = 12.0;
+      f.image = frames[i];
+      f.intrinsics = k;
+      f.cam_prev_from_cam_cur_units.translation() = Eigen::Vector3d(0, 0, 0.04);
+      if (!odo->AddFrame(f).ok()) state.SkipWithError("AddFrame failed");
+    }
+    benchmark::DoNotOptimize(odo->Finish());
+    done += static_cast<int64_t>(frames.size());
+  }
+  state.SetItemsProcessed(done);
+  // seconds per frame (the inverse rate), shown as e.g. "20.1m" = 20.1 ms
+  state.counters["s_per_frame"] =
+      benchmark::Counter(static_cast<double>(done), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_GeometricRefinement)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

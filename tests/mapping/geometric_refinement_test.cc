@@ -89,7 +89,8 @@ TEST(GeometricRefinement, DegeneratePairsFallBackToTheNetworkWithAReason) {
     std::string reason;
   };
   const std::vector<Case> cases = {
-      {textured, textured, 10.0, PoseSource::kNetwork, "no parallax"},  // moving by speed, images identical
+      // Moving by the speed but no image motion: the rotation (identity) from the tracks.
+      {textured, textured, 10.0, PoseSource::kGeometryRotation, "no parallax"},
       {flat, flat, 10.0, PoseSource::kNetwork, "low texture"},
       {textured, textured, 0.0, PoseSource::kStatic, "static"},
   };
@@ -109,6 +110,35 @@ TEST(GeometricRefinement, DegeneratePairsFallBackToTheNetworkWithAReason) {
     // The network (or static) pose is kept: no jump.
     const double expect_len = c.expect == PoseSource::kStatic ? 0.0 : 1.0;  // 10 m/s x 0.1 s
     EXPECT_NEAR(r->track.world_from_cam[1].translation().norm(), expect_len, 1e-6);
+    if (c.expect == PoseSource::kGeometryRotation) {
+      EXPECT_LT(RotationAngleRad(r->track.world_from_cam[1]) * 180 / M_PI, 0.02);
+    }
+  }
+  // A pure rotation (2 deg about the camera's y axis, no baseline): the rotation-only fit finds it
+  // although the network says 0.5 deg.
+  {
+    const Intrinsics k = Still(textured, 0, 0).intrinsics;
+    const double yaw = 2.0 * M_PI / 180;
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()).toRotationMatrix();  // cur_from_prev
+    const Eigen::Matrix3d H = k.K() * R * k.K().inverse();
+    cv::Mat Hcv(3, 3, CV_64F), rotated;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Hcv.at<double>(i, j) = H(i, j);
+    cv::warpPerspective(textured, rotated, Hcv, textured.size(), cv::INTER_LINEAR);
+    auto odo = MetricOdometry::Create(OdometryOptions{});
+    auto geo = std::make_unique<GeometricRefinement>(GeometricRefinementOptions{});
+    const GeometricRefinement* g = geo.get();
+    (*odo)->AddRefinement(std::move(geo));
+    OdometryFrame a = Still(textured, 0.0, 10.0), b = Still(rotated, 0.1, 10.0);
+    b.cam_prev_from_cam_cur_units.linear() = Eigen::AngleAxisd(-0.5 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    ASSERT_TRUE((*odo)->AddFrame(a).ok());
+    ASSERT_TRUE((*odo)->AddFrame(b).ok());
+    Result<OdometryResult> r = (*odo)->Finish();
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(g->frames()[1].source, PoseSource::kGeometryRotation) << g->frames()[1].reason;
+    const Eigen::AngleAxisd got(r->track.world_from_cam[1].linear());  // prev_from_cur = R^T
+    EXPECT_NEAR(got.angle() * 180 / M_PI, 2.0, 0.02);
+    EXPECT_NEAR(std::abs(got.axis().y()), 1.0, 1e-3);
   }
   GeometricRefinementOptions bad;
   bad.min_inliers = 3;

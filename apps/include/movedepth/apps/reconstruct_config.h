@@ -43,7 +43,7 @@ struct ReconstructConfig {
   InputConfig input;
   std::string speed_csv;      // user speed log "timestamp_s,speed_mps" (replaces the input's speed)
   OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
-  bool geometry = false;      // feature tracks + two-view geometry refine the network's poses
+  bool geometry = true;       // feature tracks + two-view geometry refine the network's poses
   GeometricRefinementOptions geometry_options;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   RenderConfig render;

@@ -8,11 +8,12 @@
 //      R and the unit direction of t, cam_prev_from_cam_cur.
 //   3. The step length stays the odometry's (known speed x dt, else network translation x scale):
 //      monocular geometry has no scale.
-//   4. Degenerate cases fall back to the pose network for that frame, with the reason recorded:
-//      a static frame (no baseline), too few tracks or inliers (low texture), a median flow
-//      below min_parallax_px with the inliers explained by a rotation alone (pure rotation: R is
-//      kept, the direction stays the network's), and a geometric rotation or direction that
-//      disagrees grossly with the network's (a failed estimate, never a jump).
+//   4. Degenerate cases, with the reason recorded per frame: a static frame keeps the identity;
+//      too few tracks (low texture) or a geometric rotation / direction that disagrees grossly
+//      with the network's (a failed estimate, never a jump) keep the network pose; a median flow
+//      below min_parallax_px or too few essential-matrix inliers (slow driving, pure rotation)
+//      take the rotation from a pure-rotation fit of the tracks and the direction from the
+//      network (kGeometryRotation), or the network pose when that fit does not explain them.
 //   5. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma),
 //      drops the network's skip edges over geometric frames (the pose graph then has nothing
 //      to pull the geometry back towards the network's rotation) and re-chains world_from_cam.
@@ -47,8 +48,10 @@ struct GeometricRefinementOptions {
   Status Validate(const std::string& context = "geometry") const;
 };
 
-enum class PoseSource { kNetwork, kGeometry, kStatic };
-const char* PoseSourceName(PoseSource source);  // "network" | "geometry" | "static"
+// kGeometryRotation: no usable baseline (slow, pure rotation, a failed essential matrix): the
+// rotation from a pure-rotation fit of the tracks, the translation direction from the network.
+enum class PoseSource { kNetwork, kGeometry, kGeometryRotation, kStatic };
+const char* PoseSourceName(PoseSource source);  // "network" | "geometry" | "geometry_rotation" | "static"
 
 // What the refinement decided for one frame (frame 0: network, no pair).
 struct GeometricFrameInfo {
