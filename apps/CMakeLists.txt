@@ -16,7 +16,7 @@ add_library(movedepth_commands
 target_include_directories(movedepth_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(movedepth_commands
   PUBLIC movedepth_core movedepth_mapping movedepth_viz
-  PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog)
+  PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc)
 
 if(MOVEDEPTH_WITH_TORCH)
   target_link_libraries(movedepth_commands PUBLIC movedepth_net)

@@ -155,6 +155,8 @@ int Main(int argc, char** argv) {
   etc->add_option("--t-offset", et.t_offset_s, "Seconds added to the estimated timestamps (default 0)");
   etc->add_option("--step", et.step_frames, "First-frame stride of the segment errors (default 10)");
   etc->add_option("--out", et.out, "JSON report to write");
+  etc->add_option("--plot", et.plot, "Bird's-eye plot (PNG) of ground truth and estimate, no alignment");
+  etc->add_option("--compare", et.compare, "Another estimate (same format) to draw in the plot");
 
   movedepth::RenderOptions ren;
   CLI::App* rn = app.add_subcommand("render", "Re-render the videos of a reconstruct output folder");

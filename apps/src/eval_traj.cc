@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "movedepth/apps/commands.h"
@@ -74,6 +75,46 @@ std::string Fmt(const char* f, double a, double b = 0, double c = 0, double d = 
 }
 
 }  // namespace
+
+// Bird's-eye view (world x right, z forward; up in the image = +z) of the trajectories, each
+// relative to its first pose, with a 10 m grid. Colours: ground truth black, estimate red,
+// comparison blue.
+static Status WriteTrajectoryPlot(const std::string& path, const std::vector<std::pair<std::string, std::vector<Pose3>>>& tracks) {
+  double x0 = 1e30, x1 = -1e30, z0 = 1e30, z1 = -1e30;
+  for (const auto& t : tracks) {
+    for (const Pose3& p : t.second) {
+      x0 = std::min(x0, p.translation().x()), x1 = std::max(x1, p.translation().x());
+      z0 = std::min(z0, p.translation().z()), z1 = std::max(z1, p.translation().z());
+    }
+  }
+  const int W = 800, H = 800, m = 50;
+  const double span = std::max({x1 - x0, z1 - z0, 1.0});
+  const double s = (W - 2 * m) / span;
+  const double cx = 0.5 * (x0 + x1), cz = 0.5 * (z0 + z1);
+  auto px = [&](const Eigen::Vector3d& t) {
+    return cv::Point(static_cast<int>(W / 2 + (t.x() - cx) * s), static_cast<int>(H / 2 - (t.z() - cz) * s));
+  };
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  for (double g = std::floor((cx - span) / 10) * 10; g <= cx + span; g += 10) {
+    const int u = static_cast<int>(W / 2 + (g - cx) * s);
+    cv::line(img, {u, 0}, {u, H}, cv::Scalar(235, 235, 235));
+  }
+  for (double g = std::floor((cz - span) / 10) * 10; g <= cz + span; g += 10) {
+    const int v = static_cast<int>(H / 2 - (g - cz) * s);
+    cv::line(img, {0, v}, {W, v}, cv::Scalar(235, 235, 235));
+  }
+  const cv::Scalar colours[3] = {cv::Scalar(0, 0, 0), cv::Scalar(40, 40, 220), cv::Scalar(220, 120, 30)};
+  for (size_t i = 0; i < tracks.size(); ++i) {
+    std::vector<cv::Point> line;
+    for (const Pose3& p : tracks[i].second) line.push_back(px(p.translation()));
+    cv::polylines(img, line, false, colours[i % 3], 2, cv::LINE_AA);
+    cv::putText(img, tracks[i].first, cv::Point(m, 25 + 22 * static_cast<int>(i)), cv::FONT_HERSHEY_SIMPLEX, 0.55,
+                colours[i % 3], 1, cv::LINE_AA);
+  }
+  cv::putText(img, "bird's eye (x right, z forward), grid 10 m, no alignment", cv::Point(m, H - 15),
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(90, 90, 90), 1, cv::LINE_AA);
+  return WriteImageAtomically(path, img);
+}
 
 Status RunEvalTraj(const EvalTrajOptions& o, std::ostream& out) {
   if (o.est.empty() || o.gt.empty()) return InvalidArgument("eval-traj needs --est and --gt");
@@ -165,6 +206,21 @@ Status RunEvalTraj(const EvalTrajOptions& o, std::ostream& out) {
   }
   out << table;
   if (!o.out.empty()) MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, report.dump(2) + "\n"));
+  if (!o.plot.empty()) {
+    std::vector<std::pair<std::string, std::vector<Pose3>>> tracks = {{"ground truth: " + o.gt, g},
+                                                                      {"estimate: " + o.est, e}};
+    if (!o.compare.empty()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Loaded c, Load(o.compare, o.format));
+      std::vector<Pose3> cp;
+      for (const auto& p : c.poses) cp.push_back(p.world_from_cam);
+      if (!cp.empty() && o.origin == "first") {
+        const Pose3 c0 = cp.front().inverse();
+        for (Pose3& p : cp) p = c0 * p;
+      }
+      tracks.push_back({"compare: " + o.compare, cp});
+    }
+    MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectoryPlot(o.plot, tracks));
+  }
   return Status::Ok();
 }
 

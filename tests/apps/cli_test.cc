@@ -4,6 +4,7 @@
 
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <sstream>
@@ -337,6 +338,15 @@ TEST(Cli, EvalTrajReportsKnownDrift) {
     EXPECT_NEAR(j["ate"]["sim3"]["scale"].get<double>(), 1 / 1.02, 1e-9);
     EXPECT_NEAR(j["rpe"]["1_frames"]["translation_m"]["rmse"].get<double>(), 0.02, 1e-9);
   }
+  // The bird's-eye plot: ground truth (black) and the estimate and a comparison drawn.
+  CliRun p = Movedepth("eval-traj --est " + (tmp / "est.txt") + " --gt " + (tmp / "gt.txt") + " --compare " +
+                           (tmp / "gt.txt") + " --plot " + (tmp / "plot.png"), tmp);
+  ASSERT_EQ(p.code, 0) << p.err;
+  const cv::Mat plot = cv::imread(tmp / "plot.png");
+  ASSERT_EQ(plot.size(), cv::Size(800, 800));
+  cv::Mat reddish;
+  cv::inRange(plot, cv::Scalar(0, 0, 150), cv::Scalar(120, 120, 255), reddish);
+  EXPECT_GT(cv::countNonZero(reddish), 200) << "the estimate's line is drawn";
   // With --correct-scale the drift is gone.
   CliRun c = Movedepth("eval-traj --correct-scale --est " + (tmp / "est.txt") + " --gt " + (tmp / "gt.txt") +
                            " --out " + (tmp / "c.json"), tmp);

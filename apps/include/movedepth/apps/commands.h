@@ -108,6 +108,8 @@ struct EvalTrajOptions {
   double t_offset_s = 0.0;         // added to the estimated timestamps before association
   int step_frames = 10;            // first-frame stride of the segment errors (devkit: 10)
   std::string out;                 // JSON report (optional)
+  std::string plot;                // bird's-eye PNG (x-z plane, metres) of ground truth and estimate (optional)
+  std::string compare;             // a second estimate drawn in the plot (e.g. before a change; optional)
   std::string command_line;
 };
 // ATE (no alignment, SE3, Sim3), RPE over 1 and 10 frames, KITTI segment errors (100..800 m) and
