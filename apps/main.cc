@@ -58,6 +58,22 @@ CLI::App* AddReconstruct(CLI::App& app, movedepth::ReconstructOptions& rec) {
   return r;
 }
 
+CLI::App* AddEvalTraj(CLI::App& app, movedepth::EvalTrajOptions& et) {
+  CLI::App* etc = app.add_subcommand("eval-traj", "Trajectory metrics: ATE, RPE, KITTI segment errors");
+  etc->add_option("--est", et.est, "Estimated trajectory (KITTI or TUM file)")->required();
+  etc->add_option("--gt", et.gt, "Ground-truth trajectory (KITTI or TUM file)")->required();
+  etc->add_option("--format", et.format, "auto | kitti | tum (default auto: 12 or 8 numbers per line)");
+  etc->add_option("--origin", et.origin, "first (both relative to their first pose, default) | as_is");
+  etc->add_flag("--correct-scale", et.correct_scale, "RPE and segment errors after the Sim(3) scale");
+  etc->add_option("--t-max-diff", et.t_max_diff_s, "TUM association tolerance, seconds (default 0.01)");
+  etc->add_option("--t-offset", et.t_offset_s, "Seconds added to the estimated timestamps (default 0)");
+  etc->add_option("--step", et.step_frames, "First-frame stride of the segment errors (default 10)");
+  etc->add_option("--out", et.out, "JSON report to write");
+  etc->add_option("--plot", et.plot, "Bird's-eye plot (PNG) of ground truth and estimate, no alignment");
+  etc->add_option("--compare", et.compare, "Another estimate (same format) to draw in the plot");
+  return etc;
+}
+
 CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   CLI::App* e = app.add_subcommand("eval", "Evaluate depth (Eigen protocol): mono, MVS fixed range, MVS, fused");
   e->add_option("--model", ev.model, "movedepth checkpoint")->required();
@@ -144,19 +160,16 @@ int Main(int argc, char** argv) {
   io->add_option("--out", imp.out, "Checkpoint to write")->required();
   io->add_flag("!--fp32", imp.half, "Keep float32 weights (default float16, as export-model)");
 
+  movedepth::EvalMapOptions em;
+  CLI::App* emc = app.add_subcommand("eval-map", "Map accuracy against the drive's LiDAR scans (KITTI raw)");
+  emc->add_option("dir", em.dir, "Output folder of movedepth reconstruct")->required();
+  emc->add_option("--input", em.input, "The KITTI raw drive it was made from")->required();
+  emc->add_option("--max-depth", em.max_depth_m, "Ignore LiDAR points farther than this from the camera (m, default 40)");
+  emc->add_option("--voxel", em.voxel_m, "Thin the LiDAR reference to one point per voxel (m, default 0.05)");
+  emc->add_option("--out", em.out, "JSON report to write");
+
   movedepth::EvalTrajOptions et;
-  CLI::App* etc = app.add_subcommand("eval-traj", "Trajectory metrics: ATE, RPE, KITTI segment errors");
-  etc->add_option("--est", et.est, "Estimated trajectory (KITTI or TUM file)")->required();
-  etc->add_option("--gt", et.gt, "Ground-truth trajectory (KITTI or TUM file)")->required();
-  etc->add_option("--format", et.format, "auto | kitti | tum (default auto: 12 or 8 numbers per line)");
-  etc->add_option("--origin", et.origin, "first (both relative to their first pose, default) | as_is");
-  etc->add_flag("--correct-scale", et.correct_scale, "RPE and segment errors after the Sim(3) scale");
-  etc->add_option("--t-max-diff", et.t_max_diff_s, "TUM association tolerance, seconds (default 0.01)");
-  etc->add_option("--t-offset", et.t_offset_s, "Seconds added to the estimated timestamps (default 0)");
-  etc->add_option("--step", et.step_frames, "First-frame stride of the segment errors (default 10)");
-  etc->add_option("--out", et.out, "JSON report to write");
-  etc->add_option("--plot", et.plot, "Bird's-eye plot (PNG) of ground truth and estimate, no alignment");
-  etc->add_option("--compare", et.compare, "Another estimate (same format) to draw in the plot");
+  CLI::App* etc = AddEvalTraj(app, et);
 
   movedepth::RenderOptions ren;
   CLI::App* rn = app.add_subcommand("render", "Re-render the videos of a reconstruct output folder");
@@ -213,6 +226,7 @@ int Main(int argc, char** argv) {
     for (int a = 0; a < argc; ++a) ev.command_line += (a ? " " : "") + std::string(argv[a]);
     return Report(movedepth::RunEval(ev));
   }
+  if (emc->parsed()) return Report(movedepth::RunEvalMap(em, std::cout));
   if (rn->parsed()) return Report(movedepth::RunRender(ren));
   if (ex->parsed()) return Report(movedepth::RunExport(exo, std::cout));
   if (etc->parsed()) {

@@ -9,6 +9,7 @@ add_library(movedepth_mapping
   src/fusion.cc
   src/geometric_refinement.cc
   src/map_io.cc
+  src/map_metrics.cc
   src/odometry.cc
   src/pose_graph.cc
   src/scale.cc

@@ -40,6 +40,7 @@ movedepth_test(mapping_tests
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc
   mapping/map_io_test.cc
+  mapping/map_metrics_test.cc
   mapping/odometry_test.cc
   mapping/pose_graph_test.cc
   mapping/scale_test.cc

@@ -117,6 +117,19 @@ struct EvalTrajOptions {
 // poses correspond by index (equal counts required). Prints a table to `out`.
 Status RunEvalTraj(const EvalTrajOptions& options, std::ostream& out);
 
+struct EvalMapOptions {
+  std::string dir;          // a `reconstruct` output folder (map.ply, trajectory, summary.json)
+  std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses)
+  double max_depth_m = 40;  // LiDAR points farther from the camera are not used (fusion's limit)
+  double voxel_m = 0.05;    // the reference is thinned to one point per voxel
+  std::string out;          // JSON report (optional)
+};
+// Scores the map against the drive's LiDAR scans (moved to the world by the OXTS poses, kept where
+// the camera saw them): median/mean distance from map points to the LiDAR, precision and
+// completeness within 0.2 m and 0.5 m; without alignment and after the trajectory's SE(3)
+// alignment to the OXTS poses. Prints a table to `out`.
+Status RunEvalMap(const EvalMapOptions& options, std::ostream& out);
+
 struct RenderOptions {
   std::string dir;                 // a `reconstruct` output folder
   std::string video = "map";       // map (the fused map along the trajectory) | depth (RGB | depth | U)
