@@ -74,6 +74,17 @@ CLI::App* AddEvalTraj(CLI::App& app, movedepth::EvalTrajOptions& et) {
   return etc;
 }
 
+CLI::App* AddEvalDepth(CLI::App& app, movedepth::EvalDepthOptions& ed) {
+  CLI::App* c = app.add_subcommand("eval-depth", "Score a reconstruct folder's metric depth PNGs against the drive's GT");
+  c->add_option("dir", ed.dir, "Output folder of movedepth reconstruct")->required();
+  c->add_option("--input", ed.input, "The KITTI raw (or synthetic) drive it was made from")->required();
+  c->add_flag("--median-scaling", ed.median_scaling, "Scale each frame by median(GT) / median(prediction) first");
+  c->add_option("--max-depth", ed.max_depth_m, "Depth cap, metres (default 80)");
+  c->add_option("--stride", ed.stride, "Every n-th output frame (default 1)");
+  c->add_option("--out", ed.out, "JSON report to write");
+  return c;
+}
+
 CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   CLI::App* e = app.add_subcommand("eval", "Evaluate depth (Eigen protocol): mono, MVS fixed range, MVS, fused");
   e->add_option("--model", ev.model, "movedepth checkpoint")->required();
@@ -160,6 +171,8 @@ int Main(int argc, char** argv) {
   io->add_option("--out", imp.out, "Checkpoint to write")->required();
   io->add_flag("!--fp32", imp.half, "Keep float32 weights (default float16, as export-model)");
 
+  movedepth::EvalDepthOptions ed;
+  CLI::App* edc = AddEvalDepth(app, ed);
   movedepth::EvalMapOptions em;
   CLI::App* emc = app.add_subcommand("eval-map", "Map accuracy against the drive's LiDAR scans (KITTI raw)");
   emc->add_option("dir", em.dir, "Output folder of movedepth reconstruct")->required();
@@ -226,6 +239,7 @@ int Main(int argc, char** argv) {
     for (int a = 0; a < argc; ++a) ev.command_line += (a ? " " : "") + std::string(argv[a]);
     return Report(movedepth::RunEval(ev));
   }
+  if (edc->parsed()) return Report(movedepth::RunEvalDepth(ed, std::cout));
   if (emc->parsed()) return Report(movedepth::RunEvalMap(em, std::cout));
   if (rn->parsed()) return Report(movedepth::RunRender(ren));
   if (ex->parsed()) return Report(movedepth::RunExport(exo, std::cout));

@@ -7,7 +7,9 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -64,6 +66,32 @@ class RunLog {
   spdlog::logger log_, file_log_;
 };
 
+// How the written depth was scaled: per-frame spread of the motion and depth scales (std / mean)
+// and the camera-height / motion ratio.
+nlohmann::json DepthScaleSummary(const OdometryResult& od) {
+  std::vector<double> motion, depth, ratio;
+  int from_height = 0;
+  for (const OdometryFrameRecord& r : od.track.frames) {
+    motion.push_back(r.metres_per_unit);
+    depth.push_back(r.depth_metres_per_unit);
+    if (r.height_metres_per_unit > 0) ratio.push_back(r.height_metres_per_unit / r.metres_per_unit);
+    from_height += r.depth_from_height;
+  }
+  auto spread = [](const std::vector<double>& v) {
+    if (v.empty()) return 0.0;
+    double m = 0, q = 0;
+    for (double x : v) m += x;
+    m /= v.size();
+    for (double x : v) q += (x - m) * (x - m);
+    return m > 0 ? std::sqrt(q / v.size()) / m : 0.0;
+  };
+  std::sort(ratio.begin(), ratio.end());
+  return {{"frames_depth_from_camera_height", from_height},
+          {"motion_scale_spread", spread(motion)},
+          {"depth_scale_spread", spread(depth)},
+          {"median_height_over_motion_scale", ratio.empty() ? nlohmann::json(nullptr) : nlohmann::json(ratio[ratio.size() / 2])}};
+}
+
 Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, reconstruct::Inputs& in,
                  const ReconstructLayout& layout, spdlog::logger& log, reconstruct::StageTimes& times, Clock::time_point t_start) {
   using namespace reconstruct;  // NOLINT: the stages
@@ -103,6 +131,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"frames_skipped", fe.skipped},
       {"distance_m", PathLengthM(od.track.world_from_cam)},
       {"scale_source", od.scale_source},
+      {"depth_scale", DepthScaleSummary(od)},
       {"static_frames", od.static_frames()},
       {"map_points", map.summary.points},
       {"map_outliers_removed", map.summary.outliers_removed},

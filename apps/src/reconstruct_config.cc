@@ -23,6 +23,12 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("scale.camera_height_m", &od.camera_height_m, 0.1, 10, "camera above the road, metres");
   t->AddDouble("scale.static_speed_mps", &od.static_speed_mps, 0, 5, "below this the camera counts as static");
   t->AddInt("scale.smoothing_window", &od.smoothing_window, 1, 1000, "frames in the scale's running median");
+  t->AddEnum("scale.depth_scale", &od.depth_scale,
+             {{"auto", DepthScalePolicy::kAuto}, {"motion", DepthScalePolicy::kMotion},
+              {"camera_height", DepthScalePolicy::kCameraHeight}},
+             "the written depth's scale: auto (camera height where it disagrees with the speed scale) | motion | camera_height");
+  t->AddDouble("scale.depth_scale_disagreement", &od.depth_scale_disagreement, 0, 10,
+               "auto: |height scale / motion scale - 1| above this uses camera height for depth");
   t->AddRemoved("scale.fallback_ratio",
                 "the metres per network unit before the first estimate is the model profile's velocity_ratio");
   t->AddString("scale.speed_csv", &c->speed_csv, {}, "speed log 'timestamp_s,speed_mps' on the frames' clock");

@@ -121,7 +121,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     Result<OdometryFrameRecord> rec = odometry->AddFrame(obs, skip);
     if (!rec.ok()) return rec.status().WithContext("frame " + std::to_string(i));
     const int n = odometry->num_frames() - 1;
-    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->metres_per_unit));
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
     MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
     fe.source_indices.push_back(i);
     fe.range_half_width.push_back(r->range_half_width);
@@ -162,22 +162,25 @@ Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout
   const auto& frames = fe.odometry.track.frames;
   const auto& w = Poses(fe);
   std::string csv =
-      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = metric scale of the network depth;\n"
+      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = motion scale (PoseNet translation);\n"
+      "# height_metres_per_unit = camera-height scale (0: none yet); depth_metres_per_unit = the written depth's scale;\n"
       "# known_speed_mps empty where the input has none; velocity_mps from the written trajectory (after the pose graph);\n"
       "# scale_source: speed | camera_height (this frame's own estimate) | running (earlier frames') | fallback\n"
       "frame,source_index,timestamp_s,known_speed_mps,front_end_speed_mps,velocity_mps,metres_per_unit,static,"
-      "mean_uncertainty,range_half_width,scale_source,pose_source,pose_inliers,pose_note\n";
+      "mean_uncertainty,range_half_width,scale_source,height_metres_per_unit,depth_metres_per_unit,pose_source,"
+      "pose_inliers,pose_note\n";
   std::vector<TimedPose> timed;
   for (size_t j = 0; j < frames.size(); ++j) {
     const OdometryFrameRecord& rec = frames[j];
     const double dt = j > 0 ? rec.timestamp_s - frames[j - 1].timestamp_s : 0.0;
     const double v = dt > 0 ? (w[j].translation() - w[j - 1].translation()).norm() / dt : 0.0;
-    char row[360];
-    std::snprintf(row, sizeof(row), "%zu,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f,%s,%s,%d,", j, fe.source_indices[j],
-                  rec.timestamp_s, rec.known_speed_mps ? std::to_string(*rec.known_speed_mps).c_str() : "",
-                  rec.front_end_speed_mps, v, rec.metres_per_unit, rec.is_static ? 1 : 0, rec.mean_uncertainty,
-                  fe.range_half_width[j], FrameScaleSourceName(rec.scale_source), rec.pose_source.c_str(),
-                  rec.pose_inliers);
+    char row[420];
+    std::snprintf(row, sizeof(row), "%zu,%d,%.6f,%s,%.4f,%.4f,%.6g,%d,%.4f,%.4f,%s,%.6g,%.6g,%s,%d,", j,
+                  fe.source_indices[j], rec.timestamp_s,
+                  rec.known_speed_mps ? std::to_string(*rec.known_speed_mps).c_str() : "", rec.front_end_speed_mps, v,
+                  rec.metres_per_unit, rec.is_static ? 1 : 0, rec.mean_uncertainty, fe.range_half_width[j],
+                  FrameScaleSourceName(rec.scale_source), rec.height_metres_per_unit, rec.depth_metres_per_unit,
+                  rec.pose_source.c_str(), rec.pose_inliers);
     std::string note = rec.pose_note;
     std::replace(note.begin(), note.end(), ',', ';');
     csv += row + note + "\n";

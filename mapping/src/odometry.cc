@@ -22,6 +22,15 @@ Result<ScaleSourcePolicy> ParseScaleSourcePolicy(const std::string& name) {
   return InvalidArgument("unknown scale source '" + name + "' (auto | speed | camera_height)");
 }
 
+const char* DepthScalePolicyName(DepthScalePolicy p) {
+  switch (p) {
+    case DepthScalePolicy::kAuto: return "auto";
+    case DepthScalePolicy::kMotion: return "motion";
+    case DepthScalePolicy::kCameraHeight: return "camera_height";
+  }
+  return "?";
+}
+
 const char* FrameScaleSourceName(FrameScaleSource s) {
   switch (s) {
     case FrameScaleSource::kSpeed: return "speed";
@@ -52,6 +61,7 @@ Status OdometryOptions::Validate(const std::string& ctx) const {
   MOVEDEPTH_RETURN_IF_ERROR(positive("sigma_rotation_rad", sigma_rotation_rad));
   MOVEDEPTH_RETURN_IF_ERROR(positive("skip_sigma_translation_base_m", skip_sigma_translation_base_m));
   MOVEDEPTH_RETURN_IF_ERROR(positive("skip_sigma_rotation_rad", skip_sigma_rotation_rad));
+  if (!(depth_scale_disagreement >= 0)) return InvalidArgument(ctx + ".depth_scale_disagreement must be >= 0");
   if (!(sigma_translation_per_m >= 0) || !(uncertainty_offset >= 0)) {
     return InvalidArgument(ctx + ".sigma_translation_per_m and uncertainty_offset must be >= 0");
   }
@@ -64,7 +74,8 @@ int OdometryResult::static_frames() const {
                                         [](const OdometryFrameRecord& r) { return r.is_static; }));
 }
 
-MetricOdometry::MetricOdometry(const OdometryOptions& o) : options_(o), smoother_(o.smoothing_window) {}
+MetricOdometry::MetricOdometry(const OdometryOptions& o)
+    : options_(o), smoother_(o.smoothing_window), height_smoother_(o.smoothing_window) {}
 
 Result<std::unique_ptr<MetricOdometry>> MetricOdometry::Create(const OdometryOptions& o) {
   MOVEDEPTH_RETURN_IF_ERROR(o.Validate());
@@ -100,19 +111,26 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
   rec.known_speed_mps = f.known_speed_mps;
   rec.mean_uncertainty = f.mean_uncertainty;
   if (use_speed) rec.scale_estimate = ScaleFromSpeed(*f.known_speed_mps, dt, t_norm, options_.static_speed_mps);
-  if (rec.scale_estimate) {
-    rec.scale_source = FrameScaleSource::kSpeed;
-    ++speed_estimates_;
-  } else if (options_.scale_source != ScaleSourcePolicy::kSpeed && !f.depth_units.empty()) {
+  // The camera-height estimate of this frame (needed for the motion scale without speed, and for
+  // the depth's own scale).
+  std::optional<double> height_estimate;
+  const bool want_height = !rec.scale_estimate ? options_.scale_source != ScaleSourcePolicy::kSpeed
+                                               : options_.depth_scale != DepthScalePolicy::kMotion;
+  if (want_height && !f.depth_units.empty()) {
     cv::Mat small;
     cv::resize(f.depth_units, small, cv::Size(), options_.ground_plane_resize, options_.ground_plane_resize,
                cv::INTER_NEAREST);
     Result<GroundPlane> g = FitGroundPlane(small, f.intrinsics.Resized(small.cols, small.rows), options_.ground_plane);
-    if (g.ok() && g->height > 0) {
-      rec.scale_estimate = options_.camera_height_m / g->height;
-      rec.scale_source = FrameScaleSource::kCameraHeight;
-      ++height_estimates_;
-    }
+    if (g.ok() && g->height > 0) height_estimate = options_.camera_height_m / g->height;
+  }
+  if (height_estimate) height_smoother_.Add(*height_estimate);
+  if (rec.scale_estimate) {
+    rec.scale_source = FrameScaleSource::kSpeed;
+    ++speed_estimates_;
+  } else if (options_.scale_source != ScaleSourcePolicy::kSpeed && height_estimate) {
+    rec.scale_estimate = height_estimate;
+    rec.scale_source = FrameScaleSource::kCameraHeight;
+    ++height_estimates_;
   }
   if (rec.scale_estimate) {
     smoother_.Add(*rec.scale_estimate);
@@ -120,6 +138,15 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
     rec.scale_source = smoother_.count() > 0 ? FrameScaleSource::kRunning : FrameScaleSource::kFallback;
   }
   rec.metres_per_unit = smoother_.Current(options_.fallback_metres_per_unit);
+  rec.height_metres_per_unit = height_smoother_.Current(0.0);
+  rec.depth_metres_per_unit = rec.metres_per_unit;
+  if (rec.height_metres_per_unit > 0 && options_.depth_scale != DepthScalePolicy::kMotion) {
+    const double gap = std::abs(rec.height_metres_per_unit / rec.metres_per_unit - 1.0);
+    if (options_.depth_scale == DepthScalePolicy::kCameraHeight || gap > options_.depth_scale_disagreement) {
+      rec.depth_metres_per_unit = rec.height_metres_per_unit;
+      rec.depth_from_height = true;
+    }
+  }
 
   // 3-4. Metric motion and the static test.
   Pose3 prev_from_cur = f.cam_prev_from_cam_cur_units;

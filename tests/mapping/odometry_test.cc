@@ -208,3 +208,35 @@ TEST(Odometry, OptionsAndOrderAreValidated) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+// Depth and translation each take their own cue: the speed says 2 m per unit of PoseNet's
+// translation, the road (camera height) says 1.25 m per unit of depth.
+TEST(Odometry, DepthTakesTheCameraHeightScaleWhereItDisagreesWithTheSpeed) {
+  for (DepthScalePolicy policy : {DepthScalePolicy::kAuto, DepthScalePolicy::kMotion, DepthScalePolicy::kCameraHeight}) {
+    OdometryOptions o;
+    o.depth_scale = policy;
+    auto odo = Make(o);
+    Result<OdometryFrameRecord> r = odo->AddFrame(Forward(0, 0.5, 10.0, 1.65 / 1.25));
+    for (int i = 1; i < 6; ++i) r = odo->AddFrame(Forward(i, 0.5, 10.0, 1.65 / 1.25));
+    ASSERT_TRUE(r.ok());
+    EXPECT_NEAR(r->height_metres_per_unit, 1.25, 0.01);
+    EXPECT_NEAR(r->metres_per_unit, 2.0, 0.01) << "the translation keeps the speed's scale";
+    const double expect = policy == DepthScalePolicy::kMotion ? 2.0 : 1.25;
+    EXPECT_NEAR(r->depth_metres_per_unit, expect, 0.01) << DepthScalePolicyName(policy);
+    EXPECT_EQ(r->depth_from_height, policy != DepthScalePolicy::kMotion);
+    EXPECT_NEAR(odo->Finish()->track.world_from_cam.back().translation().z(), 5.0, 1e-3);
+  }
+  // Within the tolerance (10 % apart, threshold 15 %) auto keeps the motion scale.
+  auto odo = Make();
+  Result<OdometryFrameRecord> r = odo->AddFrame(Forward(0, 0.5, 10.0, 1.65 / 2.2));
+  for (int i = 1; i < 6; ++i) r = odo->AddFrame(Forward(i, 0.5, 10.0, 1.65 / 2.2));
+  ASSERT_TRUE(r.ok());
+  EXPECT_FALSE(r->depth_from_height);
+  EXPECT_NEAR(r->depth_metres_per_unit, r->metres_per_unit, 1e-12);
+}
+
+}  // namespace
+}  // namespace movedepth

@@ -117,6 +117,18 @@ struct EvalTrajOptions {
 // poses correspond by index (equal counts required). Prints a table to `out`.
 Status RunEvalTraj(const EvalTrajOptions& options, std::ostream& out);
 
+struct EvalDepthOptions {
+  std::string dir;              // a `reconstruct` output folder (depth/*.png, summary.json)
+  std::string input;            // the KITTI raw drive (or synthetic drive) it was made from
+  bool median_scaling = false;  // default: score the metric depth as written
+  double max_depth_m = 80;      // Eigen protocol cap
+  int stride = 1;               // every n-th output frame
+  std::string out;              // JSON report (optional)
+};
+// Scores the written depth PNGs in metres against the drive's GT (dense synthetic depth, else the
+// velodyne Eigen-protocol depth with the Garg crop) on the frames that have it.
+Status RunEvalDepth(const EvalDepthOptions& options, std::ostream& out);
+
 struct EvalMapOptions {
   std::string dir;          // a `reconstruct` output folder (map.ply, trajectory, summary.json)
   std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses)

@@ -17,6 +17,9 @@
 //      the length (speed * dt); otherwise the translation is scaled by the running scale.
 //   4. Static frame: the known speed (else the estimated speed) below static_speed_mps. A static
 //      frame's motion is the identity and its edge is stiff (static sigmas).
+//   4b. Depth scale: the camera-height scale is estimated on every frame with a ground plane; the
+//      depth is written with the motion scale or, where the two disagree (DepthScalePolicy), with
+//      the camera-height scale, so that depth and translation each follow their own cue.
 //   5. Edges: (t-1, t) with a translation sigma that grows with the step and the uncertainty,
 //      sigma_t = base + per_m * step * (uncertainty_offset + mean U); optionally skip edges
 //      (t-2, t) from the pose network on that pair, their length the sum of the two metric steps
@@ -53,6 +56,16 @@ enum class ScaleSourcePolicy {
 const char* ScaleSourcePolicyName(ScaleSourcePolicy policy);  // "auto" | "speed" | "camera_height"
 Result<ScaleSourcePolicy> ParseScaleSourcePolicy(const std::string& name);
 
+// Which scale the written (metric) depth takes.
+enum class DepthScalePolicy {
+  kAuto,          // the motion scale, unless the camera-height scale disagrees with it by more
+                  // than depth_scale_disagreement (then camera height: the depth network and the
+                  // pose network disagree on units, and the road is what the depth sees)
+  kMotion,        // always the motion scale (speed, else camera height, else fallback)
+  kCameraHeight,  // always the camera-height scale where one exists
+};
+const char* DepthScalePolicyName(DepthScalePolicy policy);  // "auto" | "motion" | "camera_height"
+
 // Where one frame's metres-per-unit came from.
 enum class FrameScaleSource {
   kSpeed,         // this frame's known speed
@@ -70,6 +83,8 @@ struct OdometryOptions {
   double fallback_metres_per_unit = 30.0;  // before any estimate (the model profile's velocity_ratio)
   double ground_plane_resize = 0.5;   // the depth is resized by this before the plane fit (speed)
   GroundPlaneOptions ground_plane;
+  DepthScalePolicy depth_scale = DepthScalePolicy::kAuto;
+  double depth_scale_disagreement = 0.15;  // |camera-height scale / motion scale - 1| above: kAuto uses height
 
   bool skip_edges = true;             // (t-2, t) edges from the pose network
   bool pose_graph = true;             // smooth with the pose graph in Finish (needs >= 3 frames)
@@ -104,9 +119,14 @@ struct OdometryFrame {
 struct OdometryFrameRecord {
   double timestamp_s = 0;
   std::optional<double> known_speed_mps;
-  double metres_per_unit = 0;       // multiply network depth by this to get metres
+  double metres_per_unit = 0;       // the motion scale: metres per network unit of PoseNet's translation
   FrameScaleSource scale_source = FrameScaleSource::kFallback;
   std::optional<double> scale_estimate;  // this frame's own estimate, if any
+  // The camera-height scale (running median of the ground-plane estimates; 0 before the first)
+  // and the scale the metric depth is written with (see DepthScalePolicy).
+  double height_metres_per_unit = 0;
+  double depth_metres_per_unit = 0;
+  bool depth_from_height = false;  // depth_metres_per_unit is the camera-height scale
   double front_end_speed_mps = 0;   // metric step / dt before the pose graph
   bool is_static = false;
   double mean_uncertainty = 0;
@@ -176,6 +196,7 @@ class MetricOdometry {
 
   OdometryOptions options_;
   ScaleSmoother smoother_;
+  ScaleSmoother height_smoother_;  // camera-height estimates only (the depth's own scale)
   OdometryTrack track_;
   std::vector<std::unique_ptr<OdometryRefinement>> refinements_;
   bool prev_edge_static_ = true;

@@ -1,0 +1,64 @@
+// `movedepth eval-depth`: the metric depth PNGs a reconstruct folder wrote, against the drive's
+// ground truth (dense synthetic depth where the drive has it, else the Eigen-protocol velodyne
+// depth), in metres: no median scaling unless asked.
+#include <nlohmann/json.hpp>
+
+#include "movedepth/apps/commands.h"
+#include "movedepth/apps/output_layout.h"
+#include "movedepth/core/depth_metrics.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/core/sources.h"
+#include "movedepth/core/synth_layout.h"
+
+namespace movedepth {
+
+Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
+  if (o.dir.empty() || o.input.empty()) return InvalidArgument("eval-depth needs a reconstruct output folder and --input");
+  if (o.stride < 1) return InvalidArgument("--stride must be >= 1");
+  const ReconstructLayout layout(o.dir);
+  MOVEDEPTH_ASSIGN_OR_RETURN(SummaryInput summary, ReadSummaryInput(layout));
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<KittiRawSource> src, KittiRawSource::Open(o.input, summary.camera));
+  const bool dense = IsDirectory(o.input + "/" + synth_layout::kDenseDepthDir);
+  DepthMetricsAccumulator acc;
+  std::vector<double> ratios;
+  const int n = static_cast<int>(summary.source_indices.size());
+  for (int j = 0; j < n; j += o.stride) {
+    const int idx = summary.source_indices[j];
+    cv::Mat gt;
+    if (dense) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt, ReadDepthPng(synth_layout::DenseDepthPath(o.input, src->FrameNumber(idx))));
+    } else {
+      if (!FileExists(src->VelodynePath(idx))) continue;
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt, src->GroundTruthDepth(idx));
+    }
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat pred, ReadDepthPng(layout.DepthPng(j)));
+    if (pred.size() != gt.size()) {
+      return InvalidArgument(layout.DepthPng(j) + ": " + std::to_string(pred.cols) + "x" + std::to_string(pred.rows) +
+                             " but the ground truth is " + std::to_string(gt.cols) + "x" + std::to_string(gt.rows));
+    }
+    const cv::Mat mask = EvalMask(gt, 1e-3, o.max_depth_m, !dense) & (pred > 0);
+    double ratio = 1;
+    const DepthMetrics m = ImageDepthMetrics(gt, pred, mask, o.median_scaling, 1e-3, o.max_depth_m, &ratio);
+    if (m.count == 0) continue;
+    acc.Add(m);
+    ratios.push_back(ratio);
+  }
+  if (acc.images() == 0) return NotFound(o.input + ": no frame of " + o.dir + " has ground-truth depth");
+  const DepthMetrics m = acc.Mean();
+  char line[256];
+  std::snprintf(line, sizeof(line), "depth (%s, %s, %d frames): AbsRel %.4f SqRel %.4f RMSE %.3f RMSElog %.4f d1 %.4f d2 %.4f d3 %.4f\n",
+                dense ? "dense GT" : "velodyne GT, Garg crop", o.median_scaling ? "median-scaled" : "metric",
+                acc.images(), m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3);
+  out << line;
+  if (!o.out.empty()) {
+    const nlohmann::json j = {{"dir", o.dir}, {"input", o.input}, {"gt", dense ? "dense" : "velodyne"},
+                              {"median_scaling", o.median_scaling}, {"frames", acc.images()},
+                              {"max_depth_m", o.max_depth_m},
+                              {"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
+                              {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"median_scale_ratios", ratios}};
+    MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, j.dump(2) + "\n"));
+  }
+  return Status::Ok();
+}
+
+}  // namespace movedepth
