@@ -57,3 +57,34 @@ TEST(Fusion, DownsampleAndCrop) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+// Issue: a PLY header claiming 10^12 (or -1) vertices aborted export/render with bad_alloc.
+TEST(Export, PlyWithACorruptVertexCountIsAClearError) {
+  testing::TempDir dir;
+  std::vector<MapPoint> pts(10);
+  ASSERT_TRUE(WritePly(dir / "good.ply", pts).ok());
+  std::ifstream in(dir / "good.ply", std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_NE(bytes.find("element vertex 10\n"), std::string::npos);
+  for (const std::string& count : {"1000000000000", "-1", "100000000", "abc"}) {
+    std::string bad = bytes;
+    bad.replace(bad.find("element vertex 10\n"), 18, "element vertex " + count + "\n");
+    testing::WriteText(dir / "bad.ply", bad);
+    Result<std::vector<MapPoint>> r = ReadPly(dir / "bad.ply");
+    ASSERT_FALSE(r.ok()) << count;
+    EXPECT_EQ(r.status().code(), StatusCode::kParseError) << count;
+    EXPECT_NE(r.status().message().find("bad.ply"), std::string::npos) << r.status().message();
+  }
+  // Truncated data: also named.
+  testing::WriteText(dir / "cut.ply", bytes.substr(0, bytes.size() - 20));
+  Result<std::vector<MapPoint>> cut = ReadPly(dir / "cut.ply");
+  ASSERT_FALSE(cut.ok());
+  EXPECT_NE(cut.status().message().find("truncated"), std::string::npos) << cut.status().message();
+  ASSERT_TRUE(ReadPly(dir / "good.ply").ok());
+}
+
+}  // namespace
+}  // namespace movedepth
