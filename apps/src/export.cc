@@ -1,5 +1,6 @@
 // `movedepth export DIR`: the map and the trajectory of a reconstruction in other forms.
 #include <fstream>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <ostream>
 
@@ -18,7 +19,7 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
   if (!o.cloud.empty()) {
     const std::string ext = LowercaseExtension(o.cloud);
     if (ext != ".ply" && ext != ".pcd") return InvalidArgument("--cloud " + o.cloud + ": the extension must be .ply or .pcd");
-    if (o.voxel_m < 0) return InvalidArgument("--voxel must be >= 0 m");
+    if (!(o.voxel_m >= 0) || !std::isfinite(o.voxel_m)) return InvalidArgument("--voxel must be a number >= 0 m");
     if (!o.crop.empty() && o.crop.size() != 6) {
       return InvalidArgument("--crop needs 6 numbers (xmin ymin zmin xmax ymax zmax), got " + std::to_string(o.crop.size()));
     }
@@ -35,6 +36,10 @@ Status RunExport(const ExportOptions& o, std::ostream& out) {
     const size_t before = map.size();
     if (!o.crop.empty()) {
       map = CropMap(map, Eigen::Vector3f(o.crop[0], o.crop[1], o.crop[2]), Eigen::Vector3f(o.crop[3], o.crop[4], o.crop[5]));
+      if (map.empty()) {
+        return InvalidArgument("--crop keeps none of the " + std::to_string(before) +
+                               " map points (world frame, metres: x right, y down, z forward of the first camera)");
+      }
     }
     if (o.voxel_m > 0) {
       MOVEDEPTH_ASSIGN_OR_RETURN(map, DownsampleMap(map, o.voxel_m));

@@ -51,6 +51,8 @@ Status RunTrain(const TrainOptions& o) {
 
 Status RunEval(const EvalCommandOptions& o) {
 #ifdef MOVEDEPTH_HAVE_TORCH
+  if (o.stride < 1) return InvalidArgument("--stride must be >= 1, got " + std::to_string(o.stride));
+  if (o.threads < 1 || o.threads > 1024) return InvalidArgument("--threads must be in [1, 1024], got " + std::to_string(o.threads));
   EvalOptions e;
   e.model = o.model;
   e.input = o.input;

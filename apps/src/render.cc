@@ -103,6 +103,8 @@ Status RunRender(const RenderOptions& o) {
     const std::string stem = layout.VideosDir() + "/" + (o.video == "depth" ? std::string("depth_h") + std::to_string(o.height)
                                                                       : "map_" + o.camera + "_" + o.color);
     out = o.format == "png" ? stem : stem + ".mp4";
+  } else if (o.format == "mp4" && LowercaseExtension(out) != ".mp4") {
+    return InvalidArgument("--out " + out + ": the video is written as H.264 MP4, so the name must end in .mp4");
   }
   if (o.video == "depth") return RenderDepthVideo(o, layout, summary, out);
 

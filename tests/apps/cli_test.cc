@@ -154,6 +154,11 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
       {"--input " + (tmp / "good") + " --out " + (tmp / "o10"), "--model"},
       {"--input " + (tmp / "good") + " --kind kitti_raw --out " + (tmp / "o7"),
        "calib_cam_to_cam.txt"},
+      // Flags go through the YAML's ranges (they used to be ignored or to hang).
+      {"--input " + (tmp / "good") + " --threads 100000 --out " + (tmp / "o11"), "'threads' = 100000 is out of range"},
+      {"--input " + (tmp / "good") + " --max-frames -1 --out " + (tmp / "o12"), "'input.max_frames' = -1 is out of range"},
+      {"--input " + (tmp / "good") + " --camera -2 --out " + (tmp / "o13"), "'input.camera' = -2 is out of range"},
+      {"--input " + (tmp / "good") + " --set mapping.min_depth_m=50 --out " + (tmp / "o14"), "max_depth"},
   };
   for (const Case& c : cases) {
     const bool has_model = c.args.find("--model") != std::string::npos || c.expect == "--model";
@@ -162,7 +167,7 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
     EXPECT_EQ(CountLines(r.err), 1) << c.args << "\n" << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
   }
-  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7", "o9", "o10"}) {
+  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7", "o9", "o10", "o11", "o12", "o13", "o14"}) {
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/summary.json"))) << o;
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/run.log"))) << o;
   }
@@ -260,6 +265,17 @@ TEST(Cli, ReconstructsTheSample) {
   CliRun badcrop = Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/c.ply") + " --crop 1 1 1 0 0 0", tmp);
   EXPECT_NE(badcrop.code, 0);
   EXPECT_NE(badcrop.err.find("minimum must be <="), std::string::npos) << badcrop.err;
+  // Silently accepted before: a crop that keeps nothing, a NaN voxel, an MP4 named .avi.
+  CliRun empty = Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/e.ply") + " --crop 1000 1000 1000 1001 1001 1001", tmp);
+  EXPECT_NE(empty.code, 0);
+  EXPECT_NE(empty.err.find("keeps none of the"), std::string::npos) << empty.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "x/e.ply"));
+  CliRun nanvox = Movedepth("export " + (tmp / "out") + " --cloud " + (tmp / "x/n.ply") + " --voxel nan", tmp);
+  EXPECT_NE(nanvox.code, 0);
+  EXPECT_NE(nanvox.err.find("--voxel must be a number"), std::string::npos) << nanvox.err;
+  CliRun avi = Movedepth("render " + (tmp / "out") + " --no-progress --out " + (tmp / "x/v.avi"), tmp);
+  EXPECT_NE(avi.code, 0);
+  EXPECT_NE(avi.err.find("must end in .mp4"), std::string::npos) << avi.err;
 
   // render: bird's-eye PNG frames coloured by height, a frame range, a small size.
   CliRun bev = Movedepth("render " + (tmp / "out") + " --no-progress --camera birdseye --color height --width 160 "
