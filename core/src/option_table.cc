@@ -57,7 +57,9 @@ void OptionTable::AddEnumImpl(const std::string& path, std::vector<std::string> 
       [=](YamlFields& y) -> Status {
         std::string v = names[static_cast<size_t>(get())];
         MOVEDEPTH_RETURN_IF_ERROR(y.String(key, &v, names));
-        set(static_cast<int>(std::find(names.begin(), names.end(), v) - names.begin()));
+        const auto it = std::find(names.begin(), names.end(), v);
+        MOVEDEPTH_CHECK(it != names.end());  // YamlFields::String checked it against `names`
+        set(static_cast<int>(it - names.begin()));
         return Status::Ok();
       },
       [=](YAML::Emitter& e) { e << names[static_cast<size_t>(get())]; });

@@ -192,6 +192,7 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
   prev_edge_static_ = rec.is_static || n == 0;
   prev_edge_m_ = step_m;
   track_.frames.push_back(rec);
+  MOVEDEPTH_CHECK(track_.frames.size() == track_.world_from_cam.size());
   for (auto& r : refinements_) {
     MOVEDEPTH_RETURN_IF_ERROR(r->Observe(n, f, track_).WithContext("odometry refinement " + r->name()));
   }
@@ -203,6 +204,7 @@ Result<OdometryResult> MetricOdometry::Finish() {
   finished_ = true;
   for (auto& r : refinements_) {
     MOVEDEPTH_RETURN_IF_ERROR(r->Refine(&track_).WithContext("odometry refinement " + r->name()));
+    MOVEDEPTH_CHECK_MSG(track_.frames.size() == track_.world_from_cam.size(), "refinement " + r->name() + " broke the track");
   }
   OdometryResult out;
   out.speed_estimates = speed_estimates_;
