@@ -141,7 +141,7 @@ Status GeometricRefinementOptions::Validate(const std::string& ctx) const {
 
 struct GeometricRefinement::Impl {
   GeometricRefinementOptions o;
-  cv::Mat prev_gray;
+  cv::Mat prev_gray, prev_mask, cur_mask;
   std::vector<GeometricFrameInfo> info;
   std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
   double seconds = 0;
@@ -154,7 +154,11 @@ struct GeometricRefinement::Impl {
         const cv::Rect cell(c * gray.cols / o.grid_cols, r * gray.rows / o.grid_rows, gray.cols / o.grid_cols,
                             gray.rows / o.grid_rows);
         std::vector<cv::Point2f> pts;
-        cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px);
+        if (prev_mask.empty()) {
+          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px);
+        } else {
+          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px, prev_mask(cell));
+        }
         for (const auto& p : pts) all.emplace_back(p.x + cell.x, p.y + cell.y);
       }
     }
@@ -175,6 +179,7 @@ struct GeometricRefinement::Impl {
       const cv::Point2f d = back[i] - (*p0)[i];
       if (d.x * d.x + d.y * d.y > o.fb_max_error_px * o.fb_max_error_px) continue;
       if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x > cur.cols - 1 || fwd[i].y > cur.rows - 1) continue;
+      if (!cur_mask.empty() && !cur_mask.at<uchar>(cvRound(fwd[i].y), cvRound(fwd[i].x))) continue;
       a.push_back((*p0)[i]);
       b.push_back(fwd[i]);
     }
@@ -312,6 +317,13 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   } else if (k.width != gray.cols || k.height != gray.rows) {
     k = k.Resized(gray.cols, gray.rows);
   }
+  m.cur_mask.release();
+  if (!obs.feature_mask.empty()) {
+    if (obs.feature_mask.type() != CV_8U || obs.feature_mask.size() != obs.image.size()) {
+      return InvalidArgument("geometry: frame " + std::to_string(frame) + ": feature mask must be CV_8U at the image size");
+    }
+    cv::resize(obs.feature_mask, m.cur_mask, gray.size(), 0, 0, cv::INTER_NEAREST);
+  }
   GeometricFrameInfo fi;
   Pose3 geo = Pose3::Identity();
   if (frame == 0 || m.prev_gray.empty()) {
@@ -339,6 +351,7 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   m.info.push_back(fi);
   m.geo_prev_from_cur.push_back(geo);
   m.prev_gray = gray;
+  m.prev_mask = m.cur_mask;
   m.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return Status::Ok();
 }

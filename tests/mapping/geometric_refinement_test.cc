@@ -67,6 +67,68 @@ TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
   EXPECT_EQ(r->track.skip_edges, 0);
 }
 
+// Runs the refinement over sample frames [first, end) with exact network poses; returns the
+// per-frame rotation error (degrees) against the ground truth of frames first+1..end-1.
+std::vector<double> SampleRotationErrors(int first, int end, bool masked) {
+  FrameSourceOptions so;
+  so.path = SampleDrive();
+  auto src = OpenFrameSource(so);
+  EXPECT_TRUE(src.ok());
+  OdometryOptions oo;
+  oo.pose_graph = false;
+  auto odo = MetricOdometry::Create(oo).value();
+  odo->AddRefinement(std::make_unique<GeometricRefinement>(GeometricRefinementOptions{}));
+  std::vector<Pose3> gt;
+  for (int i = first; i < end; ++i) {
+    Result<Frame> f = (*src)->Read(i);
+    EXPECT_TRUE(f.ok());
+    gt.push_back(*(*src)->GroundTruthWorldFromCam(i));
+    OdometryFrame obs;
+    obs.timestamp_s = f->timestamp_s;
+    obs.known_speed_mps = f->speed_mps;
+    obs.image = f->image;
+    obs.intrinsics = (*src)->intrinsics();
+    if (i > first) {
+      obs.cam_prev_from_cam_cur_units = gt[gt.size() - 2].inverse() * gt.back();
+      obs.cam_prev_from_cam_cur_units.translation() *= 0.05;
+    }
+    if (masked) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "/%010d.png", i);
+      cv::Mat m = cv::imread(SampleDrive() + "/moving_masks/image_02" + name, cv::IMREAD_GRAYSCALE);
+      EXPECT_FALSE(m.empty());
+      obs.feature_mask = m == 0;  // 255 in the file = a moving car
+    }
+    EXPECT_TRUE(odo->AddFrame(obs).ok());
+  }
+  Result<OdometryResult> r = odo->Finish();
+  EXPECT_TRUE(r.ok());
+  std::vector<double> err;
+  for (size_t i = 1; i < gt.size(); ++i) {
+    const Pose3 est = r->track.world_from_cam[i - 1].inverse() * r->track.world_from_cam[i];
+    err.push_back(AngleDeg(est, gt[i - 1].inverse() * gt[i]));
+  }
+  return err;
+}
+
+// Frames 15-20 of the sample have a moving car filling up to 13 % of the image: RANSAC keeps it
+// out of the pose, and masking it (the moving-object cue) changes little.
+TEST(GeometricRefinement, AMovingCarDoesNotPullThePose) {
+  const std::vector<double> plain = SampleRotationErrors(13, 22, false);
+  const std::vector<double> masked = SampleRotationErrors(13, 22, true);
+  ASSERT_EQ(plain.size(), masked.size());
+  double sum_plain = 0, sum_masked = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    EXPECT_LT(plain[i], 0.15) << "frame " << 14 + i << " without the mask";
+    EXPECT_LT(masked[i], 0.15) << "frame " << 14 + i << " with the mask";
+    sum_plain += plain[i];
+    sum_masked += masked[i];
+  }
+  std::printf("mean rotation error over the car's frames: %.4f deg unmasked, %.4f deg masked\n",
+              sum_plain / plain.size(), sum_masked / masked.size());
+  EXPECT_LT(std::abs(sum_plain - sum_masked) / plain.size(), 0.03);
+}
+
 OdometryFrame Still(const cv::Mat& image, double t, double speed) {
   OdometryFrame f;
   f.timestamp_s = t;

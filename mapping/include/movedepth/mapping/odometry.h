@@ -113,6 +113,9 @@ struct OdometryFrame {
   Intrinsics intrinsics;                           // of depth_units
   double mean_uncertainty = 0;                     // mean U in [0, 1]
   cv::Mat image;                                   // optional BGR frame (for refinements)
+  // Optional CV_8U mask at the image size: 0 where features must not be used (moving objects,
+  // untrusted depth), anything else usable. Empty: everything usable.
+  cv::Mat feature_mask;
 };
 
 // Per-frame outcome of AddFrame.
