@@ -14,70 +14,27 @@ using namespace mapping_test;  // NOLINT
 
 double AngleDeg(const Pose3& a, const Pose3& b) { return RotationAngleRad(Pose3(a.linear().transpose() * b.linear())) * 180 / M_PI; }
 
-TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
+// The refinement over sample frames [first, end): network poses = the truth rotated by
+// `noise_deg` per axis (a poor pose network), translation in network units; with `masked`, the
+// sample's moving-car masks as feature masks.
+struct SampleRun {
+  OdometryResult result;
+  std::vector<GeometricFrameInfo> info;
+  std::vector<double> rotation_error_deg;  // per frame first+1..end-1, against the truth
+};
+SampleRun RunOnSample(int first, int end, bool masked, double noise_deg) {
   FrameSourceOptions so;
   so.path = SampleDrive();
   auto src = OpenFrameSource(so);
-  ASSERT_TRUE(src.ok()) << src.status().message();
+  EXPECT_TRUE(src.ok()) << src.status().message();
   OdometryOptions oo;
   oo.pose_graph = false;  // compare the refined chain itself
-  auto odo = MetricOdometry::Create(oo);
-  ASSERT_TRUE(odo.ok());
+  auto odo = MetricOdometry::Create(oo).value();
   auto geo = std::make_unique<GeometricRefinement>(GeometricRefinementOptions{});
   const GeometricRefinement* g = geo.get();
-  (*odo)->AddRefinement(std::move(geo));
+  odo->AddRefinement(std::move(geo));
   std::mt19937 rng(7);
-  std::normal_distribution<double> noise(0.0, 0.3 * M_PI / 180);  // 0.3 deg per axis: a poor pose network
-  std::vector<Pose3> gt;
-  const int n = 24;
-  for (int i = 0; i < n; ++i) {
-    Result<Frame> f = (*src)->Read(i);
-    ASSERT_TRUE(f.ok());
-    gt.push_back(*(*src)->GroundTruthWorldFromCam(i));
-    OdometryFrame obs;
-    obs.timestamp_s = f->timestamp_s;
-    obs.known_speed_mps = f->speed_mps;
-    obs.image = f->image;
-    obs.intrinsics = (*src)->intrinsics();
-    if (i > 0) {
-      Pose3 rel = gt[i - 1].inverse() * gt[i];
-      rel.linear() = rel.linear() * Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitY()).toRotationMatrix() *
-                     Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitX()).toRotationMatrix();
-      rel.translation() *= 0.05;  // network units
-      obs.cam_prev_from_cam_cur_units = rel;
-    }
-    ASSERT_TRUE((*odo)->AddFrame(obs).ok());
-  }
-  Result<OdometryResult> r = (*odo)->Finish();
-  ASSERT_TRUE(r.ok()) << r.status().message();
-  std::vector<double> err;
-  int geometric = 0;
-  for (int i = 1; i < n; ++i) {
-    const GeometricFrameInfo& fi = g->frames()[i];
-    EXPECT_EQ(r->track.frames[i].pose_source, PoseSourceName(fi.source));
-    if (fi.source != PoseSource::kGeometry) continue;
-    ++geometric;
-    const Pose3 est = r->track.world_from_cam[i - 1].inverse() * r->track.world_from_cam[i];
-    err.push_back(AngleDeg(est, gt[i - 1].inverse() * gt[i]));
-    EXPECT_GT(fi.inliers, 30) << "frame " << i;
-  }
-  ASSERT_GE(geometric, n / 2) << "the sample moves through textured streets: most pairs have geometry";
-  std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
-  EXPECT_LT(err[err.size() / 2], 0.05) << "median per-frame rotation error, degrees";
-  EXPECT_EQ(r->track.skip_edges, 0);
-}
-
-// Runs the refinement over sample frames [first, end) with exact network poses; returns the
-// per-frame rotation error (degrees) against the ground truth of frames first+1..end-1.
-std::vector<double> SampleRotationErrors(int first, int end, bool masked) {
-  FrameSourceOptions so;
-  so.path = SampleDrive();
-  auto src = OpenFrameSource(so);
-  EXPECT_TRUE(src.ok());
-  OdometryOptions oo;
-  oo.pose_graph = false;
-  auto odo = MetricOdometry::Create(oo).value();
-  odo->AddRefinement(std::make_unique<GeometricRefinement>(GeometricRefinementOptions{}));
+  std::normal_distribution<double> noise(0.0, noise_deg * M_PI / 180);
   std::vector<Pose3> gt;
   for (int i = first; i < end; ++i) {
     Result<Frame> f = (*src)->Read(i);
@@ -89,8 +46,11 @@ std::vector<double> SampleRotationErrors(int first, int end, bool masked) {
     obs.image = f->image;
     obs.intrinsics = (*src)->intrinsics();
     if (i > first) {
-      obs.cam_prev_from_cam_cur_units = gt[gt.size() - 2].inverse() * gt.back();
-      obs.cam_prev_from_cam_cur_units.translation() *= 0.05;
+      Pose3 rel = gt[gt.size() - 2].inverse() * gt.back();
+      rel.linear() = rel.linear() * Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitY()).toRotationMatrix() *
+                     Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitX()).toRotationMatrix();
+      rel.translation() *= 0.05;  // network units
+      obs.cam_prev_from_cam_cur_units = rel;
     }
     if (masked) {
       char name[32];
@@ -102,20 +62,39 @@ std::vector<double> SampleRotationErrors(int first, int end, bool masked) {
     EXPECT_TRUE(odo->AddFrame(obs).ok());
   }
   Result<OdometryResult> r = odo->Finish();
-  EXPECT_TRUE(r.ok());
-  std::vector<double> err;
+  EXPECT_TRUE(r.ok()) << r.status().message();
+  SampleRun run;
+  run.info = g->frames();
+  run.result = std::move(r).value();
   for (size_t i = 1; i < gt.size(); ++i) {
-    const Pose3 est = r->track.world_from_cam[i - 1].inverse() * r->track.world_from_cam[i];
-    err.push_back(AngleDeg(est, gt[i - 1].inverse() * gt[i]));
+    const auto& w = run.result.track.world_from_cam;
+    run.rotation_error_deg.push_back(AngleDeg(w[i - 1].inverse() * w[i], gt[i - 1].inverse() * gt[i]));
   }
-  return err;
+  return run;
+}
+
+TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
+  const int n = 24;
+  const SampleRun run = RunOnSample(0, n, false, 0.3);
+  std::vector<double> err;
+  for (int i = 1; i < n; ++i) {
+    const GeometricFrameInfo& fi = run.info[i];
+    EXPECT_EQ(run.result.track.frames[i].pose_source, PoseSourceName(fi.source));
+    if (fi.source != PoseSource::kGeometry) continue;
+    err.push_back(run.rotation_error_deg[i - 1]);
+    EXPECT_GT(fi.inliers, 30) << "frame " << i;
+  }
+  ASSERT_GE(err.size(), static_cast<size_t>(n / 2)) << "the sample moves through textured streets: most pairs have geometry";
+  std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
+  EXPECT_LT(err[err.size() / 2], 0.05) << "median per-frame rotation error, degrees";
+  EXPECT_EQ(run.result.track.skip_edges, 0);
 }
 
 // Frames 15-20 of the sample have a moving car filling up to 13 % of the image: RANSAC keeps it
 // out of the pose, and masking it (the moving-object cue) changes little.
 TEST(GeometricRefinement, AMovingCarDoesNotPullThePose) {
-  const std::vector<double> plain = SampleRotationErrors(13, 22, false);
-  const std::vector<double> masked = SampleRotationErrors(13, 22, true);
+  const std::vector<double> plain = RunOnSample(13, 22, false, 0.0).rotation_error_deg;
+  const std::vector<double> masked = RunOnSample(13, 22, true, 0.0).rotation_error_deg;
   ASSERT_EQ(plain.size(), masked.size());
   double sum_plain = 0, sum_masked = 0;
   for (size_t i = 0; i < plain.size(); ++i) {
