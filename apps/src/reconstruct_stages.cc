@@ -64,6 +64,8 @@ Result<Inputs> OpenInputs(const ReconstructOptions& o, const ReconstructConfig& 
   }
   in.end = in.source->NumFrames();
   if (config.input.max_frames > 0) in.end = std::min(in.end, in.first + config.input.max_frames);
+  Status k_ok = in.source->intrinsics().ValidatePlausible();
+  if (!k_ok.ok()) return k_ok.WithContext(o.calib.empty() ? in.source->Describe() : o.calib);
   EstimatorOptions eo;
   eo.threads = config.threads;
   MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(o.model, eo, o.expected_profile));
@@ -71,6 +73,17 @@ Result<Inputs> OpenInputs(const ReconstructOptions& o, const ReconstructConfig& 
     Result<SpeedLog> sl = SpeedLog::Load(config.speed_csv);
     if (!sl.ok()) return sl.status().WithContext("scale.speed_csv");
     in.speed_log = std::move(sl).value();
+    // A log on another clock would silently leave every frame without speed.
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame a, in.source->Read(in.first));
+    MOVEDEPTH_ASSIGN_OR_RETURN(Frame b, in.source->Read(in.end - 1));
+    if (b.timestamp_s < in.speed_log->first_s() || a.timestamp_s > in.speed_log->last_s()) {
+      char m[320];
+      std::snprintf(m, sizeof(m),
+                    ": the log covers t = %.3f .. %.3f s but the frames span %.3f .. %.3f s: no overlap (another clock?"
+                    " timestamps must be on the frames' clock)",
+                    in.speed_log->first_s(), in.speed_log->last_s(), a.timestamp_s, b.timestamp_s);
+      return InvalidArgument(config.speed_csv + m);
+    }
   }
   return in;
 }

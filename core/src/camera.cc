@@ -1,5 +1,7 @@
 #include "movedepth/core/camera.h"
 
+#include <cstdio>
+
 #include <cmath>
 #include <sstream>
 
@@ -14,6 +16,25 @@ Status Intrinsics::Validate() const {
   if (width <= 0 || height <= 0) {
     return InvalidArgument("image size must be positive (" + std::to_string(width) + "x" +
                            std::to_string(height) + ")");
+  }
+  return Status::Ok();
+}
+
+Status Intrinsics::ValidatePlausible() const {
+  MOVEDEPTH_RETURN_IF_ERROR(Validate());
+  auto fov_deg = [](double f, int size) { return 2.0 * std::atan(size / (2.0 * f)) * 180.0 / M_PI; };
+  const double hfov = fov_deg(fx, width), vfov = fov_deg(fy, height);
+  if (hfov < 10 || hfov > 170 || vfov < 5 || vfov > 170) {
+    char b[256];
+    std::snprintf(b, sizeof(b),
+                  "implausible intrinsics for a %dx%d image: fx=%g, fy=%g give a field of view of %.1f x %.1f deg "
+                  "(normalised or for another resolution? fx, fy, cx, cy are pixels of the frames as stored)",
+                  width, height, fx, fy, hfov, vfov);
+    return InvalidArgument(b);
+  }
+  if (cx < -0.5 || cx > width - 0.5 || cy < -0.5 || cy > height - 0.5) {
+    return InvalidArgument("implausible intrinsics: principal point (" + std::to_string(cx) + ", " + std::to_string(cy) +
+                           ") lies outside the " + std::to_string(width) + "x" + std::to_string(height) + " image");
   }
   return Status::Ok();
 }

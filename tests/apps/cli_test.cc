@@ -137,6 +137,8 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
   std::filesystem::create_directories(tmp / "empty");
   WriteText(tmp / "bad.yaml", "input:\n  on_bad_frame: explode\n");
   WriteText(tmp / "afile", "x");
+  WriteText(tmp / "norm.yaml", "fx: 0.58\nfy: 1.92\ncx: 0.5\ncy: 0.5\nwidth: 160\nheight: 48\n");
+  WriteText(tmp / "far.csv", "timestamp_s,speed_mps\n1000,10\n1001,10\n");
   struct Case {
     std::string args, expect;
   } cases[] = {
@@ -159,6 +161,9 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
       {"--input " + (tmp / "good") + " --max-frames -1 --out " + (tmp / "o12"), "'input.max_frames' = -1 is out of range"},
       {"--input " + (tmp / "good") + " --camera -2 --out " + (tmp / "o13"), "'input.camera' = -2 is out of range"},
       {"--input " + (tmp / "good") + " --set mapping.min_depth_m=50 --out " + (tmp / "o14"), "max_depth"},
+      // Normalised intrinsics and a speed log on another clock were accepted silently.
+      {"--input " + (tmp / "good") + " --calib " + (tmp / "norm.yaml") + " --out " + (tmp / "o15"), "implausible intrinsics"},
+      {"--input " + (tmp / "good") + " --speed-csv " + (tmp / "far.csv") + " --out " + (tmp / "o16"), "no overlap"},
   };
   for (const Case& c : cases) {
     const bool has_model = c.args.find("--model") != std::string::npos || c.expect == "--model";
@@ -167,7 +172,7 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
     EXPECT_EQ(CountLines(r.err), 1) << c.args << "\n" << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.args << "\n" << r.err;
   }
-  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7", "o9", "o10", "o11", "o12", "o13", "o14"}) {
+  for (const char* o : {"o1", "o2", "o3", "o4", "o5", "o6", "o7", "o9", "o10", "o11", "o12", "o13", "o14", "o15", "o16"}) {
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/summary.json"))) << o;
     EXPECT_FALSE(std::filesystem::exists(tmp / (std::string(o) + "/run.log"))) << o;
   }

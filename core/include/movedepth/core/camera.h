@@ -26,6 +26,11 @@ struct Intrinsics {
 
   // Fails when the focal lengths are not positive/finite or the size is not positive.
   Status Validate() const;
+  // Validate, and a pinhole camera a driving video can come from: a horizontal field of view
+  // between 10 and 170 degrees (fx in [0.044, 5.7] x width, likewise fy) and the principal point
+  // inside the image. Catches normalised intrinsics (fx = 0.58 for a 640-pixel image) and
+  // intrinsics of another resolution.
+  Status ValidatePlausible() const;
 
   // Intrinsics of the same camera after resizing the image to new_width x new_height.
   Intrinsics Resized(int new_width, int new_height) const;
