@@ -1,9 +1,7 @@
 // `movedepth eval-map`: a reconstruct output folder's map against the drive's LiDAR scans.
-#include <cmath>
-#include <map>
 #include <nlohmann/json.hpp>
-#include <unordered_set>
 
+#include "format_util.h"
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_layout.h"
 #include "movedepth/core/file_util.h"
@@ -17,12 +15,6 @@
 namespace movedepth {
 namespace {
 
-std::string Fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
-  char buf[256];
-  std::snprintf(buf, sizeof(buf), f, a, b, c, d);
-  return buf;
-}
-
 // LiDAR points the camera saw (in front, inside the image, up to max_depth_m), in the world of the
 // reconstruction (the first kept camera), thinned to one point per voxel_m cube.
 Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const std::vector<int>& indices,
@@ -32,8 +24,7 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
   const std::optional<Pose3> first = src.GroundTruthWorldFromCam(indices.front());
   if (!first) return NotFound(src.Describe() + ": no ground-truth poses (OXTS) to place the scans");
   const Pose3 world0_from_gtworld = first->inverse();
-  std::unordered_set<int64_t> seen;
-  std::vector<Eigen::Vector3f> out;
+  std::vector<MapPoint> seen;
   *scans = 0;
   for (int idx : indices) {
     const std::string path = src.VelodynePath(idx);
@@ -48,14 +39,18 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
       if (!(x.z() > 0.5) || x.z() > o.max_depth_m) continue;
       const Eigen::Vector2d uv = k.Project(x);
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > k.width - 0.5 || uv.y() > k.height - 0.5) continue;
-      const Eigen::Vector3d w = world_from_cam * x;
-      const int64_t key = (static_cast<int64_t>(std::floor(w.x() / o.voxel_m)) & 0x1FFFFF) << 42 |
-                          (static_cast<int64_t>(std::floor(w.y() / o.voxel_m)) & 0x1FFFFF) << 21 |
-                          (static_cast<int64_t>(std::floor(w.z() / o.voxel_m)) & 0x1FFFFF);
-      if (seen.insert(key).second) out.push_back(w.cast<float>());
+      MapPoint q;
+      q.position = (world_from_cam * x).cast<float>();
+      q.confidence = 1;
+      seen.push_back(q);
     }
   }
   if (*scans == 0) return NotFound(src.Describe() + ": none of the reconstructed frames has a velodyne scan");
+  // One point per voxel (the voxel's mean), by the map's own downsampling.
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> thinned, DownsampleMap(seen, o.voxel_m));
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(thinned.size());
+  for (const MapPoint& p : thinned) out.push_back(p.position);
   return out;
 }
 
@@ -109,7 +104,7 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
       {"reference", "velodyne points in front of the camera, inside the image, up to max_depth_m, moved to the "
-                    "world (first reconstructed camera) by the OXTS poses, one per voxel"},
+                    "world (first reconstructed camera) by the OXTS poses, one per voxel (their mean)"},
       {"no_alignment", AccuracyJson(none)},
       {"se3_aligned", AccuracyJson(al)},
       {"alignment", "se3_aligned: the map moved by the SE(3) alignment of the trajectory to the OXTS poses"},

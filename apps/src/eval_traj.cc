@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "format_util.h"
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/trajectory_io.h"
@@ -66,12 +67,6 @@ nlohmann::json SegmentsJson(const SegmentErrors& s) {
   }
   return {{"segments", s.segments}, {"t_err_pct", s.t_err_pct}, {"r_err_deg_per_100m", s.r_err_deg_per_100m},
           {"per_length", per}};
-}
-
-std::string Fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
-  char buf[256];
-  std::snprintf(buf, sizeof(buf), f, a, b, c, d);
-  return buf;
 }
 
 }  // namespace

@@ -73,15 +73,15 @@ Result<Inputs> OpenInputs(const ReconstructOptions& o, const ReconstructConfig& 
     Result<SpeedLog> sl = SpeedLog::Load(config.speed_csv);
     if (!sl.ok()) return sl.status().WithContext("scale.speed_csv");
     in.speed_log = std::move(sl).value();
-    // A log on another clock would silently leave every frame without speed.
-    MOVEDEPTH_ASSIGN_OR_RETURN(Frame a, in.source->Read(in.first));
-    MOVEDEPTH_ASSIGN_OR_RETURN(Frame b, in.source->Read(in.end - 1));
-    if (b.timestamp_s < in.speed_log->first_s() || a.timestamp_s > in.speed_log->last_s()) {
+    // A log on another clock would silently leave every frame without speed (timestamps only:
+    // nothing is decoded here).
+    const std::optional<double> a = in.source->TimestampOf(in.first), b = in.source->TimestampOf(in.end - 1);
+    if (a && b && (*b < in.speed_log->first_s() || *a > in.speed_log->last_s())) {
       char m[320];
       std::snprintf(m, sizeof(m),
                     ": the log covers t = %.3f .. %.3f s but the frames span %.3f .. %.3f s: no overlap (another clock?"
                     " timestamps must be on the frames' clock)",
-                    in.speed_log->first_s(), in.speed_log->last_s(), a.timestamp_s, b.timestamp_s);
+                    in.speed_log->first_s(), in.speed_log->last_s(), *a, *b);
       return InvalidArgument(config.speed_csv + m);
     }
   }

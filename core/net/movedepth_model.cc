@@ -160,10 +160,13 @@ torch::Tensor MoveDepthModelImpl::VelocityFromPose(const torch::Tensor& prev_fro
   return profile_.velocity_ratio * t.norm(2, {1});
 }
 
-torch::Tensor MoveDepthModelImpl::Hypotheses(const torch::Tensor& disp2, const torch::Tensor& velocity,
+torch::Tensor MoveDepthModelImpl::Prior(const torch::Tensor& disp2) const {
+  return DispToDepth(disp2.detach(), profile_.min_depth, profile_.max_depth);
+}
+
+torch::Tensor MoveDepthModelImpl::Hypotheses(const torch::Tensor& prior, const torch::Tensor& velocity,
                                              std::optional<double> fixed, torch::Tensor* half_width) const {
   const ModelProfile& p = profile_;
-  const torch::Tensor prior = DispToDepth(disp2.detach(), p.min_depth, p.max_depth);
   if (!fixed) return DepthHypotheses(prior, velocity, p, half_width);
   const torch::Tensor s = torch::full({prior.size(0)}, *fixed, prior.options());
   if (half_width) *half_width = s;
@@ -222,8 +225,8 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
     } else {
       o.velocity = VelocityFromPose(o.prev_from_cur);
     }
-    o.prior = DispToDepth(o.disp[2].detach(), p.min_depth, p.max_depth);
-    o.hypotheses = Hypotheses(o.disp[2], o.velocity, in.fixed_half_width, &o.half_width);
+    o.prior = Prior(o.disp[2]);
+    o.hypotheses = Hypotheses(o.prior, o.velocity, in.fixed_half_width, &o.half_width);
   }
   const auto [feat_cur, context] = MvsEncode(in.cur);
   const torch::Tensor feat_prev = MvsEncode(in.prev).first;

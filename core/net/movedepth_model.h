@@ -74,8 +74,10 @@ class MoveDepthModelImpl : public torch::nn::Module {
   std::vector<torch::Tensor> MonoForward(const torch::Tensor& img);
   // The profile's velocity from PoseNet's prev_from_cur (official: t_z; paper: velocity_ratio |t|).
   torch::Tensor VelocityFromPose(const torch::Tensor& prev_from_cur) const;
-  // Depth hypotheses around the (detached) prior from disp[2] for velocity v (B) or a fixed s.
-  torch::Tensor Hypotheses(const torch::Tensor& disp2, const torch::Tensor& velocity,
+  // The monocular prior D0 of the cost volume: depth of disp[2], detached.
+  torch::Tensor Prior(const torch::Tensor& disp2) const;
+  // Depth hypotheses around `prior` for velocity v (B) or a fixed half-width s.
+  torch::Tensor Hypotheses(const torch::Tensor& prior, const torch::Tensor& velocity,
                            std::optional<double> fixed_half_width, torch::Tensor* half_width = nullptr) const;
   std::pair<torch::Tensor, torch::Tensor> MvsEncode(const torch::Tensor& img);  // features, context
   MvsOutputs MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context, const torch::Tensor& feat_prev,

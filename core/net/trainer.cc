@@ -195,7 +195,8 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
     // MVS branch: detached prior and pose.
     torch::NoGradGuard ng;
     const torch::Tensor v = m.VelocityFromPose(o.t_m1.detach());
-    o.hypotheses = m.Hypotheses(o.disp[2], v, velocity_warmup ? std::optional<double>(p.depth_bin_fac) : std::nullopt);
+    o.hypotheses =
+        m.Hypotheses(m.Prior(o.disp[2]), v, velocity_warmup ? std::optional<double>(p.depth_bin_fac) : std::nullopt);
   }
   std::tie(o.feat_cur, o.context) = m.MvsEncode(frames[1]);
   o.feat_prev = m.MvsEncode(frames[0]).first;

@@ -121,6 +121,11 @@ std::vector<Pose3> RelativeToFirst(const std::vector<Pose3>& poses, const Pose3&
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
+std::optional<double> ImageListSource::TimestampOf(int index) const {
+  if (index < 0 || index >= NumFrames()) return std::nullopt;
+  return images_[index].timestamp_s;
+}
+
 Result<Frame> ImageListSource::Read(int index) {
   if (index < 0 || index >= NumFrames()) {
     return OutOfRange(path_ + ": frame " + std::to_string(index) + " is past the end (" +
@@ -355,6 +360,11 @@ Result<std::unique_ptr<VideoSource>> VideoSource::Open(const std::string& path,
   src->num_frames_ = std::max(0, static_cast<int>(src->capture_->cap.get(cv::CAP_PROP_FRAME_COUNT)));
   if (src->num_frames_ == 0) return ParseError(path + ": video has no frames");
   return src;
+}
+
+std::optional<double> VideoSource::TimestampOf(int index) const {
+  if (index < 0 || index >= num_frames_) return std::nullopt;
+  return index / fps_;
 }
 
 Result<Frame> VideoSource::Read(int index) {

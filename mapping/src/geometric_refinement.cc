@@ -311,12 +311,8 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   cv::Mat gray;
   cv::cvtColor(obs.image, gray, cv::COLOR_BGR2GRAY);
   Intrinsics k = obs.intrinsics;
-  if (m.o.image_scale < 1) {
-    cv::resize(gray, gray, cv::Size(), m.o.image_scale, m.o.image_scale, cv::INTER_AREA);
-    k = k.Resized(gray.cols, gray.rows);
-  } else if (k.width != gray.cols || k.height != gray.rows) {
-    k = k.Resized(gray.cols, gray.rows);
-  }
+  if (m.o.image_scale < 1) cv::resize(gray, gray, cv::Size(), m.o.image_scale, m.o.image_scale, cv::INTER_AREA);
+  if (k.width != gray.cols || k.height != gray.rows) k = k.Resized(gray.cols, gray.rows);
   m.cur_mask.release();
   if (!obs.feature_mask.empty()) {
     if (obs.feature_mask.type() != CV_8U || obs.feature_mask.size() != obs.image.size()) {
@@ -356,31 +352,26 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   return Status::Ok();
 }
 
+bool GeometricRefinement::ReplacesPose(int frame) const {
+  const std::vector<GeometricFrameInfo>& info = impl_->info;
+  return frame > 0 && frame < static_cast<int>(info.size()) &&
+         (info[frame].source == PoseSource::kGeometry || info[frame].source == PoseSource::kGeometryRotation);
+}
+
 Status GeometricRefinement::Refine(OdometryTrack* track) {
   Impl& m = *impl_;
   const int n = static_cast<int>(track->frames.size());
   if (static_cast<int>(m.info.size()) != n) return InvalidArgument("geometry: observed " + std::to_string(m.info.size()) + " of " + std::to_string(n) + " frames");
-  auto geometric = [&](int i) {
-    return i > 0 && i < n &&
-           (m.info[i].source == PoseSource::kGeometry || m.info[i].source == PoseSource::kGeometryRotation);
-  };
-  std::vector<PoseGraphEdge> edges;
   std::vector<const PoseGraphEdge*> consecutive(n, nullptr);
-  int skip = 0;
-  for (PoseGraphEdge e : track->edges) {
-    if (e.b - e.a == 1 && geometric(e.b)) {
-      const double len = e.a_from_b.translation().norm();
-      const Pose3& g = m.geo_prev_from_cur[e.b];
-      e.a_from_b.linear() = g.linear();
-      if (m.info[e.b].source == PoseSource::kGeometry) e.a_from_b.translation() = g.translation() * len;
-      e.sigma_rotation_rad = m.o.sigma_rotation_rad;
-    }
-    if (e.b - e.a == 2 && (geometric(e.a + 1) || geometric(e.b))) continue;  // the network's rotation
-    skip += e.b - e.a == 2;
-    edges.push_back(e);
-  }
-  for (const PoseGraphEdge& e : edges) {
-    if (e.b - e.a == 1) consecutive[e.b] = &e;
+  for (PoseGraphEdge& e : track->edges) {
+    if (e.b - e.a != 1) continue;
+    consecutive[e.b] = &e;
+    if (!ReplacesPose(e.b)) continue;
+    const double len = e.a_from_b.translation().norm();
+    const Pose3& g = m.geo_prev_from_cur[e.b];
+    e.a_from_b.linear() = g.linear();
+    if (m.info[e.b].source == PoseSource::kGeometry) e.a_from_b.translation() = g.translation() * len;
+    e.sigma_rotation_rad = m.o.sigma_rotation_rad;
   }
   for (int i = 1; i < n; ++i) {
     if (!consecutive[i]) return InvalidArgument("geometry: frame " + std::to_string(i) + " has no consecutive edge");
@@ -391,8 +382,6 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
     track->frames[i].pose_inliers = m.info[i].inliers;
     track->frames[i].pose_note = m.info[i].reason;
   }
-  track->edges = std::move(edges);
-  track->skip_edges = skip;
   return Status::Ok();
 }
 

@@ -174,29 +174,37 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
                                           : o.sigma_translation_base_m + o.sigma_translation_per_m * step_m * u_factor,
                             rec.is_static ? o.static_sigma_rotation_rad : o.sigma_rotation_rad});
   }
-  if (o.skip_edges && skip_pose && n > 1 && !rec.is_static && !prev_edge_static_) {
-    Result<Pose3> skip = skip_pose();
-    if (!skip.ok()) return skip.status().WithContext("odometry: skip edge of frame " + std::to_string(n));
-    Pose3 p2_from_cur = *skip;
-    const double norm = p2_from_cur.translation().norm();
-    if (norm > 1e-9) {
-      // Rotation and direction from the pose network on (t-2, t); length the sum of the two
-      // metric steps (the network never saw two-frame gaps in training).
-      const double len = prev_edge_m_ + step_m;
-      p2_from_cur.translation() *= len / norm;
-      track_.edges.push_back({n - 2, n, p2_from_cur, o.skip_sigma_translation_base_m + o.sigma_translation_per_m * len * u_factor,
-                              o.skip_sigma_rotation_rad});
-      ++track_.skip_edges;
-    }
-  }
-  prev_edge_static_ = rec.is_static || n == 0;
-  prev_edge_m_ = step_m;
   track_.frames.push_back(rec);
   MOVEDEPTH_CHECK(track_.frames.size() == track_.world_from_cam.size());
   for (auto& r : refinements_) {
     MOVEDEPTH_RETURN_IF_ERROR(r->Observe(n, f, track_).WithContext("odometry refinement " + r->name()));
   }
+  if (!rec.is_static && !prev_edge_static_) MOVEDEPTH_RETURN_IF_ERROR(AddSkipEdge(n, step_m, u_factor, skip_pose));
+  prev_edge_static_ = rec.is_static || n == 0;
+  prev_edge_m_ = step_m;
   return rec;
+}
+
+Status MetricOdometry::AddSkipEdge(int n, double step_m, double u_factor, const SkipPoseQuery& skip_pose) {
+  const OdometryOptions& o = options_;
+  if (!o.skip_edges || !skip_pose || n < 2) return Status::Ok();
+  for (const auto& r : refinements_) {
+    if (r->ReplacesPose(n) || r->ReplacesPose(n - 1)) return Status::Ok();  // its pose, not the network's
+  }
+  Result<Pose3> skip = skip_pose();
+  if (!skip.ok()) return skip.status().WithContext("odometry: skip edge of frame " + std::to_string(n));
+  Pose3 p2_from_cur = *skip;
+  const double norm = p2_from_cur.translation().norm();
+  if (norm > 1e-9) {
+    // Rotation and direction from the pose network on (t-2, t); length the sum of the two metric
+    // steps (the network never saw two-frame gaps in training).
+    const double len = prev_edge_m_ + step_m;
+    p2_from_cur.translation() *= len / norm;
+    track_.edges.push_back({n - 2, n, p2_from_cur, o.skip_sigma_translation_base_m + o.sigma_translation_per_m * len * u_factor,
+                            o.skip_sigma_rotation_rad});
+    ++track_.skip_edges;
+  }
+  return Status::Ok();
 }
 
 Result<OdometryResult> MetricOdometry::Finish() {

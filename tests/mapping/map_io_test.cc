@@ -69,9 +69,9 @@ TEST(Export, PlyWithACorruptVertexCountIsAClearError) {
   std::ifstream in(dir / "good.ply", std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   ASSERT_NE(bytes.find("element vertex 10\n"), std::string::npos);
-  for (const std::string& count : {"1000000000000", "-1", "100000000", "abc"}) {
+  for (const char* count : {"1000000000000", "-1", "100000000", "abc"}) {
     std::string bad = bytes;
-    bad.replace(bad.find("element vertex 10\n"), 18, "element vertex " + count + "\n");
+    bad.replace(bad.find("element vertex 10\n"), 18, std::string("element vertex ") + count + "\n");
     testing::WriteText(dir / "bad.ply", bad);
     Result<std::vector<MapPoint>> r = ReadPly(dir / "bad.ply");
     ASSERT_FALSE(r.ok()) << count;

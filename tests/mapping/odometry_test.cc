@@ -122,7 +122,9 @@ TEST(Odometry, AStopIsStaticStiffAndStill) {
     });
     ASSERT_TRUE(r.ok());
     EXPECT_EQ(r->is_static, speeds[i] < 0.3 && i > 0) << "frame " << i;
-    if (r->is_static) EXPECT_EQ(r->scale_source, FrameScaleSource::kCameraHeight) << "no speed scale at a stop";
+    if (r->is_static) {
+      EXPECT_EQ(r->scale_source, FrameScaleSource::kCameraHeight) << "no speed scale at a stop";
+    }
   }
   for (const PoseGraphEdge& e : odo->track().edges) {
     const bool stop_edge = e.b - e.a == 1 && speeds[e.b] < 0.3;

@@ -40,6 +40,9 @@ class FrameSource {
   // Decodes frame `index` (0-based). Fails with a message naming the file (missing, corrupt, size
   // not matching the intrinsics) or kOutOfRange past the end.
   virtual Result<Frame> Read(int index) = 0;
+  // The timestamp (seconds) Read(index) gives, without decoding the frame; nullopt where the
+  // source cannot tell (index out of range).
+  virtual std::optional<double> TimestampOf(int index) const = 0;
   // Ground-truth world_from_cam of frame `index` where the source has it (KITTI raw via OXTS,
   // odometry via poses/NN.txt), metres, world = the camera at frame 0.
   virtual std::optional<Pose3> GroundTruthWorldFromCam(int /*index*/) const { return std::nullopt; }

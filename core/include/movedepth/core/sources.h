@@ -25,6 +25,7 @@ class ImageListSource : public FrameSource {
   int NumFrames() const override { return static_cast<int>(images_.size()); }
   const Intrinsics& intrinsics() const override { return intrinsics_; }
   Result<Frame> Read(int index) override;
+  std::optional<double> TimestampOf(int index) const override;
   const std::vector<ImageEntry>& images() const { return images_; }
 
  protected:
@@ -115,6 +116,7 @@ class VideoSource : public FrameSource {
   int NumFrames() const override { return num_frames_; }
   const Intrinsics& intrinsics() const override { return intrinsics_; }
   Result<Frame> Read(int index) override;
+  std::optional<double> TimestampOf(int index) const override;
   double fps() const { return fps_; }
 
  private:

@@ -14,9 +14,10 @@
 //      below min_parallax_px or too few essential-matrix inliers (slow driving, pure rotation)
 //      take the rotation from a pure-rotation fit of the tracks and the direction from the
 //      network (kGeometryRotation), or the network pose when that fit does not explain them.
-//   5. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma),
-//      drops the network's skip edges over geometric frames (the pose graph then has nothing
-//      to pull the geometry back towards the network's rotation) and re-chains world_from_cam.
+//   5. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma)
+//      and re-chains world_from_cam. ReplacesPose tells the odometry not to make the network's
+//      skip edges over geometric frames (they would pull the geometry back towards the network's
+//      rotation), so the pose network is not run for them either.
 // Frames: the images and intrinsics of OdometryFrame (BGR, pixels). Units: pixels, radians,
 // metres. OpenCV types stay in the implementation; nothing throws.
 #pragma once
@@ -70,6 +71,7 @@ class GeometricRefinement : public OdometryRefinement {
   std::string name() const override { return "geometry"; }
   Status Observe(int frame, const OdometryFrame& observation, const OdometryTrack& track) override;
   Status Refine(OdometryTrack* track) override;
+  bool ReplacesPose(int frame) const override;
 
   const std::vector<GeometricFrameInfo>& frames() const;
   double tracking_seconds() const;  // total time spent in Observe

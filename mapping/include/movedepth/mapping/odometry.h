@@ -23,7 +23,7 @@
 //   5. Edges: (t-1, t) with a translation sigma that grows with the step and the uncertainty,
 //      sigma_t = base + per_m * step * (uncertainty_offset + mean U); optionally skip edges
 //      (t-2, t) from the pose network on that pair, their length the sum of the two metric steps
-//      (only between moving frames).
+//      (only between moving frames, and not over frames a refinement re-poses).
 //
 // Refinements (e.g. feature tracks + bundle adjustment) plug in as `OdometryRefinement`s: they
 // observe every frame and may rewrite the chain and edges before the pose graph runs.
@@ -162,8 +162,12 @@ class OdometryRefinement {
  public:
   virtual ~OdometryRefinement() = default;
   virtual std::string name() const = 0;
-  // Called for every frame after the odometry has added it (index into the track).
+  // Called for every frame after the odometry has added its record, pose and (t-1, t) edge, and
+  // before any skip edge (index into the track).
   virtual Status Observe(int frame, const OdometryFrame& observation, const OdometryTrack& track) = 0;
+  // Whether Refine will replace the pose of `frame` (its (t-1, t) edge) with its own: the pose
+  // network's skip edges over such frames are then not made (nor is the network asked for them).
+  virtual bool ReplacesPose(int frame) const { return false; }
   // Rewrites poses / edges / records of the whole track.
   virtual Status Refine(OdometryTrack* track) = 0;
 };
@@ -196,6 +200,8 @@ class MetricOdometry {
  private:
   explicit MetricOdometry(const OdometryOptions& options);
   bool UsesSpeed(const std::optional<double>& speed) const;
+  // The skip edge (t-2, t) of frame n (step_m: its metric (t-1, t) step), if one is due.
+  Status AddSkipEdge(int n, double step_m, double u_factor, const SkipPoseQuery& skip_pose);
 
   OdometryOptions options_;
   ScaleSmoother smoother_;
