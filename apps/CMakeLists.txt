@@ -1,5 +1,6 @@
 # movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
 add_library(movedepth_commands
+  src/adapt.cc
   src/eval_depth.cc
   src/eval_map.cc
   src/eval_traj.cc

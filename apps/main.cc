@@ -22,6 +22,54 @@ int Report(const movedepth::Status& s) {
 
 namespace {
 
+// A flag that overrides one key of the reconstruct YAML, checked with the YAML's ranges.
+void AddOverrideFlag(CLI::App* app, std::vector<movedepth::ConfigOverride>& overrides, const char* flag,
+                     const char* key, const char* help) {
+  app->add_option_function<std::string>(
+      flag, [&overrides, flag, key](const std::string& v) { overrides.push_back({key, v, flag}); },
+      std::string(help) + " (= " + key + ")");
+}
+
+// --set KEY=VALUE (repeatable): any key of the reconstruct YAML.
+void AddSetOption(CLI::App* app, std::vector<movedepth::ConfigOverride>& overrides) {
+  app->add_option_function<std::vector<std::string>>(
+         "--set",
+         [&overrides](const std::vector<std::string>& kvs) {
+           for (const std::string& kv : kvs) {
+             const size_t eq = kv.find('=');
+             overrides.push_back({kv.substr(0, eq), eq == std::string::npos ? "" : kv.substr(eq + 1), "--set " + kv});
+           }
+         },
+         "Override any reconstruct YAML key: --set scale.camera_height_m=1.7 (repeatable)")
+      ->take_all();
+}
+
+// The input and thread flags shared by reconstruct and adapt.
+void AddInputFlags(CLI::App* app, std::vector<movedepth::ConfigOverride>& overrides) {
+  AddOverrideFlag(app, overrides, "--kind", "input.kind", "Input kind: auto|kitti_raw|kitti_odometry|image_folder|video");
+  AddOverrideFlag(app, overrides, "--camera", "input.camera", "KITTI camera index (raw 2|3, odometry 0..3)");
+  AddOverrideFlag(app, overrides, "--max-frames", "input.max_frames", "Use at most this many frames (0 = all)");
+  AddOverrideFlag(app, overrides, "--threads", "threads", "CPU threads");
+}
+
+CLI::App* AddAdapt(CLI::App& app, movedepth::AdaptCommandOptions& ad) {
+  CLI::App* a = app.add_subcommand("adapt", "Fine-tune a model on one input's own frames (self-supervised)");
+  a->add_option("--input", ad.input, "KITTI raw drive, KITTI odometry sequence, image folder or video")->required();
+  a->add_option("--calib", ad.calib, "Intrinsics YAML (folders, videos) or KITTI calibration override");
+  a->add_option("--model", ad.model, "Base checkpoint (read only)")->required();
+  a->add_option("--out", ad.out, "Adapted checkpoint to write (its log, loss curve and report beside it)")->required();
+  a->add_option("--config", ad.config_path, "Reconstruction YAML: its input, scale and adapt sections apply");
+  AddOverrideFlag(a, ad.overrides, "--steps", "adapt.steps", "Optimiser steps (default 400)");
+  AddOverrideFlag(a, ad.overrides, "--minutes", "adapt.max_minutes", "Time budget in minutes (0 = none)");
+  AddOverrideFlag(a, ad.overrides, "--seed", "adapt.seed", "Data order and augmentation seed");
+  AddInputFlags(a, ad.overrides);
+  AddOverrideFlag(a, ad.overrides, "--speed-csv", "scale.speed_csv", "Speed log 'timestamp_s,speed_mps' (velocity supervision)");
+  AddSetOption(a, ad.overrides);
+  a->add_flag("--overwrite", ad.overwrite, "Replace an existing output checkpoint");
+  a->add_flag("!--no-progress", ad.progress, "Do not print progress");
+  return a;
+}
+
 // `reconstruct`: each config flag becomes an override of its YAML key (checked with its ranges).
 CLI::App* AddReconstruct(CLI::App& app, movedepth::ReconstructOptions& rec) {
   CLI::App* r = app.add_subcommand("reconstruct", "Reconstruct a drive: depth, trajectory, map, videos");
@@ -33,27 +81,12 @@ CLI::App* AddReconstruct(CLI::App& app, movedepth::ReconstructOptions& rec) {
   r->add_option("--config", rec.config_path, "Reconstruction YAML (see configs/reconstruct.yaml)");
   r->add_option("--out", rec.out_dir, "Output folder")->required();
   r->add_flag("--overwrite", rec.overwrite, "Allow writing into a non-empty output folder");
-  // Each flag overrides one key of the reconstruct YAML, checked with the YAML's ranges.
-  auto override_flag = [&](const char* flag, const char* key, const char* help) {
-    r->add_option_function<std::string>(
-        flag, [&rec, flag, key](const std::string& v) { rec.overrides.push_back({key, v, flag}); },
-        std::string(help) + " (= " + key + ")");
-  };
-  override_flag("--kind", "input.kind", "Input kind: auto|kitti_raw|kitti_odometry|image_folder|video");
-  override_flag("--camera", "input.camera", "KITTI camera index (raw 2|3, odometry 0..3)");
-  override_flag("--max-frames", "input.max_frames", "Use at most this many frames (0 = all)");
-  override_flag("--threads", "threads", "CPU threads");
-  override_flag("--speed-csv", "scale.speed_csv", "Speed log 'timestamp_s,speed_mps' for the metric scale");
-  r->add_option_function<std::vector<std::string>>(
-       "--set",
-       [&rec](const std::vector<std::string>& kvs) {
-         for (const std::string& kv : kvs) {
-           const size_t eq = kv.find('=');
-           rec.overrides.push_back({kv.substr(0, eq), eq == std::string::npos ? "" : kv.substr(eq + 1), "--set " + kv});
-         }
-       },
-       "Override any reconstruct YAML key: --set scale.camera_height_m=1.7 (repeatable)")
-      ->take_all();
+  AddInputFlags(r, rec.overrides);
+  AddOverrideFlag(r, rec.overrides, "--speed-csv", "scale.speed_csv", "Speed log 'timestamp_s,speed_mps' for the metric scale");
+  r->add_flag_function(
+      "--adapt", [&rec](int64_t) { rec.overrides.push_back({"adapt.enabled", "true", "--adapt"}); },
+      "Fine-tune the model on this input's frames first (= adapt.enabled; see the adapt: section)");
+  AddSetOption(r, rec.overrides);
   r->add_flag("!--no-progress", rec.progress, "Do not print progress");
   return r;
 }
@@ -113,6 +146,9 @@ int Main(int argc, char** argv) {
 
   movedepth::ReconstructOptions rec;
   CLI::App* r = AddReconstruct(app, rec);
+
+  movedepth::AdaptCommandOptions adapt;
+  CLI::App* ad = AddAdapt(app, adapt);
 
   movedepth::InfoOptions info;
   CLI::App* i = app.add_subcommand("info", "Describe an input as the loaders see it");
@@ -218,6 +254,7 @@ int Main(int argc, char** argv) {
   }
 
   if (r->parsed()) return Report(movedepth::RunReconstruct(rec));
+  if (ad->parsed()) return Report(movedepth::RunAdapt(adapt));
   if (i->parsed()) {
     if (build_info) {
 #ifdef MOVEDEPTH_HAVE_TORCH

@@ -49,6 +49,17 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   max_direction_gap_deg: 45.0
   sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
   image_scale: 1.0      # frames resized by this before tracking
+adapt:                  # fine-tune the model on this input first (--adapt; movedepth/net/adaptation.h)
+  enabled: false
+  steps: 400
+  max_minutes: 0        # time budget (0 = none): the first of steps / minutes ends it
+  batch_size: 4
+  learning_rate: 1.0e-4
+  seed: 1
+  velocity_weight: 0.05 # | s |t| - v dt | in metres where the speed is known (OXTS, --speed-csv)
+  velocity_start: 0.25  # ... from this fraction of the steps on, s = the model's metres per unit then
+  holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
+  validate_every: 50
 render:
   depth_video: true
   flythrough: true

@@ -1,5 +1,6 @@
 # movedepth_core: torch-free types, frame sources, file formats and configs.
 add_library(movedepth_core
+  src/adapt_options.cc
   src/camera.cc
   src/config.cc
   src/depth_metrics.cc
@@ -34,8 +35,11 @@ if(MOVEDEPTH_WITH_TORCH)
     net/depth_estimator.cc
     net/evaluation.cc
     net/losses.cc
+    net/photometric_fused.cc
     net/train_config.cc
     net/trainer.cc
+    net/training_data.cc
+    net/adaptation.cc
     net/movedepth_model.cc
     net/networks.cc
     net/pth_reader.cc

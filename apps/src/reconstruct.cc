@@ -99,6 +99,16 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   log.info("{}", in.source->Describe());
   log.info("model {} (profile {}, {} parameters)", o.model, in.estimator->profile().name, in.estimator->num_parameters());
   auto t = Clock::now();
+  nlohmann::json adaptation = nullptr;
+  if (config.adapt) {
+    std::error_code ec;
+    std::filesystem::create_directories(layout.AdaptDir(), ec);
+    if (ec) return IoError(layout.AdaptDir() + ": cannot create folder (" + ec.message() + ")");
+    const AdaptFiles files{layout.AdaptedModel(), layout.AdaptLog(), layout.AdaptLossCurve()};
+    MOVEDEPTH_ASSIGN_OR_RETURN(adaptation, AdaptToInput(in, o.model, config, files, o.progress, log));
+    times.Add("adapt", Seconds(t));
+    t = Clock::now();
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, layout, o.progress, log));
   times.Add("depth_and_odometry", Seconds(t));
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));
@@ -127,6 +137,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"source_indices", input.source_indices},
       {"fps", input.fps},
       {"model", {{"path", o.model}, {"profile", in.estimator->profile().name}}},
+      {"adaptation", adaptation},
       {"frames", n},
       {"frames_skipped", fe.skipped},
       {"distance_m", PathLengthM(od.track.world_from_cam)},

@@ -93,6 +93,21 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
               {"uncertainty", MapColor::kUncertainty}},
              "rgb | height | depth | uncertainty");
 
+  AdaptOptions& a = c->adapt_options;
+  t->AddBool("adapt.enabled", &c->adapt, "fine-tune the model on this input's frames before reconstructing (--adapt)");
+  t->AddInt("adapt.steps", &a.steps, 1, 10000000, "optimiser steps");
+  t->AddDouble("adapt.max_minutes", &a.max_minutes, 0, 1e6, "time budget of the adaptation (0 = none)");
+  t->AddInt("adapt.batch_size", &a.batch_size, 1, 256);
+  t->AddDouble("adapt.learning_rate", &a.learning_rate, 1e-9, 1);
+  t->AddInt("adapt.seed", &a.seed, 0, 2000000000, "data order and augmentation");
+  t->AddDouble("adapt.velocity_weight", &a.velocity_weight, 0, 100, "velocity supervision where the speed is known (0 = off)");
+  t->AddDouble("adapt.velocity_start", &a.velocity_start, 0, 1, "fraction of the steps before the velocity term starts");
+  t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
+  t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
+  t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");
+  t->AddDouble("adapt.min_speed_mps", &a.min_speed_mps, 0, 100, "median known speed below: static, skipped");
+  t->AddDouble("adapt.min_speed_coverage", &a.min_speed_coverage, 0, 1, "fraction of frames with speed below: skipped");
+
   t->AddInt("threads", &c->threads, 1, 1024, "CPU threads for the compute stages");
   t->AddRemoved("gt_depth", "reconstruct never used it; `movedepth eval --convention` chooses the GT depth convention");
 }
@@ -104,6 +119,7 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   if (!s.ok()) return s.WithContext(source + ": mapping");
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

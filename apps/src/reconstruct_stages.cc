@@ -88,6 +88,58 @@ Result<Inputs> OpenInputs(const ReconstructOptions& o, const ReconstructConfig& 
   return in;
 }
 
+namespace {
+
+nlohmann::json HeldOutJson(const HeldOutFigures& f) {
+  return {{"loss", f.loss}, {"photometric", f.photometric}, {"depth_median_units", f.depth_median},
+          {"translation_units", f.translation},
+          {"metres_per_unit", f.metres_per_unit ? nlohmann::json(*f.metres_per_unit) : nullptr},
+          {"metres_per_unit_spread", f.metres_per_unit_spread ? nlohmann::json(*f.metres_per_unit_spread) : nullptr},
+          {"velocity_error_m", f.velocity_error_m ? nlohmann::json(*f.velocity_error_m) : nullptr}};
+}
+
+}  // namespace
+
+nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) {
+  nlohmann::json j = {{"adapted", r.adapted}, {"skipped_reason", r.skipped_reason}, {"rolled_back", r.rolled_back},
+                      {"rollback_reason", r.rollback_reason}, {"steps", r.steps}, {"best_step", r.best_step},
+                      {"seconds", r.seconds}, {"train_seconds", r.train_seconds},
+                      {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
+                      {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
+                      {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
+                      {"metres_per_unit", r.metres_per_unit},
+                      {"held_out_before", HeldOutJson(r.before)}, {"held_out_after", HeldOutJson(r.after)},
+                      {"depth_scale_change", r.depth_scale_change},
+                      {"translation_scale_change", r.translation_scale_change}, {"notes", r.notes}};
+  nlohmann::json curve = nlohmann::json::array();
+  for (const auto& [step, loss] : r.held_out_curve) curve.push_back({{"step", step}, {"loss", loss}});
+  j["held_out_curve"] = curve;
+  if (r.skipped_reason.empty()) j["files"] = {{"checkpoint", files.checkpoint}, {"log", files.log_csv}, {"loss_curve", files.loss_curve}};
+  return j;
+}
+
+Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
+                                    const AdaptFiles& files, bool progress, spdlog::logger& log) {
+  AdaptOptions ao = config.adapt_options;
+  ao.threads = config.threads;
+  SpeedAtTime speed_at;
+  if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
+  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files, progress));
+  if (!rep.skipped_reason.empty()) {
+    log.warn("adaptation skipped: {}; reconstructing with the base model", rep.skipped_reason);
+  } else if (rep.rolled_back) {
+    log.warn("adaptation rolled back: {}", rep.rollback_reason);
+  } else {
+    log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {})", rep.steps, rep.seconds,
+             rep.before.loss, rep.after.loss, rep.best_step);
+    EstimatorOptions eo;
+    eo.threads = config.threads;
+    MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(files.checkpoint, eo));
+  }
+  for (const std::string& n : rep.notes) log.warn("adaptation: {}", n);
+  return AdaptReportToJson(rep, files);
+}
+
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
                                    bool progress_on, spdlog::logger& log) {
   OdometryOptions oo = config.odometry;

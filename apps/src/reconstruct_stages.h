@@ -19,6 +19,7 @@
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_layout.h"
 #include "movedepth/apps/reconstruct_config.h"
+#include "movedepth/net/adaptation.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/mapping/fusion.h"
@@ -62,6 +63,12 @@ struct MapOutcome {
 
 Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& options);
 Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructConfig& config);
+// Fine-tunes the input's model on its frames into layout.AdaptedModel() (config.adapt_options)
+// and, unless skipped or rolled back, replaces in.estimator with the adapted model. Returns the
+// report for summary.json ("adaptation").
+nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
+Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
+                                    const AdaptFiles& files, bool progress, spdlog::logger& log);
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
                                    bool progress, spdlog::logger& log);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);

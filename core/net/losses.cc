@@ -21,6 +21,14 @@ torch::Tensor SsimTerm(const torch::Tensor& x0, const torch::Tensor& y0) {
 }
 
 torch::Tensor Photometric(const torch::Tensor& pred, const torch::Tensor& target, double w) {
+  if (w > 0 && pred.device().is_cpu() && pred.scalar_type() == torch::kFloat && target.scalar_type() == torch::kFloat &&
+      !target.requires_grad() && pred.sizes() == target.sizes() && pred.size(2) > 1 && pred.size(3) > 1) {
+    return PhotometricFused(pred, target, w);
+  }
+  return PhotometricReference(pred, target, w);
+}
+
+torch::Tensor PhotometricReference(const torch::Tensor& pred, const torch::Tensor& target, double w) {
   const torch::Tensor l1 = (pred - target).abs().mean(1, true);
   if (w <= 0) return l1;
   return w * SsimTerm(pred, target).mean(1, true) + (1 - w) * l1;
@@ -42,10 +50,10 @@ torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& d
   const torch::Tensor ys = torch::arange(h, opts).view({h, 1}).expand({h, w});
   const torch::Tensor xs = torch::arange(w, opts).view({1, w}).expand({h, w});
   const torch::Tensor pix = torch::stack({xs.reshape(-1), ys.reshape(-1), torch::ones({h * w}, opts)}, 0).unsqueeze(0);
-  torch::Tensor cam = torch::matmul(invK.index({Slice(), Slice(0, 3), Slice(0, 3)}), pix) * depth.view({b, 1, -1});
-  cam = torch::cat({cam, torch::ones({b, 1, h * w}, opts)}, 1);
+  // P [d invK pix; 1] = (P_3x3 invK) pix d + P_t: one small matrix product over the pixels.
   const torch::Tensor p = torch::matmul(K, src_from_tgt).index({Slice(), Slice(0, 3), Slice()});
-  const torch::Tensor c = torch::matmul(p, cam);
+  const torch::Tensor m = torch::matmul(p.index({Slice(), Slice(), Slice(0, 3)}), invK.index({Slice(), Slice(0, 3), Slice(0, 3)}));
+  const torch::Tensor c = torch::matmul(m, pix) * depth.view({b, 1, -1}) + p.index({Slice(), Slice(), Slice(3, 4)});
   torch::Tensor uv = c.index({Slice(), Slice(0, 2)}) / (c.index({Slice(), Slice(2, 3)}) + 1e-7);
   uv = uv.view({b, 2, h, w}).permute({0, 2, 3, 1});
   const torch::Tensor scale = torch::tensor({2.0f / (w - 1), 2.0f / (h - 1)}, opts).view({1, 1, 1, 2});

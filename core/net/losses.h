@@ -8,7 +8,13 @@ namespace movedepth::net {
 // clamp((1 - SSIM) / 2, 0, 1) per pixel and channel, 3x3 windows, reflection padding.
 torch::Tensor SsimTerm(const torch::Tensor& x, const torch::Tensor& y);
 // ssim_weight * mean_c(SSIM term) + (1 - ssim_weight) * mean_c(|x - y|): B x 1 x H x W.
+// On CPU float tensors whose target needs no gradient this is PhotometricFused; otherwise (and
+// always in PhotometricReference) the ATen composition.
 torch::Tensor Photometric(const torch::Tensor& pred, const torch::Tensor& target, double ssim_weight);
+torch::Tensor PhotometricReference(const torch::Tensor& pred, const torch::Tensor& target, double ssim_weight);
+// The same as one fused kernel with an analytic gradient for `pred` (photometric_fused.cc); no
+// gradient for `target`. CPU, float32.
+torch::Tensor PhotometricFused(const torch::Tensor& pred, const torch::Tensor& target, double ssim_weight);
 // Edge-aware smoothness of mean-normalised disparity.
 torch::Tensor Smoothness(const torch::Tensor& disp, const torch::Tensor& image);
 // Samples `source` (B x C x H x W) at the projection of every target pixel with depth `depth`

@@ -85,6 +85,8 @@ class MoveDepthModelImpl : public torch::nn::Module {
                         const torch::Tensor& invK_quarter, const torch::Tensor& prev_from_cur, bool fast_inference,
                         bool full = true);
   const ModelProfile& profile() const { return profile_; }
+  // Metres per network unit (adaptation to a video whose speed is known sets the model's own).
+  void set_velocity_ratio(double metres_per_unit) { profile_.velocity_ratio = metres_per_unit; }
 
   ResnetEncoder mono_encoder{nullptr}, pose_encoder{nullptr};
   DepthDecoder mono_depth{nullptr};

@@ -46,6 +46,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mask_loss", &c.mask_loss));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("out_dir", &c.out_dir, {}));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("checkpoint_every", &c.checkpoint_every, 1, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("log_every", &c.log_every, 1, 100000000));
@@ -85,6 +86,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "mask_loss" << YAML::Value << c.mask_loss;
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
+  e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "out_dir" << YAML::Value << c.out_dir;
   e << YAML::Key << "init_weights" << YAML::Value << c.init_weights;
   e << YAML::Key << "checkpoint_every" << YAML::Value << c.checkpoint_every;

@@ -23,7 +23,10 @@ struct TrainingForwardOutputs {
 
 // frames: -1, 0, +1 (B x 3 x H x W, RGB in [0, 1]); Kq/invKq at a quarter of the network size.
 // `velocity_warmup`: the profile's fixed half-width instead of velocity guidance.
+// `metric_velocity` (B, metres from frame -1 to 0; NaN = unknown; undefined = none known): the
+// paper rule's velocity where known, as inference uses a known speed; else ratio x |t|.
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& model, const torch::Tensor frames[3],
-                                       const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup);
+                                       const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup,
+                                       const torch::Tensor& metric_velocity = {});
 
 }  // namespace movedepth::net

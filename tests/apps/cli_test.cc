@@ -125,6 +125,66 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_FALSE(std::filesystem::exists(tmp / "out_bad_speed/summary.json"));
 }
 
+TEST(Cli, AdaptAloneAndInsideReconstruct) {
+  TempDir tmp;
+  // A textured scene panning 3 pixels a frame (a flat colour change would count as static).
+  WriteImageFolder(tmp / "seq", 6);
+  cv::Mat texture(48, 200, CV_8UC3);
+  cv::randu(texture, 0, 255);
+  for (int i = 0; i < 6; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "/%04d.png", i);
+    cv::imwrite((tmp / "seq") + name, texture(cv::Rect(3 * i, 0, 160, 48)).clone());
+  }
+  const std::string model = TinyModel(tmp);
+  const std::string small = " --no-progress --set adapt.holdout_every=2 --set adapt.batch_size=2 --set adapt.validate_every=1";
+  CliRun a = Movedepth("adapt --input " + (tmp / "seq") + " --model " + model + " --out " + (tmp / "ad/m.ckpt") +
+                           " --steps 2" + small, tmp);
+  ASSERT_EQ(a.code, 0) << a.err;
+  for (const char* f : {"ad/m.ckpt", "ad/m_log.csv", "ad/m_loss_curve.png", "ad/m_report.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(tmp / f)) << f;
+  }
+  std::ifstream rin(tmp / "ad/m_report.json");
+  const nlohmann::json rep = nlohmann::json::parse(rin);
+  EXPECT_EQ(rep["steps"], 2);
+  EXPECT_EQ(rep["velocity_supervised"], false);  // an image folder has no speed
+  // The output exists now: replacing it needs --overwrite; the base model is never the output.
+  CliRun again = Movedepth("adapt --input " + (tmp / "seq") + " --model " + model + " --out " + (tmp / "ad/m.ckpt") + small, tmp);
+  EXPECT_NE(again.code, 0);
+  EXPECT_NE(again.err.find("--overwrite"), std::string::npos) << again.err;
+  CliRun self = Movedepth("adapt --overwrite --input " + (tmp / "seq") + " --model " + model + " --out " + model + small, tmp);
+  EXPECT_NE(self.code, 0);
+  EXPECT_NE(self.err.find("never overwritten"), std::string::npos) << self.err;
+  // A static video: a clear one-line error, nothing written.
+  std::filesystem::create_directories(tmp / "still");
+  for (int i = 0; i < 5; ++i) {
+    cv::imwrite(tmp / ("still/" + std::to_string(1000 + i) + ".png"), cv::Mat(48, 160, CV_8UC3, cv::Scalar(90, 100, 110)));
+  }
+  std::filesystem::copy_file(tmp / "seq/intrinsics.yaml", tmp / "still/intrinsics.yaml");
+  CliRun st = Movedepth("adapt --input " + (tmp / "still") + " --model " + model + " --out " + (tmp / "st.ckpt") + small, tmp);
+  EXPECT_NE(st.code, 0);
+  EXPECT_EQ(CountLines(st.err), 1) << st.err;
+  EXPECT_NE(st.err.find("adaptation skipped"), std::string::npos) << st.err;
+  EXPECT_NE(st.err.find("static"), std::string::npos) << st.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "st.ckpt"));
+  // reconstruct --adapt: the adapted model, its log and curve in the output folder, the report in
+  // summary.json.
+  CliRun r = Movedepth("reconstruct --adapt --set adapt.steps=2" + small + " --input " + (tmp / "seq") + " --model " +
+                           model + " --out " + (tmp / "out"), tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream sin(tmp / "out/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(sin);
+  ASSERT_TRUE(s["adaptation"].is_object());
+  EXPECT_EQ(s["adaptation"]["steps"], 2);
+  EXPECT_TRUE(s["adaptation"]["held_out_before"]["loss"].is_number());
+  for (const char* f : {"out/adapt/model.ckpt", "out/adapt/log.csv", "out/adapt/loss_curve.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(tmp / f)) << f;
+  }
+  bool listed = false;
+  for (const auto& st2 : s["stages"]) listed |= st2["stage"] == "adapt";
+  EXPECT_TRUE(listed);
+}
+
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no
 // summary that looks like a finished run.
 TEST(Cli, BadInputsFailWithOneClearLine) {

@@ -142,6 +142,18 @@ struct EvalMapOptions {
 // alignment to the OXTS poses. Prints a table to `out`.
 Status RunEvalMap(const EvalMapOptions& options, std::ostream& out);
 
+// `movedepth adapt`: the first half of `reconstruct --adapt` alone: fine-tunes `model` on the
+// input's frames and writes `out` (an inference checkpoint) with <out stem>_log.csv,
+// <out stem>_loss_curve.png and <out stem>_report.json beside it. A skipped adaptation (static
+// video, too few frames, partial speed log) is an error naming the reason; nothing is written.
+struct AdaptCommandOptions {
+  std::string input, calib, model, out, config_path;
+  std::vector<ConfigOverride> overrides;  // input.*, scale.speed_csv, adapt.*, threads
+  bool overwrite = false;
+  bool progress = true;
+};
+Status RunAdapt(const AdaptCommandOptions& options);
+
 struct RenderOptions {
   std::string dir;                 // a `reconstruct` output folder
   std::string video = "map";       // map (the fused map along the trajectory) | depth (RGB | depth | U)

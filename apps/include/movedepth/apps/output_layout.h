@@ -5,6 +5,7 @@
 //   depth/NNNNNN.png, uncertainty/NNNNNN.png   per frame (uint16: metres*256, U*65535)
 //   frames.csv, trajectory_kitti.txt, trajectory_tum.txt, map.ply, map.pcd
 //   videos/depth.mp4, videos/map_flythrough.mp4, summary.json, config_effective.yaml, run.log
+//   adapt/model.ckpt, adapt/log.csv, adapt/loss_curve.png   with --adapt
 //   (run.log.partial while the run is going on or after it failed)
 #pragma once
 
@@ -38,6 +39,10 @@ class ReconstructLayout {
   std::string ConfigEffective() const { return dir_ + "/config_effective.yaml"; }
   std::string RunLog() const { return dir_ + "/run.log"; }
   std::string RunLogPartial() const { return dir_ + "/run.log.partial"; }
+  std::string AdaptDir() const { return dir_ + "/adapt"; }
+  std::string AdaptedModel() const { return AdaptDir() + "/model.ckpt"; }
+  std::string AdaptLog() const { return AdaptDir() + "/log.csv"; }
+  std::string AdaptLossCurve() const { return AdaptDir() + "/loss_curve.png"; }
 
  private:
   std::string dir_;

@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "movedepth/core/adapt_options.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/option_table.h"
 #include "movedepth/core/status.h"
@@ -41,6 +42,10 @@ struct RenderConfig {
 
 struct ReconstructConfig {
   InputConfig input;
+  // Fine-tune the model on the input's own frames first (movedepth/net/adaptation.h); the adapted
+  // checkpoint, its log and loss curve go into the output folder.
+  bool adapt = false;
+  AdaptOptions adapt_options;
   std::string speed_csv;      // user speed log "timestamp_s,speed_mps" (replaces the input's speed)
   OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
   bool geometry = true;       // feature tracks + two-view geometry refine the network's poses

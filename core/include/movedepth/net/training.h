@@ -49,6 +49,10 @@ struct TrainConfig {
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
   int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
+  // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
+  // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
+  // With it on, known speeds also set the cost volume's velocity, as inference does.
+  double velocity_weight = 0.0;
   // Checkpoints and logs.
   std::string out_dir = "runs/train";
   int checkpoint_every = 200;

@@ -1,0 +1,54 @@
+// `movedepth adapt`: fine-tune a model on one input's frames (the first half of reconstruct --adapt).
+#include <cstdio>
+#include <filesystem>
+
+#include "movedepth/apps/commands.h"
+#include "movedepth/core/file_util.h"
+
+#ifdef MOVEDEPTH_HAVE_TORCH
+#include "reconstruct_stages.h"
+#endif
+
+namespace movedepth {
+
+Status RunAdapt(const AdaptCommandOptions& o) {
+#ifndef MOVEDEPTH_HAVE_TORCH
+  return Unimplemented("this build has no depth network (MOVEDEPTH_WITH_TORCH=OFF)");
+#else
+  if (o.out.empty()) return InvalidArgument("--out: no output checkpoint given");
+  MOVEDEPTH_ASSIGN_OR_RETURN(ReconstructConfig config, LoadReconstructConfig(o.config_path, o.overrides));
+  ReconstructOptions ro;
+  ro.input = o.input;
+  ro.calib = o.calib;
+  ro.model = o.model;
+  MOVEDEPTH_ASSIGN_OR_RETURN(reconstruct::Inputs in, reconstruct::OpenInputs(ro, config));
+  const std::filesystem::path out(o.out);
+  if (std::filesystem::exists(out) && !o.overwrite) return InvalidArgument(o.out + ": exists (use --overwrite to replace it)");
+  if (std::filesystem::absolute(out) == std::filesystem::absolute(o.model)) {
+    return InvalidArgument("--out " + o.out + " is the base model: the base model is never overwritten");
+  }
+  const std::filesystem::path parent = std::filesystem::absolute(out).parent_path();
+  std::error_code ec;
+  std::filesystem::create_directories(parent, ec);
+  if (ec) return IoError(parent.string() + ": cannot create folder (" + ec.message() + ")");
+  const std::string stem = (parent / out.stem()).string();
+  const AdaptFiles files{o.out, stem + "_log.csv", stem + "_loss_curve.png"};
+  AdaptOptions ao = config.adapt_options;
+  ao.threads = config.threads;
+  SpeedAtTime speed_at;
+  if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
+  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep,
+                             AdaptModel(o.model, *in.source, in.first, in.end, speed_at, ao, files, o.progress));
+  if (!rep.skipped_reason.empty()) return InvalidArgument(o.input + ": adaptation skipped: " + rep.skipped_reason);
+  MOVEDEPTH_RETURN_IF_ERROR(
+      WriteFileAtomically(stem + "_report.json", reconstruct::AdaptReportToJson(rep, files).dump(2) + "\n"));
+  std::fprintf(stderr, "adapt: %d steps in %.1f s (%.2f s/step); held-out loss %.4f -> %.4f (kept step %d)%s\n",
+               rep.steps, rep.seconds, rep.steps > 0 ? rep.train_seconds / rep.steps : 0.0, rep.before.loss,
+               rep.after.loss, rep.best_step, rep.rolled_back ? "; rolled back: the base weights were kept" : "");
+  for (const std::string& n : rep.notes) std::fprintf(stderr, "adapt: note: %s\n", n.c_str());
+  std::fprintf(stderr, "adapt: wrote %s\n", o.out.c_str());
+  return Status::Ok();
+#endif
+}
+
+}  // namespace movedepth

@@ -1,0 +1,38 @@
+// The settings of adapting a model to one video (movedepth/net/adaptation.h), torch-free so the
+// reconstruct configuration can bind them (the `adapt:` section of configs/reconstruct.yaml).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+struct AdaptOptions {
+  int steps = 400;           // optimiser steps (the first of `steps` and `max_minutes` ends the run)
+  double max_minutes = 0.0;  // wall-clock budget in minutes; 0 = none
+  int batch_size = 4;
+  double learning_rate = 1e-4;
+  int seed = 1;  // data order and augmentation (>= 0): the same seed gives the same weights
+  int threads = 2;    // torch intra-op threads (the batch prefetch thread uses the same count)
+  // Weight of | velocity_ratio x |t| - v dt | (metres) on pairs whose speed is known; with a speed
+  // the adapted depth and pose come out in metres. 0 = off.
+  double velocity_weight = 0.05;
+  // The velocity term starts after this fraction of the steps, at the metres per unit the model
+  // has reached by then (0 = from the start, at the base model's scale).
+  double velocity_start = 0.25;
+  int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
+  int validate_every = 50;   // steps between held-out checks (and one at the end)
+  // A video is static (nothing to learn from) when the median mean-absolute grey change between
+  // consecutive frames is below this (0..1), or the median known speed is below min_speed_mps.
+  double min_image_change = 0.004;
+  double min_speed_mps = 0.5;
+  // With speeds for some frames but fewer than this fraction, the log does not cover the video.
+  double min_speed_coverage = 0.9;
+
+  // Ranges; `where` prefixes the key in messages (e.g. "adapt").
+  Status Validate(const std::string& where) const;
+};
+
+}  // namespace movedepth

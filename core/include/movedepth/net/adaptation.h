@@ -1,0 +1,80 @@
+// Adaptation of a trained model to one input video: self-supervised fine-tuning on the video's own
+// frames (the training losses and data path of training.h), with a velocity-supervision term where
+// the speed is known, held-out frames that guard against making the model worse, and a report of
+// what the adaptation did to the metric scale.
+//
+// Safety: the base checkpoint is only read. Every k-th frame triplet is held out (never trained
+// on); its loss is measured for the base model and every `validate_every` steps, and the weights
+// with the lowest held-out loss are the result (the base weights when nothing beat them:
+// `rolled_back`). Inputs that cannot teach anything (fewer than 3 frames, a static video, a speed
+// log that covers only part of the frames) are skipped with a reason rather than trained on.
+// The adapted checkpoint, the log and the loss curve are written atomically at the end: an
+// interrupted run leaves none of them.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "movedepth/core/adapt_options.h"
+#include "movedepth/core/frame_source.h"
+#include "movedepth/core/status.h"
+
+namespace movedepth {
+
+// The speed (m/s) at a frame's timestamp, nullopt where unknown; empty = the frames' own speed.
+using SpeedAtTime = std::function<std::optional<double>(double timestamp_s)>;
+
+struct AdaptFiles {
+  std::string checkpoint;  // the adapted model (inference checkpoint, float32)
+  std::string log_csv;     // step, loss terms, held-out loss
+  std::string loss_curve;  // PNG of the training loss
+};
+
+// Held-out figures of one model (medians over the held-out triplets).
+struct HeldOutFigures {
+  double loss = 0;            // the training objective (photometric + velocity term where used)
+  double photometric = 0;     // mono + mvs + fuse terms only
+  double depth_median = 0;    // median fused depth (network units)
+  double translation = 0;     // median |t| of PoseNet (network units)
+  // Where the speed is known: per triplet, metres per unit = v dt / |t|; their median and spread
+  // (median absolute deviation / median: how well PoseNet's translation follows the speed).
+  std::optional<double> metres_per_unit, metres_per_unit_spread;
+  // Mean | metres_per_unit(report) x |t| - v dt | (m): PoseNet's translation error against the speed.
+  std::optional<double> velocity_error_m;
+};
+
+struct AdaptReport {
+  bool adapted = false;          // true: the checkpoint holds weights that beat the base on held-out frames
+  std::string skipped_reason;    // non-empty: nothing was trained (and nothing written)
+  bool rolled_back = false;      // trained, but the base weights stayed best (the checkpoint = base)
+  std::string rollback_reason;
+  int steps = 0;                 // steps run
+  int best_step = 0;             // step of the kept weights (0 = base)
+  double seconds = 0;            // the whole adaptation (decoding included)
+  double train_seconds = 0;      // the optimisation loop alone
+  int frames = 0, train_samples = 0, held_out_samples = 0;
+  double speed_coverage = 0;     // fraction of frames with a known speed
+  bool velocity_supervised = false;
+  // Where the speed is known: the base model's median metres per unit on this video, the scale of
+  // velocity_error_m and of the velocity term, and with supervision the adapted checkpoint's
+  // velocity_ratio (so the adapted depth x velocity_ratio is in metres). Else the base's ratio.
+  double metres_per_unit = 0;
+  HeldOutFigures before, after;  // base and kept weights
+  // Kept / base: median per held-out triplet of the depth median ratio and the |t| ratio.
+  double depth_scale_change = 1, translation_scale_change = 1;
+  std::vector<std::string> notes;  // what a user should know (scale drift, early stop, ...)
+  std::vector<std::pair<int, double>> loss_curve;      // training loss per logged step
+  std::vector<std::pair<int, double>> held_out_curve;  // held-out loss per check (step 0 = base)
+};
+
+// Fine-tunes the model at `base_checkpoint` on frames [first, end) of `source` (any kind) and
+// writes `files` unless skipped. Errors: unreadable checkpoint or frame, bad options, non-finite
+// loss at the first step. `progress` prints to stderr.
+Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
+                               const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
+                               bool progress = true);
+
+}  // namespace movedepth

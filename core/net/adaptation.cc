@@ -1,0 +1,357 @@
+// Adaptation to one video (adaptation.h): the trainer's data path and losses on the video's own
+// frames, held-out triplets choosing the kept weights.
+#include "movedepth/net/adaptation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <future>
+#include <opencv2/imgproc.hpp>
+
+#include "checkpoint.h"
+#include "movedepth/core/file_util.h"
+#include "movedepth/net/torch_runtime.h"
+#include "training_internal.h"
+
+namespace movedepth {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using net::training::Batch;
+using net::training::Losses;
+using net::training::SampleRef;
+using net::training::Sequence;
+
+double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Median over consecutive pairs of the mean absolute grey difference (0..1).
+double MedianImageChange(const Sequence& s) {
+  std::vector<double> d;
+  cv::Mat prev;
+  for (const cv::Mat& rgb : s.rgb) {
+    cv::Mat g;
+    cv::cvtColor(rgb, g, cv::COLOR_RGB2GRAY);
+    g.convertTo(g, CV_32F, 1.0 / 255);
+    if (!prev.empty()) d.push_back(cv::mean(cv::abs(g - prev))[0]);
+    prev = g;
+  }
+  return Median(d);
+}
+
+// Per held-out triplet: loss terms, depth median, |t|, metric |t| / (v dt).
+struct HeldOutRaw {
+  HeldOutFigures figures;
+  std::vector<double> depth_medians, translations, steps_m;
+};
+
+// figures.velocity_error_m: mean |reference_mpu |t| - v dt| over the triplets with a known speed.
+void SetVelocityError(HeldOutRaw& r, double reference_mpu) {
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < r.steps_m.size(); ++i) {
+    if (std::isfinite(r.steps_m[i]) && r.steps_m[i] > 0.05) sum += std::abs(reference_mpu * r.translations[i] - r.steps_m[i]), ++n;
+  }
+  if (n > 0) r.figures.velocity_error_m = sum / n;
+}
+
+HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Sequence>& seqs,
+                           const std::vector<SampleRef>& held_out, const TrainConfig& c) {
+  torch::NoGradGuard ng;
+  model.eval();
+  const ModelProfile& p = model.profile();
+  HeldOutRaw r;
+  double loss = 0, photo = 0;
+  std::vector<double> mpu;
+  const size_t chunk = 4;
+  for (size_t a = 0; a < held_out.size(); a += chunk) {
+    const std::vector<SampleRef> part(held_out.begin() + a, held_out.begin() + std::min(held_out.size(), a + chunk));
+    const Batch b = net::training::PlainBatch(seqs, part, torch::kCPU, ProfileIntrinsicsRule(p));
+    const Losses L = net::training::TrainingLosses(model, b, c, /*step=*/1 << 30);
+    const double n = static_cast<double>(part.size());
+    loss += L.total.item<double>() * n;
+    photo += (L.mono + L.mvs + L.fuse).item<double>() * n;
+    const torch::Tensor depth = std::get<0>(L.forward.depth_fuse.flatten(1).median(1));
+    const torch::Tensor t = L.forward.t_m1.index({torch::indexing::Slice(), torch::indexing::Slice(0, 3), 3}).norm(2, {1});
+    for (int64_t i = 0; i < depth.size(0); ++i) {
+      r.depth_medians.push_back(depth[i].item<double>());
+      r.translations.push_back(t[i].item<double>());
+      const double m = b.step_m[i][0].item<double>();
+      r.steps_m.push_back(m);
+      if (std::isfinite(m) && m > 0.05 && r.translations.back() > 0) mpu.push_back(m / r.translations.back());
+    }
+  }
+  model.train();
+  const double n = static_cast<double>(held_out.size());
+  r.figures.loss = loss / n;
+  r.figures.photometric = photo / n;
+  r.figures.depth_median = Median(r.depth_medians);
+  r.figures.translation = Median(r.translations);
+  if (!mpu.empty()) {
+    const double med = Median(mpu);
+    std::vector<double> dev;
+    for (double v : mpu) dev.push_back(std::abs(v - med));
+    r.figures.metres_per_unit = med;
+    r.figures.metres_per_unit_spread = Median(dev) / med;
+  }
+  return r;
+}
+
+// Parameters and buffers, cloned (the kept weights) or copied back.
+std::vector<torch::Tensor> Snapshot(net::MoveDepthModelImpl& m) {
+  torch::NoGradGuard ng;
+  std::vector<torch::Tensor> s;
+  for (const auto& t : m.parameters()) s.push_back(t.detach().clone());
+  for (const auto& t : m.buffers()) s.push_back(t.detach().clone());
+  return s;
+}
+
+void Restore(net::MoveDepthModelImpl& m, const std::vector<torch::Tensor>& s) {
+  torch::NoGradGuard ng;
+  size_t i = 0;
+  for (auto& t : m.parameters()) t.copy_(s[i++]);
+  for (auto& t : m.buffers()) t.copy_(s[i++]);
+}
+
+std::string Fixed(double v, int digits = 4) {
+  char b[64];
+  std::snprintf(b, sizeof(b), "%.*f", digits, v);
+  return b;
+}
+
+Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSource& source, int first, int end,
+                                   const SpeedAtTime& speed_at, const AdaptOptions& o, const AdaptFiles& files,
+                                   bool progress) {
+  const auto t0 = Clock::now();
+  MOVEDEPTH_RETURN_IF_ERROR(o.Validate("adapt"));
+  if (files.checkpoint.empty()) return InvalidArgument("adapt: no output checkpoint path");
+  ConfigureTorchThreads(o.threads);
+  MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel model, net::LoadCheckpoint(base_checkpoint));
+  const ModelProfile& p = model->profile();
+  AdaptReport rep;
+  rep.metres_per_unit = p.velocity_ratio;
+  const double p0_velocity_ratio = p.velocity_ratio;
+  end = std::min(end, source.NumFrames());
+  rep.frames = std::max(0, end - first);
+  if (rep.frames < 3) {
+    rep.skipped_reason = "the input has " + std::to_string(rep.frames) + " frames; adaptation needs at least 3";
+    return rep;
+  }
+  if (progress) std::fprintf(stderr, "[adapt] decoding %d frames at %dx%d\n", rep.frames, p.width, p.height);
+  Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at);
+  if (!decoded.ok()) return decoded.status().WithContext(source.path());
+  std::vector<Sequence> seqs;
+  seqs.push_back(std::move(decoded).value());
+  const Sequence& seq = seqs[0];
+
+  // What the input can teach.
+  int with_speed = 0;
+  std::vector<double> speeds;
+  for (const auto& v : seq.speed_mps) {
+    if (v) ++with_speed, speeds.push_back(std::abs(*v));
+  }
+  rep.speed_coverage = static_cast<double>(with_speed) / seq.rgb.size();
+  if (with_speed > 0 && rep.speed_coverage < o.min_speed_coverage) {
+    rep.skipped_reason = "the speed is known for " + std::to_string(with_speed) + " of " +
+                         std::to_string(seq.rgb.size()) + " frames (below min_speed_coverage " +
+                         Fixed(o.min_speed_coverage, 2) + "): the speed log does not cover the video";
+    return rep;
+  }
+  if (with_speed > 0 && Median(speeds) < o.min_speed_mps) {
+    rep.skipped_reason = "the camera is (nearly) static: median speed " + Fixed(Median(speeds), 2) + " m/s";
+    return rep;
+  }
+  const double change = MedianImageChange(seq);
+  if (change < o.min_image_change) {
+    rep.skipped_reason = "the video is (nearly) static: median change between frames " + Fixed(change, 4) +
+                         " (below min_image_change " + Fixed(o.min_image_change, 4) + ")";
+    return rep;
+  }
+  rep.velocity_supervised = with_speed > 0 && o.velocity_weight > 0;
+  if (rep.velocity_supervised && p.velocity_rule != VelocityRule::kPaper) {
+    rep.velocity_supervised = false;
+    rep.notes.push_back("velocity supervision needs the paper velocity rule; profile " + p.name + " has the official one");
+  }
+
+  // Train / held-out split of the triplets.
+  std::vector<SampleRef> train, held_out;
+  const int n = static_cast<int>(seq.rgb.size());
+  for (int i = 1; i + 1 < n; ++i) (i % o.holdout_every == o.holdout_every / 2 ? held_out : train).push_back({0, i});
+  if (held_out.empty() && !train.empty()) held_out.push_back(train.back()), train.pop_back();
+  if (static_cast<int>(train.size()) < 1) {
+    rep.skipped_reason = "too few frames to hold some out (" + std::to_string(n) + " frames)";
+    return rep;
+  }
+  rep.train_samples = static_cast<int>(train.size());
+  rep.held_out_samples = static_cast<int>(held_out.size());
+
+  TrainConfig c;
+  c.profile = p.name;
+  c.batch_size = o.batch_size;
+  c.learning_rate = o.learning_rate;
+  c.seed = static_cast<uint64_t>(o.seed);
+  c.threads = o.threads;
+  c.velocity_weight = 0.0;
+
+  torch::manual_seed(o.seed);
+  model->train();
+  // The speed's scale is measured on a third of the training triplets and the held-out ones: the
+  // model's own metres per unit (median of v dt / |t|).
+  std::vector<SampleRef> probe = held_out;
+  for (size_t i = 0; i < train.size(); i += 3) probe.push_back(train[i]);
+  auto probe_scale = [&]() { return EvaluateHeldOut(*model, seqs, probe, c).figures.metres_per_unit; };
+  if (rep.velocity_supervised && !probe_scale()) {
+    rep.velocity_supervised = false;
+    rep.notes.push_back("no triplet with a known speed above 0.05 m per frame: velocity supervision off");
+  }
+  // The velocity term starts after velocity_start x steps of photometric adaptation, at the scale
+  // the model has then: held at the base model's scale, depth and pose whose units disagree would
+  // have to be fixed by moving the depth alone (measured on KITTI: mono AbsRel 0.26 instead of 0.16).
+  const int velocity_from = rep.velocity_supervised ? static_cast<int>(std::lround(o.velocity_start * o.steps)) : -1;
+  TrainConfig loss_c = c;  // the prefetch thread reads `c`; the velocity term switches on in loss_c
+  HeldOutRaw base = EvaluateHeldOut(*model, seqs, held_out, loss_c);
+  rep.held_out_curve.push_back({0, base.figures.photometric});
+  std::vector<torch::Tensor> best = Snapshot(*model);
+  double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss
+  if (progress) {
+    const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);
+    std::fprintf(stderr, "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
+                 rep.train_samples, rep.held_out_samples, vs.c_str(), best_loss);
+  }
+
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
+  const IntrinsicsRule rule = ProfileIntrinsicsRule(p);
+  auto make = [&](int64_t s) {
+    UseConfiguredTorchThreads();
+    return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
+  };
+  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,held_out_loss,seconds\n";
+  const auto t_train = Clock::now();
+  std::future<Batch> next;
+  int64_t step = 0;
+  bool out_of_time = false;
+  while (step < o.steps) {
+    if (step == velocity_from) {
+      const std::optional<double> mpu = probe_scale();
+      if (mpu) {
+        rep.metres_per_unit = *mpu;
+        model->set_velocity_ratio(*mpu);
+        loss_c.velocity_weight = o.velocity_weight;
+        if (progress) std::fprintf(stderr, "[adapt] velocity supervision from step %lld at %.2f m per unit\n", static_cast<long long>(step), *mpu);
+      }
+    }
+    const Batch batch = next.valid() ? next.get() : make(step);
+    if (step + 1 < o.steps) next = std::async(std::launch::async, make, step + 1);
+    const Losses L = net::training::TrainingLosses(*model, batch, loss_c, step);
+    const double loss = L.total.item<double>();
+    if (!std::isfinite(loss)) {
+      rep.notes.push_back("the training loss became non-finite at step " + std::to_string(step) +
+                          "; stopped there (the kept weights are from before)");
+      break;
+    }
+    opt.zero_grad();
+    L.total.backward();
+    opt.step();
+    ++step;
+    out_of_time = o.max_minutes > 0 && Seconds(t_train) >= 60.0 * o.max_minutes;
+    const bool last = step == o.steps || out_of_time;
+    std::string held = "";
+    if (step % o.validate_every == 0 || last) {
+      const HeldOutRaw h = EvaluateHeldOut(*model, seqs, held_out, loss_c);
+      rep.held_out_curve.push_back({static_cast<int>(step), h.figures.photometric});
+      held = Fixed(h.figures.photometric, 6);
+      if (h.figures.photometric < best_loss) {
+        best_loss = h.figures.photometric;
+        best = Snapshot(*model);
+        rep.best_step = static_cast<int>(step);
+      }
+    }
+    if (step % 10 == 0 || last || !held.empty()) {
+      char row[256];
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%s,%.1f\n", static_cast<long long>(step), loss,
+                    L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.velocity.item<double>(),
+                    held.c_str(), Seconds(t_train));
+      csv += row;
+      rep.loss_curve.push_back({static_cast<int>(step), loss});
+      if (progress) {
+        const double rate = step / std::max(1e-9, Seconds(t_train));
+        std::fprintf(stderr, "[adapt] step %lld/%d  loss %.4f  velocity err %.3f m  %s%s  %.2f s/step  ETA %.0f s\n",
+                     static_cast<long long>(step), o.steps, loss, L.velocity.item<double>(),
+                     held.empty() ? "" : "held-out ", held.c_str(), 1.0 / rate, (o.steps - step) / rate);
+      }
+    }
+    if (out_of_time) break;
+  }
+  if (next.valid()) next.wait();
+  rep.steps = static_cast<int>(step);
+  rep.train_seconds = Seconds(t_train);
+  if (out_of_time && step < o.steps) {
+    rep.notes.push_back("stopped by max_minutes " + Fixed(o.max_minutes, 2) + " after " + std::to_string(step) +
+                        " of " + std::to_string(o.steps) + " steps");
+  }
+
+  Restore(*model, best);
+  if (rep.best_step < velocity_from || rep.best_step == 0) model->set_velocity_ratio(p0_velocity_ratio);
+  HeldOutRaw kept = rep.best_step == 0 ? base : EvaluateHeldOut(*model, seqs, held_out, loss_c);
+  if (with_speed > 0) {
+    // Both against one scale: the kept model's where it was supervised, else the base model's.
+    if (!(rep.velocity_supervised && rep.best_step >= velocity_from && rep.best_step > 0)) {
+      const HeldOutRaw pr = EvaluateHeldOut(*model, seqs, probe, c);
+      if (pr.figures.metres_per_unit) rep.metres_per_unit = *pr.figures.metres_per_unit;
+    }
+    SetVelocityError(base, rep.metres_per_unit);
+    SetVelocityError(kept, rep.metres_per_unit);
+  }
+  rep.before = base.figures;
+  rep.after = kept.figures;
+  if (rep.best_step == 0) {
+    rep.rolled_back = true;
+    rep.rollback_reason = "no check beat the base model's held-out photometric loss " + Fixed(base.figures.photometric) +
+                          ": the base weights are kept";
+  }
+  rep.adapted = !rep.rolled_back;
+  std::vector<double> dr, tr;
+  for (size_t i = 0; i < base.depth_medians.size(); ++i) {
+    if (base.depth_medians[i] > 0) dr.push_back(kept.depth_medians[i] / base.depth_medians[i]);
+    if (base.translations[i] > 0) tr.push_back(kept.translations[i] / base.translations[i]);
+  }
+  rep.depth_scale_change = dr.empty() ? 1.0 : Median(dr);
+  rep.translation_scale_change = tr.empty() ? 1.0 : Median(tr);
+  if (rep.adapted && std::abs(rep.depth_scale_change - 1) > 0.05) {
+    rep.notes.push_back("the depth scale changed x" + Fixed(rep.depth_scale_change, 3) +
+                        (rep.velocity_supervised ? " (the pose's scale is held by the speed; depth follows it)"
+                                                 : " with no speed to hold it; the reconstruction rescales by the camera height"));
+  }
+  if (rep.velocity_supervised && rep.before.metres_per_unit_spread && rep.after.metres_per_unit_spread &&
+      *rep.after.metres_per_unit_spread > *rep.before.metres_per_unit_spread) {
+    rep.notes.push_back("PoseNet's translation follows the speed less well on held-out frames (spread " +
+                        Fixed(*rep.before.metres_per_unit_spread, 3) + " -> " +
+                        Fixed(*rep.after.metres_per_unit_spread, 3) + ")");
+  }
+  model->eval();
+  MOVEDEPTH_RETURN_IF_ERROR(net::SaveCheckpoint(files.checkpoint, *model, /*half=*/false));
+  if (!files.log_csv.empty()) MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(files.log_csv, csv));
+  if (!files.loss_curve.empty()) {
+    MOVEDEPTH_RETURN_IF_ERROR(net::training::WriteLossCurve(files.loss_curve, rep.loss_curve, "adaptation loss"));
+  }
+  rep.seconds = Seconds(t0);
+  return rep;
+}
+
+}  // namespace
+
+Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
+                               const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
+                               bool progress) {
+  return GuardExceptions("adapt", [&] {
+    return AdaptUnguarded(base_checkpoint, source, first, end, speed_at, options, files, progress);
+  });
+}
+
+}  // namespace movedepth

@@ -1,0 +1,349 @@
+// The trainer's data path and losses (spec §0, §3, §4), shared by `train` and adaptation.
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "checkpoint.h"
+#include "losses.h"
+#include "movedepth/core/file_util.h"
+#include "training_internal.h"
+
+namespace movedepth::net {
+
+namespace F = torch::nn::functional;
+using torch::indexing::Slice;
+
+
+TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tensor frames[3], const torch::Tensor& Kq,
+                                       const torch::Tensor& invKq, bool velocity_warmup,
+                                       const torch::Tensor& metric_velocity) {
+  const ModelProfile& p = m.profile();
+  TrainingForwardOutputs o;
+  // Poses: T_{0->-1} (inverted) and T_{0->+1}.
+  o.t_m1 = m.PoseForward(frames[0], frames[1], true);
+  o.t_p1 = m.PoseForward(frames[1], frames[2], false);
+  o.disp = m.MonoForward(frames[1]);
+  {
+    // MVS branch: detached prior and pose.
+    torch::NoGradGuard ng;
+    torch::Tensor v = m.VelocityFromPose(o.t_m1.detach());
+    if (metric_velocity.defined() && p.velocity_rule == VelocityRule::kPaper) {
+      const torch::Tensor known = metric_velocity.to(v.options());
+      v = torch::where(torch::isnan(known), v, known);
+    }
+    o.hypotheses =
+        m.Hypotheses(m.Prior(o.disp[2]), v, velocity_warmup ? std::optional<double>(p.depth_bin_fac) : std::nullopt);
+  }
+  std::tie(o.feat_cur, o.context) = m.MvsEncode(frames[1]);
+  o.feat_prev = m.MvsEncode(frames[0]).first;
+  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_m1.detach(), false);
+  o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth).detach();
+  o.depth_fuse = o.mvs.uncertainty_full * o.depth_mono + (1 - o.mvs.uncertainty_full) * o.mvs.depth.unsqueeze(1).detach();
+  return o;
+}
+
+
+namespace training {
+
+Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const ModelProfile& p, const SpeedAt& speed_at) {
+  Sequence s;
+  s.path = src.path();
+  s.k = NetworkIntrinsics(src.intrinsics(), p);
+  for (int i = first; i < end; ++i) {
+    Result<Frame> fr = src.Read(i);
+    if (!fr.ok()) return fr.status().WithContext("frame " + std::to_string(i));
+    const Frame& f = *fr;
+    cv::Mat small, rgb;
+    cv::resize(f.image, small, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
+    cv::cvtColor(small, rgb, cv::COLOR_BGR2RGB);
+    s.rgb.push_back(rgb);
+    s.timestamp_s.push_back(f.timestamp_s);
+    s.speed_mps.push_back(speed_at ? speed_at(f.timestamp_s) : f.speed_mps);
+  }
+  if (s.rgb.size() < 3) {
+    return InvalidArgument("needs at least 3 frames to learn from (has " + std::to_string(s.rgb.size()) + ")");
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  s.step_m.assign(s.rgb.size(), nan);
+  for (size_t i = 1; i < s.rgb.size(); ++i) {
+    if (s.speed_mps[i] && s.speed_mps[i - 1]) {
+      s.step_m[i] = 0.5 * (*s.speed_mps[i] + *s.speed_mps[i - 1]) * (s.timestamp_s[i] - s.timestamp_s[i - 1]);
+    }
+  }
+  return s;
+}
+
+uint64_t Mix(uint64_t a, uint64_t b) {
+  uint64_t x = a * 0x9E3779B97F4A7C15ULL ^ (b + 0x632BE59BD9B4E019ULL + (a << 6) + (a >> 2));
+  x ^= x >> 31;
+  x *= 0xBF58476D1CE4E5B9ULL;
+  return x ^ (x >> 29);
+}
+
+namespace {
+
+struct Jitter {
+  bool on = false;
+  double brightness = 1, contrast = 1, saturation = 1, hue = 0;
+};
+
+Jitter DrawJitter(std::mt19937_64& rng, double prob) {
+  std::uniform_real_distribution<double> u(0, 1);
+  Jitter j;
+  j.on = u(rng) < prob;
+  j.brightness = 0.8 + 0.4 * u(rng);
+  j.contrast = 0.8 + 0.4 * u(rng);
+  j.saturation = 0.8 + 0.4 * u(rng);
+  j.hue = -0.1 + 0.2 * u(rng);
+  return j;
+}
+
+cv::Mat ApplyJitter(const cv::Mat& rgb, const Jitter& j) {
+  if (!j.on) return rgb;
+  cv::Mat f;
+  rgb.convertTo(f, CV_32FC3, 1.0 / 255);
+  f *= j.brightness;
+  cv::Mat gray;
+  cv::cvtColor(cv::min(f, 1.0), gray, cv::COLOR_RGB2GRAY);
+  const double m = cv::mean(gray)[0];
+  f = (f - cv::Scalar::all(m)) * j.contrast + cv::Scalar::all(m);  // explicit: a bare double is deprecated for multi-channel
+  f = cv::max(cv::min(f, 1.0), 0.0);
+  cv::cvtColor(f, gray, cv::COLOR_RGB2GRAY);
+  cv::Mat gray3;
+  cv::cvtColor(gray, gray3, cv::COLOR_GRAY2RGB);
+  f = f * j.saturation + gray3 * (1 - j.saturation);
+  f = cv::max(cv::min(f, 1.0), 0.0);
+  cv::Mat hsv;
+  cv::cvtColor(f, hsv, cv::COLOR_RGB2HSV);  // H in degrees [0, 360)
+  std::vector<cv::Mat> ch;
+  cv::split(hsv, ch);
+  ch[0] += j.hue * 360.0;
+  for (int r = 0; r < ch[0].rows; ++r)
+    for (int c = 0; c < ch[0].cols; ++c) {
+      float& h = ch[0].at<float>(r, c);
+      h = std::fmod(h + 720.0f, 360.0f);
+    }
+  cv::merge(ch, hsv);
+  cv::cvtColor(hsv, f, cv::COLOR_HSV2RGB);
+  cv::Mat out;
+  f.convertTo(out, CV_8UC3, 255.0);
+  return out;
+}
+
+torch::Tensor ToTensor(const cv::Mat& rgb) {
+  return torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat) / 255.0f;
+}
+
+// One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
+struct BatchLists {
+  std::vector<torch::Tensor> raw[3], aug[3], ks, kqs, steps;
+};
+
+void AddSample(BatchLists& l, const Sequence& q, int index, bool flip, const Jitter& shared, std::mt19937_64* rng,
+               const TrainConfig* c, IntrinsicsRule rule) {
+  const Intrinsics k = flip ? FlippedIntrinsics(q.k, rule) : q.k;
+  for (int f = 0; f < 3; ++f) {
+    // Flip into a new image: the cached frame must stay as it is.
+    cv::Mat img;
+    if (flip) {
+      cv::flip(q.rgb[index - 1 + f], img, 1);
+    } else {
+      img = q.rgb[index - 1 + f];
+    }
+    const Jitter j = (!c || c->shared_color_jitter) ? shared : DrawJitter(*rng, c->color_jitter_prob);
+    l.raw[f].push_back(ToTensor(img));
+    l.aug[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw[f].back());
+  }
+  l.ks.push_back(net::K4x4(k));
+  l.kqs.push_back(net::K4x4(ResizedIntrinsics(k, k.width / 4, k.height / 4, rule)));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double m1 = q.step_m.empty() ? nan : q.step_m[index];
+  const double p1 = q.step_m.empty() ? nan : q.step_m[index + 1];
+  l.steps.push_back(torch::tensor({static_cast<float>(m1), static_cast<float>(p1)}));
+}
+
+Batch Finish(BatchLists& l, torch::Device dev) {
+  Batch b;
+  for (int f = 0; f < 3; ++f) {
+    b.raw[f] = torch::stack(l.raw[f]).to(dev);
+    b.aug[f] = torch::stack(l.aug[f]).to(dev);
+  }
+  b.K = torch::stack(l.ks).to(dev);
+  b.invK = torch::inverse(b.K);
+  b.Kq = torch::stack(l.kqs).to(dev);
+  b.invKq = torch::inverse(b.Kq);
+  b.step_m = torch::stack(l.steps).to(dev);
+  return b;
+}
+
+}  // namespace
+
+Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
+                int64_t step, torch::Device dev, IntrinsicsRule rule) {
+  BatchLists l;
+  std::uniform_real_distribution<double> u(0, 1);
+  const int n = static_cast<int>(samples.size());
+  const int64_t epoch_len = n;
+  // Epoch permutation from the seed: the data order depends only on (seed, step). Built once per
+  // epoch that this batch touches (at most two).
+  int64_t perm_epoch = -1;
+  std::vector<int> perm(n);
+  for (int i = 0; i < c.batch_size; ++i) {
+    const int64_t g = step * c.batch_size + i;
+    const int64_t epoch = g / epoch_len;
+    if (epoch != perm_epoch) {
+      std::iota(perm.begin(), perm.end(), 0);
+      std::mt19937_64 prng(Mix(c.seed, 1000003ULL + epoch));
+      std::shuffle(perm.begin(), perm.end(), prng);
+      perm_epoch = epoch;
+    }
+    const SampleRef& s = samples[perm[g % epoch_len]];
+    std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
+    const bool flip = u(rng) < c.flip_prob;
+    const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
+    AddSample(l, seqs[s.seq], s.index, flip, shared, &rng, &c, rule);
+  }
+  return Finish(l, dev);
+}
+
+Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, torch::Device dev,
+                 IntrinsicsRule rule) {
+  BatchLists l;
+  for (const SampleRef& s : samples) AddSample(l, seqs[s.seq], s.index, false, Jitter{}, nullptr, nullptr, rule);
+  return Finish(l, dev);
+}
+
+Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step) {
+  const ModelProfile& p = m.profile();
+  const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
+  Losses L;
+  const bool supervise_velocity = c.velocity_weight > 0 && b.step_m.defined();
+  L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
+                                   supervise_velocity ? b.step_m.select(1, 0) : torch::Tensor());
+  const net::TrainingForwardOutputs& fw = L.forward;
+  const torch::Tensor& t_m1 = fw.t_m1;
+  const torch::Tensor& t_p1 = fw.t_p1;
+  const std::vector<torch::Tensor>& disp = fw.disp;
+  const torch::Tensor* targets[2] = {&b.raw[0], &b.raw[2]};
+  const torch::Tensor transforms[2] = {t_m1, t_p1};
+  // Identity reprojection for the auto-mask (same for all scales).
+  torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
+  const torch::Tensor id_loss =
+      torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
+      torch::randn({bs, 1, h, w}, gen).to(b.raw[1].device()) * 1e-5;
+  L.mono = torch::zeros({}, b.raw[1].options());
+  for (int s = 0; s < 4; ++s) {
+    const torch::Tensor up = F::interpolate(
+        disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
+    const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
+    torch::Tensor r;
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
+      const torch::Tensor pe = net::Photometric(warped, b.raw[1], c.ssim_weight);
+      r = k == 0 ? pe : torch::min(r, pe);
+    }
+    const torch::Tensor mask = (r <= id_loss).to(r.scalar_type()).detach();
+    const torch::Tensor lr = (mask * r).sum() / (mask.sum() + 1e-7);
+    const torch::Tensor img_s = s == 0 ? b.raw[1]
+                                       : F::interpolate(b.raw[1], F::InterpolateFuncOptions()
+                                                                      .size(std::vector<int64_t>{h >> s, w >> s})
+                                                                      .mode(torch::kArea));
+    const torch::Tensor ls = net::Smoothness(disp[s], img_s);
+    L.mono = L.mono + lr + c.smoothness_weight * ls / std::pow(2.0, s);
+  }
+  L.mono = L.mono / 4;
+
+  const torch::Tensor& hyp = fw.hypotheses;
+  const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
+  const torch::Tensor& dq = fw.mvs.depth_quarter;
+  const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
+  const torch::Tensor detached[2] = {t_m1d, t_p1d};
+  auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
+    torch::Tensor r;
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor pe = net::Photometric(net::WarpFromSource(*targets[k], depth, b.K, b.invK, detached[k]), b.raw[1], ssim_w);
+      r = k == 0 ? pe : torch::min(r, pe);
+    }
+    return r.mean();
+  };
+  L.mvs = min_reprojection(dmvs, c.ssim_weight);
+  L.fuse = min_reprojection(fw.depth_fuse, c.fuse_ssim ? c.ssim_weight : 0.0);
+  L.total = L.mono + L.mvs + L.fuse;
+  L.velocity = torch::zeros({}, L.total.options());
+  if (supervise_velocity) {
+    // |t| is the same for a transform and its inverse: both pairs compare directly with the metres.
+    const torch::Tensor norms = torch::stack({t_m1.index({Slice(), Slice(0, 3), 3}).norm(2, {1}),
+                                              t_p1.index({Slice(), Slice(0, 3), 3}).norm(2, {1})}, 1);
+    const torch::Tensor known = ~torch::isnan(b.step_m);
+    if (known.any().item<bool>()) {
+      const torch::Tensor err = (p.velocity_ratio * norms - torch::nan_to_num(b.step_m, 0.0)).abs();
+      L.velocity = err.masked_select(known).mean();
+      L.total = L.total + c.velocity_weight * L.velocity;
+    }
+  }
+  L.mask = torch::zeros({}, L.total.options());
+  if (c.mask_loss) {
+    std::mt19937_64 rng(Mix(c.seed, 99991ULL + step));
+    const int mh = static_cast<int>(h / 3), mw = static_cast<int>(w / 3);
+    const int y0 = std::uniform_int_distribution<int>(0, static_cast<int>(h) - mh - 1)(rng);
+    const int x0 = std::uniform_int_distribution<int>(0, static_cast<int>(w) - mw - 1)(rng);
+    torch::Tensor keep = torch::ones({1, 1, h, w}, b.aug[1].options());
+    keep.index_put_({Slice(), Slice(), Slice(y0, y0 + mh), Slice(x0, x0 + mw)}, 0);
+    const torch::Tensor dq_aug =
+        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, hyp, b.Kq, b.invKq, t_m1d, false, false)
+            .depth_quarter;
+    const torch::Tensor sel = F::interpolate(keep, F::InterpolateFuncOptions().size(std::vector<int64_t>{h / 4, w / 4})
+                                                       .mode(torch::kBilinear).align_corners(true)).squeeze(1) > 0;
+    const torch::Tensor selb = sel.expand_as(dq);
+    L.mask = F::smooth_l1_loss(dq_aug.masked_select(selb), dq.masked_select(selb));
+    L.total = L.total + 100.0 * L.mask;
+  }
+  return L;
+}
+
+Status WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts, const std::string& label) {
+  if (pts.size() < 2) return Status::Ok();
+  const int W = 800, H = 400, m = 50;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  double lo = 1e30, hi = -1e30;
+  for (const auto& q : pts) lo = std::min(lo, q.second), hi = std::max(hi, q.second);
+  if (hi <= lo) hi = lo + 1e-6;
+  const double x1 = pts.back().first, x0 = pts.front().first;
+  std::vector<cv::Point> line;
+  for (const auto& q : pts) {
+    const double x = m + (W - 2 * m) * (q.first - x0) / std::max(1.0, x1 - x0);
+    const double y = H - m - (H - 2 * m) * (q.second - lo) / (hi - lo);
+    line.emplace_back(static_cast<int>(x), static_cast<int>(y));
+  }
+  cv::rectangle(img, cv::Point(m, m), cv::Point(W - m, H - m), cv::Scalar(180, 180, 180));
+  cv::polylines(img, line, false, cv::Scalar(200, 80, 20), 2, cv::LINE_AA);
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), "%s  %.4f .. %.4f   steps %d .. %d", label.c_str(), lo, hi, pts.front().first, pts.back().first);
+  cv::putText(img, buf, cv::Point(m, m - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  return WriteImageAtomically(path, img);
+}
+
+// Copies every parameter and buffer of the checkpoint at `path` into `model` by name (any dtype).
+Status InitWeightsFrom(const std::string& path, net::MoveDepthModelImpl& model) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(net::MoveDepthModel src, net::LoadCheckpoint(path));
+  torch::NoGradGuard ng;
+  auto copy = [&](const torch::OrderedDict<std::string, torch::Tensor>& from,
+                  const torch::OrderedDict<std::string, torch::Tensor>& to) -> Status {
+    for (const auto& kv : to) {
+      const torch::Tensor* t = from.find(kv.key());
+      if (!t) return InvalidArgument("init_weights " + path + ": has no tensor '" + kv.key() + "'");
+      if (t->sizes() != kv.value().sizes()) {
+        return InvalidArgument("init_weights " + path + ": tensor '" + kv.key() + "' has another shape than this profile's");
+      }
+      kv.value().copy_(*t);
+    }
+    return Status::Ok();
+  };
+  MOVEDEPTH_RETURN_IF_ERROR(copy(src->named_parameters(), model.named_parameters()));
+  return copy(src->named_buffers(), model.named_buffers());
+}
+
+}  // namespace training
+}  // namespace movedepth::net

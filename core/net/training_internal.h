@@ -1,0 +1,79 @@
+// Internal: the trainer's data path and losses, shared by `train` (trainer.cc) and the
+// adaptation to one input (adaptation.cc). Frames are cached once at the network size; a batch is
+// a pure function of (seed, step); the losses are spec §3's plus the optional velocity term.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <functional>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "movedepth/core/frame_source.h"
+#include "movedepth/net/training.h"
+#include "movedepth_model.h"
+#include "training_forward.h"
+
+namespace movedepth::net::training {
+
+struct Sequence {
+  std::string path;
+  std::vector<cv::Mat> rgb;  // CV_8UC3 RGB at the network size
+  Intrinsics k;              // at the network size
+  // Per cached frame: timestamp (s) and forward speed (m/s) where known.
+  std::vector<double> timestamp_s;
+  std::vector<std::optional<double>> speed_mps;
+  // Metres travelled from cached frame i-1 to i (index i; NaN where a speed is missing; [0] = NaN):
+  // mean speed of the two frames x time between them.
+  std::vector<double> step_m;
+};
+
+struct SampleRef {
+  int seq, index;  // centre frame; index-1 and index+1 exist
+};
+
+// The speed (m/s) at a timestamp, nullopt where unknown; empty = the frames' own speed.
+using SpeedAt = std::function<std::optional<double>(double timestamp_s)>;
+
+// Decodes frames [first, end) of `source` at the profile's size. A frame that fails to decode is
+// an error naming it. Fewer than 3 frames is an error.
+Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const ModelProfile& p,
+                                const SpeedAt& speed_at = {});
+
+struct Batch {
+  torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
+  torch::Tensor K, invK, Kq, invKq;
+  torch::Tensor step_m;  // B x 2: metres travelled between frames (-1, 0) and (0, +1); NaN = unknown
+};
+
+// The batch of `step`: samples drawn from an epoch permutation of `samples` seeded by c.seed,
+// flipped and colour-jittered as c says.
+Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
+                int64_t step, torch::Device dev, IntrinsicsRule rule);
+// Exactly these samples, no augmentation (held-out checks).
+Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, torch::Device dev,
+                 IntrinsicsRule rule);
+
+struct Losses {
+  torch::Tensor total, mono, mvs, fuse, mask;
+  torch::Tensor velocity;  // mean |metric |t| - speed x dt| (m) over pairs with a known speed; 0 if none
+  net::TrainingForwardOutputs forward;
+};
+
+// Spec §3's losses; with c.velocity_weight > 0 also the velocity supervision term (PackNet-SfM):
+// | velocity_ratio x |t| - step_m | on every pair whose speed is known. Known speeds also set the
+// cost volume's velocity (as inference does with a known speed).
+Losses TrainingLosses(MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step);
+
+Status WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts,
+                      const std::string& label = "total loss");
+
+// Copies every parameter and buffer of the checkpoint at `path` into `model` by name.
+Status InitWeightsFrom(const std::string& path, MoveDepthModelImpl& model);
+
+uint64_t Mix(uint64_t a, uint64_t b);
+
+}  // namespace movedepth::net::training

@@ -1,0 +1,25 @@
+#include "movedepth/core/adapt_options.h"
+
+namespace movedepth {
+
+Status AdaptOptions::Validate(const std::string& where) const {
+  auto bad = [&](const std::string& key, const std::string& why) {
+    return InvalidArgument(where + "." + key + ": " + why);
+  };
+  if (steps < 1 || steps > 10000000) return bad("steps", "must be in 1..10000000");
+  if (!(max_minutes >= 0) || max_minutes > 1e6) return bad("max_minutes", "must be >= 0 (0 = no limit)");
+  if (batch_size < 1 || batch_size > 256) return bad("batch_size", "must be in 1..256");
+  if (!(learning_rate > 0) || learning_rate > 1) return bad("learning_rate", "must be in (0, 1]");
+  if (seed < 0) return bad("seed", "must be >= 0");
+  if (threads < 1 || threads > 1024) return bad("threads", "must be in 1..1024");
+  if (!(velocity_weight >= 0) || velocity_weight > 100) return bad("velocity_weight", "must be in [0, 100]");
+  if (!(velocity_start >= 0) || velocity_start > 1) return bad("velocity_start", "must be in [0, 1]");
+  if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");
+  if (validate_every < 1) return bad("validate_every", "must be >= 1");
+  if (!(min_image_change >= 0) || min_image_change > 1) return bad("min_image_change", "must be in [0, 1]");
+  if (!(min_speed_mps >= 0)) return bad("min_speed_mps", "must be >= 0");
+  if (!(min_speed_coverage >= 0) || min_speed_coverage > 1) return bad("min_speed_coverage", "must be in [0, 1]");
+  return Status::Ok();
+}
+
+}  // namespace movedepth

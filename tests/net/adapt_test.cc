@@ -1,0 +1,213 @@
+// Adaptation to one video: it lowers the held-out loss, velocity supervision teaches PoseNet the
+// distance travelled, a run that would make the model worse is rolled back, the same seed gives
+// the same weights, and inputs that cannot teach anything are skipped with a reason.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "checkpoint.h"
+#include "movedepth/core/frame_source.h"
+#include "movedepth/net/adaptation.h"
+#include "movedepth/viz/synthetic_world.h"
+#include "test_util.h"
+
+namespace movedepth {
+namespace {
+
+using testing::TempDir;
+using testing::WriteText;
+
+// A tiny randomly initialised model and a short synthetic drive whose speed ramps 4 -> 12 m/s.
+struct TinySetup {
+  TempDir dir;
+  std::string model, drive;
+  explicit TinySetup(std::vector<SpeedPhase> speeds = {{4.0, 0.0, 0.3}, {12.0, 1.2, 0.5}}, int frames = 20) {
+    WriteText(dir / "tiny.yaml",
+              "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+              "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
+    torch::manual_seed(3);
+    net::MoveDepthModel m(LoadModelProfile(dir / "tiny.yaml").value());
+    model = dir / "tiny.ckpt";
+    EXPECT_TRUE(net::SaveCheckpoint(model, *m, false).ok());
+    SynthConfig s;
+    s.width = 128;
+    s.height = 64;
+    s.speed_profile = std::move(speeds);
+    auto r = GenerateSyntheticSequence(s, 301, frames, dir / "drive");
+    EXPECT_TRUE(r.ok()) << r.status().message();
+    drive = r->drive_dir;
+  }
+  std::unique_ptr<FrameSource> Source() const {
+    FrameSourceOptions o;
+    o.path = drive;
+    return OpenFrameSource(o).value();
+  }
+  AdaptFiles Files(const std::string& name) const {
+    return {dir / (name + ".ckpt"), dir / (name + "_log.csv"), dir / (name + "_curve.png")};
+  }
+};
+
+AdaptOptions TinyOptions() {
+  AdaptOptions o;
+  o.steps = 30;
+  o.batch_size = 2;
+  o.learning_rate = 1e-3;
+  o.holdout_every = 4;
+  o.validate_every = 10;
+  return o;
+}
+
+std::vector<torch::Tensor> Parameters(const std::string& ckpt) {
+  auto m = net::LoadCheckpoint(ckpt);
+  EXPECT_TRUE(m.ok()) << m.status().message();
+  std::vector<torch::Tensor> p;
+  for (const auto& t : (*m)->parameters()) p.push_back(t.detach().to(torch::kFloat).clone());
+  return p;
+}
+
+// Column `name` of the adaptation log (one value per logged step).
+std::vector<double> LogColumn(const std::string& csv, const std::string& name) {
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  int col = 0;
+  {
+    std::stringstream h(line);
+    std::string f;
+    for (int i = 0; std::getline(h, f, ','); ++i) if (f == name) col = i;
+  }
+  std::vector<double> v;
+  while (std::getline(in, line)) {
+    std::stringstream r(line);
+    std::string f;
+    for (int i = 0; std::getline(r, f, ','); ++i) if (i == col) v.push_back(std::stod(f));
+  }
+  return v;
+}
+
+TEST(Adapt, VelocitySupervisionTeachesTheDistanceTravelled) {
+  TinySetup t;
+  AdaptOptions o = TinyOptions();
+  o.velocity_weight = 1.0;
+  o.velocity_start = 0.0;
+  o.validate_every = o.steps;  // one check, at the end
+  auto src = t.Source();
+  auto a = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("with"), false);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  ASSERT_TRUE(a->skipped_reason.empty()) << a->skipped_reason;
+  EXPECT_TRUE(a->velocity_supervised);
+  EXPECT_EQ(a->speed_coverage, 1.0);
+  // The speed ramps 4 -> 12 m/s (0.4 -> 1.2 m per frame); a fresh PoseNet's |t| barely follows.
+  // On the training batches, |s |t| - v dt| falls as the term teaches it.
+  const std::vector<double> err = LogColumn(t.Files("with").log_csv, "velocity_m");
+  ASSERT_EQ(err.size(), 3u);
+  EXPECT_GT(err.front(), 0.1);
+  EXPECT_LT(err.back(), 0.5 * err.front());
+  ASSERT_TRUE(a->before.velocity_error_m && a->after.velocity_error_m);
+  EXPECT_GT(*a->before.velocity_error_m, 0.1);
+  if (a->adapted) {
+    // The held-out triplets agree, and the checkpoint carries its metres per unit (its depth x
+    // velocity_ratio is in metres).
+    EXPECT_LT(*a->after.velocity_error_m, 0.5 * *a->before.velocity_error_m);
+    auto m = net::LoadCheckpoint(t.Files("with").checkpoint);
+    ASSERT_TRUE(m.ok());
+    EXPECT_NEAR((*m)->profile().velocity_ratio, a->metres_per_unit, 1e-9 * a->metres_per_unit);
+  }
+}
+
+TEST(Adapt, SameSeedSameWeightsAndFilesWritten) {
+  TinySetup t;
+  AdaptOptions o = TinyOptions();
+  o.steps = 6;
+  o.validate_every = 3;
+  auto src = t.Source();
+  auto a = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("a"), false);
+  auto b = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("b"), false);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->steps, 6);
+  EXPECT_EQ(a->held_out_curve.size(), 3u);  // base, step 3, step 6
+  for (const char* f : {"a.ckpt", "a_log.csv", "a_curve.png"}) EXPECT_TRUE(std::filesystem::exists(t.dir / f)) << f;
+  const auto pa = Parameters(t.Files("a").checkpoint), pb = Parameters(t.Files("b").checkpoint);
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t i = 0; i < pa.size(); ++i) ASSERT_TRUE(torch::equal(pa[i], pb[i])) << "parameter " << i;
+  EXPECT_DOUBLE_EQ(a->after.loss, b->after.loss);
+}
+
+TEST(Adapt, AWorseModelIsRolledBack) {
+  TinySetup t;
+  AdaptOptions o = TinyOptions();
+  o.steps = 4;
+  o.validate_every = 2;
+  o.learning_rate = 1.0;  // wrecks the weights
+  auto src = t.Source();
+  auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("bad"), false);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_TRUE(r->rolled_back);
+  EXPECT_FALSE(r->adapted);
+  EXPECT_EQ(r->best_step, 0);
+  EXPECT_FALSE(r->rollback_reason.empty());
+  EXPECT_DOUBLE_EQ(r->after.photometric, r->before.photometric);
+  // The written checkpoint holds the base weights.
+  const auto base = Parameters(t.model), kept = Parameters(t.Files("bad").checkpoint);
+  ASSERT_EQ(base.size(), kept.size());
+  for (size_t i = 0; i < base.size(); ++i) ASSERT_TRUE(torch::equal(base[i], kept[i])) << "parameter " << i;
+}
+
+TEST(Adapt, InputsThatCannotTeachAreSkipped) {
+  TinySetup t;
+  auto src = t.Source();
+  const AdaptOptions o = TinyOptions();
+  auto expect_skip = [&](Result<AdaptReport> r, const std::string& words, const std::string& name) {
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    EXPECT_NE(r->skipped_reason.find(words), std::string::npos) << r->skipped_reason;
+    EXPECT_FALSE(r->adapted);
+    EXPECT_FALSE(std::filesystem::exists(t.Files(name).checkpoint)) << name;
+  };
+  expect_skip(AdaptModel(t.model, *src, 0, 2, {}, o, t.Files("two"), false), "at least 3", "two");
+  // A speed log that covers the first half of the frames only.
+  const double mid = src->TimestampOf(src->NumFrames() / 2).value();
+  auto half = [mid](double ts) -> std::optional<double> {
+    if (ts < mid) return 8.0;
+    return std::nullopt;
+  };
+  expect_skip(AdaptModel(t.model, *src, 0, src->NumFrames(), half, o, t.Files("half"), false), "does not cover", "half");
+  // Standing still: by the known speed, and without speed by the images.
+  TinySetup still({{0.0, 0.0, 10.0}}, 8);
+  auto s2 = still.Source();
+  expect_skip(AdaptModel(still.model, *s2, 0, s2->NumFrames(), {}, o, still.Files("still"), false), "static", "still");
+  auto no_speed = [](double) -> std::optional<double> { return std::nullopt; };
+  expect_skip(AdaptModel(still.model, *s2, 0, s2->NumFrames(), no_speed, o, still.Files("still2"), false), "static",
+              "still2");
+  // Bad options are errors naming the key.
+  AdaptOptions bad = o;
+  bad.steps = 0;
+  auto e = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, bad, t.Files("bad"), false);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.status().message().find("adapt.steps"), std::string::npos) << e.status().message();
+}
+
+// The shipped model on the sample drive: a few steps lower the held-out loss.
+TEST(Adapt, ShippedModelOnTheSampleLowersHeldOutLoss) {
+  const std::string root = MOVEDEPTH_SOURCE_DIR;
+  TempDir dir;
+  FrameSourceOptions so;
+  so.path = root + "/data_samples/sample_drive/synth_sync";
+  auto src = OpenFrameSource(so);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  AdaptOptions o;
+  o.steps = 8;
+  o.validate_every = 4;
+  const AdaptFiles files{dir / "m.ckpt", dir / "log.csv", dir / "curve.png"};
+  auto r = AdaptModel(root + "/data_samples/model_lite.ckpt", **src, 0, (*src)->NumFrames(), {}, o, files, false);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_TRUE(r->skipped_reason.empty()) << r->skipped_reason;
+  EXPECT_TRUE(r->adapted) << r->rollback_reason;
+  EXPECT_LT(r->after.photometric, r->before.photometric);
+  EXPECT_GT(r->best_step, 0);
+  EXPECT_TRUE(net::LoadCheckpoint(files.checkpoint).ok());
+}
+
+}  // namespace
+}  // namespace movedepth
