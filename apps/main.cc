@@ -215,6 +215,7 @@ int Main(int argc, char** argv) {
   emc->add_option("--input", em.input, "The KITTI raw drive it was made from")->required();
   emc->add_option("--max-depth", em.max_depth_m, "Ignore LiDAR points farther than this from the camera (m, default 40)");
   emc->add_option("--voxel", em.voxel_m, "Thin the LiDAR reference to one point per voxel (m, default 0.05)");
+  emc->add_option("--threads", em.threads, "CPU threads")->check(CLI::Range(1, 1024));
   emc->add_option("--out", em.out, "JSON report to write");
 
   movedepth::EvalTrajOptions et;

@@ -22,6 +22,7 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
   DepthMetricsAccumulator acc;
   std::vector<double> ratios;
   const int n = static_cast<int>(summary.source_indices.size());
+  int cropped = 0;
   for (int j = 0; j < n; j += o.stride) {
     const int idx = summary.source_indices[j];
     cv::Mat gt;
@@ -32,6 +33,13 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
       MOVEDEPTH_ASSIGN_OR_RETURN(gt, src->GroundTruthDepth(idx));
     }
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat pred, ReadDepthPng(layout.DepthPng(j)));
+    // A video codec may drop a row or column to reach an even size (an MP4 of 1242x375 frames
+    // decodes as 1242x374): the ground truth is cropped to the prediction's top-left then.
+    const int dw = gt.cols - pred.cols, dh = gt.rows - pred.rows;
+    if (dw >= 0 && dh >= 0 && dw <= 2 && dh <= 2 && (dw > 0 || dh > 0)) {
+      gt = gt(cv::Rect(0, 0, pred.cols, pred.rows)).clone();
+      ++cropped;
+    }
     if (pred.size() != gt.size()) {
       return InvalidArgument(layout.DepthPng(j) + ": " + std::to_string(pred.cols) + "x" + std::to_string(pred.rows) +
                              " but the ground truth is " + std::to_string(gt.cols) + "x" + std::to_string(gt.rows));
@@ -50,12 +58,14 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
                 dense ? "dense GT" : "velodyne GT, Garg crop", o.median_scaling ? "median-scaled" : "metric",
                 acc.images(), m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3);
   out << line;
+  if (cropped > 0) out << "  (" << cropped << " ground-truth frames cropped to the prediction's size, a video codec's even-size crop)\n";
   if (!o.out.empty()) {
     const nlohmann::json j = {{"dir", o.dir}, {"input", o.input}, {"gt", dense ? "dense" : "velodyne"},
                               {"median_scaling", o.median_scaling}, {"frames", acc.images()},
                               {"max_depth_m", o.max_depth_m},
                               {"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
-                              {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"median_scale_ratios", ratios}};
+                              {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"median_scale_ratios", ratios},
+                              {"gt_cropped_to_prediction", cropped}};
     MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, j.dump(2) + "\n"));
   }
   return Status::Ok();

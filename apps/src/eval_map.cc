@@ -1,4 +1,5 @@
 // `movedepth eval-map`: a reconstruct output folder's map against the drive's LiDAR scans.
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "format_util.h"
@@ -6,6 +7,7 @@
 #include "movedepth/apps/output_layout.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/kitti.h"
+#include "movedepth/core/parallel.h"
 #include "movedepth/core/sources.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
@@ -17,8 +19,10 @@ namespace {
 
 // LiDAR points the camera saw (in front, inside the image, up to max_depth_m), in the world of the
 // reconstruction (the first kept camera), thinned to one point per voxel_m cube.
+// `cam_from_world` gets the camera pose of every scan used.
 Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const std::vector<int>& indices,
-                                                     const EvalMapOptions& o, int* scans) {
+                                                     const EvalMapOptions& o, int* scans,
+                                                     std::vector<Pose3>* cam_from_world) {
   const Intrinsics k = src.intrinsics();
   const Pose3 cam_from_velo = src.calibration().RectFromVelo(src.camera());
   const std::optional<Pose3> first = src.GroundTruthWorldFromCam(indices.front());
@@ -34,6 +38,7 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
     if (!pose) continue;
     ++*scans;
     const Pose3 world_from_cam = world0_from_gtworld * *pose;
+    cam_from_world->push_back(world_from_cam.inverse());
     for (const Eigen::Vector4f& p : scan) {
       const Eigen::Vector3d x = cam_from_velo * p.head<3>().cast<double>();
       if (!(x.z() > 0.5) || x.z() > o.max_depth_m) continue;
@@ -51,6 +56,42 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
   std::vector<Eigen::Vector3f> out;
   out.reserve(thinned.size());
   for (const MapPoint& p : thinned) out.push_back(p.position);
+  return out;
+}
+
+// HDL-64E (KITTI's velodyne): vertical field of view +2.0 .. -24.9 degrees.
+constexpr double kLidarUpDeg = 2.0, kLidarDownDeg = -24.9;
+
+// The map points some scan could have measured: seen by that frame's camera (in front, inside the
+// image, up to max_depth_m) and inside the LiDAR's vertical field of view from its position. Map
+// points above the LiDAR's reach (facades, tree tops) have no reference to be compared with.
+std::vector<Eigen::Vector3f> LidarCovered(const std::vector<Eigen::Vector3f>& pts, const KittiRawSource& src,
+                                          const std::vector<Pose3>& cam_from_world, double max_depth_m, int threads) {
+  const Intrinsics k = src.intrinsics();
+  const Pose3 velo_from_cam = src.calibration().RectFromVelo(src.camera()).inverse();
+  const double up = std::tan(kLidarUpDeg * M_PI / 180), down = std::tan(kLidarDownDeg * M_PI / 180);
+  auto covered = [&](const Eigen::Vector3f& p) {
+    for (const Pose3& c : cam_from_world) {
+      const Eigen::Vector3d x = c * p.cast<double>();
+      if (!(x.z() > 0.5) || x.z() > max_depth_m) continue;
+      const Eigen::Vector2d uv = k.Project(x);
+      if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > k.width - 0.5 || uv.y() > k.height - 0.5) continue;
+      const Eigen::Vector3d v = velo_from_cam * x;
+      const double horizontal = std::hypot(v.x(), v.y());
+      if (v.z() > up * horizontal || v.z() < down * horizontal) continue;
+      return true;
+    }
+    return false;
+  };
+  std::vector<char> keep(pts.size(), 0);
+  const size_t block = 65536;
+  ParallelFor((pts.size() + block - 1) / block, threads, [&](size_t b) {
+    for (size_t i = b * block; i < std::min(pts.size(), (b + 1) * block); ++i) keep[i] = covered(pts[i]);
+  });
+  std::vector<Eigen::Vector3f> out;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (keep[i]) out.push_back(pts[i]);
+  }
   return out;
 }
 
@@ -84,7 +125,9 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
     }
   }
   int scans = 0;
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> ref, ReferencePoints(*src, summary.source_indices, o, &scans));
+  std::vector<Pose3> scan_cams;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> ref,
+                             ReferencePoints(*src, summary.source_indices, o, &scans, &scan_cams));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(layout.MapPly()));
   std::vector<Eigen::Vector3f> pts;
   pts.reserve(map.size());
@@ -100,6 +143,12 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
   MapAccuracyOptions mo;
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy none, ComputeMapAccuracy(pts, ref, mo));
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy al, ComputeMapAccuracy(aligned, ref, mo));
+  // The same over the map points the LiDAR could have measured.
+  const std::vector<Eigen::Vector3f> pts_cov = LidarCovered(pts, *src, scan_cams, o.max_depth_m, o.threads);
+  const std::vector<Eigen::Vector3f> aligned_cov = LidarCovered(aligned, *src, scan_cams, o.max_depth_m, o.threads);
+  if (pts_cov.empty() || aligned_cov.empty()) return InvalidArgument(layout.MapPly() + ": no map point lies where the LiDAR scans reach");
+  MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy none_cov, ComputeMapAccuracy(pts_cov, ref, mo));
+  MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy al_cov, ComputeMapAccuracy(aligned_cov, ref, mo));
   nlohmann::json report = {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
@@ -107,13 +156,20 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
                     "world (first reconstructed camera) by the OXTS poses, one per voxel (their mean)"},
       {"no_alignment", AccuracyJson(none)},
       {"se3_aligned", AccuracyJson(al)},
+      {"lidar_covered_no_alignment", AccuracyJson(none_cov)},
+      {"lidar_covered_se3_aligned", AccuracyJson(al_cov)},
+      {"lidar_covered", "only map points some scan could have measured: seen by its camera within max_depth_m and "
+                        "inside the velodyne's vertical field of view (+2.0 .. -24.9 deg) from its position"},
       {"alignment", "se3_aligned: the map moved by the SE(3) alignment of the trajectory to the OXTS poses"},
       {"units", "metres; precision = fraction of map points within the threshold of a LiDAR point; completeness "
                 "= fraction of LiDAR points within the threshold of a map point"}};
   out << "map vs LiDAR: " << scans << " scans, " << ref.size() << " reference points, " << none.map_points
       << " map points used\n";
-  for (const auto& [name, a] : {std::pair<const char*, const MapAccuracy&>{"no alignment", none}, {"SE(3)-aligned", al}}) {
-    out << "  " << name << Fmt(": median %.3f m, mean %.3f m", a.median_m, a.mean_m);
+  for (const auto& [name, a] : {std::pair<const char*, const MapAccuracy&>{"no alignment", none},
+                                {"SE(3)-aligned", al},
+                                {"LiDAR-covered map points, no alignment", none_cov},
+                                {"LiDAR-covered map points, SE(3)-aligned", al_cov}}) {
+    out << "  " << name << " (" << a.map_points << " map points)" << Fmt(": median %.3f m, mean %.3f m", a.median_m, a.mean_m);
     for (size_t i = 0; i < a.thresholds_m.size(); ++i) {
       out << Fmt(", within %.1f m: precision %.1f %%, completeness %.1f %%", a.thresholds_m[i], 100 * a.precision[i],
                  100 * a.completeness[i]);

@@ -4,7 +4,11 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "losses.h"
+#include "movedepth/core/frame_source.h"
 #include "movedepth/net/depth_estimator.h"
+#include "movedepth/net/torch_runtime.h"
+#include "training_internal.h"
 
 namespace {
 
@@ -38,6 +42,60 @@ BENCHMARK_CAPTURE(BM_Estimate, lite_fast, "lite", true)->Arg(2)->Unit(benchmark:
 BENCHMARK_CAPTURE(BM_Estimate, official_fast, "official", true)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Estimate, paper_fast, "paper", true)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Estimate, official_aten, "official", false)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One adaptation / training step at batch 4 on the sample drive (its frames cached at the
+// profile's size): batch assembly, the forward, the losses, the backward pass and Adam.
+void BM_TrainStep(benchmark::State& state, const char* profile) {
+  namespace tr = movedepth::net::training;
+  movedepth::ConfigureTorchThreads(static_cast<int>(state.range(0)));
+  const movedepth::ModelProfile p = movedepth::BuiltinModelProfile(profile).value();
+  movedepth::FrameSourceOptions so;
+  so.path = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  auto src = movedepth::OpenFrameSource(so);
+  if (!src.ok()) {
+    state.SkipWithError(src.status().message().c_str());
+    return;
+  }
+  std::vector<tr::Sequence> seqs;
+  seqs.push_back(tr::DecodeSequence(**src, 0, (*src)->NumFrames(), p).value());
+  std::vector<tr::SampleRef> samples;
+  for (int i = 1; i + 1 < static_cast<int>(seqs[0].rgb.size()); ++i) samples.push_back({0, i});
+  torch::manual_seed(1);
+  movedepth::net::MoveDepthModel model(p);
+  model->train();
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-4));
+  movedepth::TrainConfig c;
+  c.batch_size = 4;
+  int64_t step = 0;
+  for (auto _ : state) {
+    const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, movedepth::ProfileIntrinsicsRule(p));
+    const tr::Losses L = tr::TrainingLosses(*model, b, c, step++);
+    opt.zero_grad();
+    L.total.backward();
+    opt.step();
+  }
+  state.counters["steps_per_s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
+}
+
+// The photometric error (SSIM + L1) forward and backward at batch 4, 320x96: the fused kernel
+// against the ATen composition it replaces.
+void BM_Photometric(benchmark::State& state, bool fused) {
+  movedepth::ConfigureTorchThreads(static_cast<int>(state.range(0)));
+  torch::manual_seed(1);
+  const torch::Tensor target = torch::rand({4, 3, 96, 320});
+  const torch::Tensor base = (target + 0.1 * torch::randn({4, 3, 96, 320})).clamp(0, 1);
+  for (auto _ : state) {
+    torch::Tensor pred = base.clone().requires_grad_(true);
+    const torch::Tensor l = fused ? movedepth::net::PhotometricFused(pred, target, 0.85)
+                                  : movedepth::net::PhotometricReference(pred, target, 0.85);
+    l.sum().backward();
+    benchmark::DoNotOptimize(pred.grad().data_ptr<float>());
+  }
+}
+
+BENCHMARK_CAPTURE(BM_TrainStep, lite, "lite")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+BENCHMARK_CAPTURE(BM_Photometric, fused, true)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Photometric, aten, false)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

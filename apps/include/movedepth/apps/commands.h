@@ -134,12 +134,15 @@ struct EvalMapOptions {
   std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses)
   double max_depth_m = 40;  // LiDAR points farther from the camera are not used (fusion's limit)
   double voxel_m = 0.05;    // the reference is thinned to one point per voxel
+  int threads = 2;
   std::string out;          // JSON report (optional)
 };
 // Scores the map against the drive's LiDAR scans (moved to the world by the OXTS poses, kept where
 // the camera saw them): median/mean distance from map points to the LiDAR, precision and
 // completeness within 0.2 m and 0.5 m; without alignment and after the trajectory's SE(3)
-// alignment to the OXTS poses. Prints a table to `out`.
+// alignment to the OXTS poses; each over all map points and over the LiDAR-covered ones (seen by a
+// scan's camera within max_depth_m and inside the velodyne's vertical field of view from its
+// position: the map points the LiDAR could have measured). Prints a table to `out`.
 Status RunEvalMap(const EvalMapOptions& options, std::ostream& out);
 
 // `movedepth adapt`: the first half of `reconstruct --adapt` alone: fine-tunes `model` on the

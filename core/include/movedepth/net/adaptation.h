@@ -4,9 +4,11 @@
 // what the adaptation did to the metric scale.
 //
 // Safety: the base checkpoint is only read. Every k-th frame triplet is held out (never trained
-// on); its loss is measured for the base model and every `validate_every` steps, and the weights
-// with the lowest held-out loss are the result (the base weights when nothing beat them:
-// `rolled_back`). Inputs that cannot teach anything (fewer than 3 frames, a static video, a speed
+// on); its photometric loss (mono + MVS + fused terms, no augmentation, BatchNorm in eval mode) is
+// measured for the base model and every `validate_every` steps, and the weights with the lowest
+// held-out photometric loss are the result (the base weights when nothing beat them: `rolled_back`).
+// Metric scale: where the speed is known, the velocity term starts after `velocity_start` of the
+// steps, holding PoseNet's |t| x s to v dt with s the model's own metres per unit at that step. Inputs that cannot teach anything (fewer than 3 frames, a static video, a speed
 // log that covers only part of the frames) are skipped with a reason rather than trained on.
 // The adapted checkpoint, the log and the loss curve are written atomically at the end: an
 // interrupted run leaves none of them.
@@ -35,8 +37,8 @@ struct AdaptFiles {
 
 // Held-out figures of one model (medians over the held-out triplets).
 struct HeldOutFigures {
-  double loss = 0;            // the training objective (photometric + velocity term where used)
-  double photometric = 0;     // mono + mvs + fuse terms only
+  double loss = 0;            // the objective at that point (photometric + velocity term once it is on)
+  double photometric = 0;     // mono + mvs + fuse terms only: what chooses the kept weights
   double depth_median = 0;    // median fused depth (network units)
   double translation = 0;     // median |t| of PoseNet (network units)
   // Where the speed is known: per triplet, metres per unit = v dt / |t|; their median and spread
@@ -58,16 +60,17 @@ struct AdaptReport {
   int frames = 0, train_samples = 0, held_out_samples = 0;
   double speed_coverage = 0;     // fraction of frames with a known speed
   bool velocity_supervised = false;
-  // Where the speed is known: the base model's median metres per unit on this video, the scale of
-  // velocity_error_m and of the velocity term, and with supervision the adapted checkpoint's
-  // velocity_ratio (so the adapted depth x velocity_ratio is in metres). Else the base's ratio.
+  // Where the speed is known: the metres per unit that velocity_error_m of `before` and `after` is
+  // measured with: the scale the velocity term held (also the adapted checkpoint's velocity_ratio,
+  // so its depth x velocity_ratio is in metres), or without supervision the kept model's median
+  // v dt / |t| on this video. Without speed: the base profile's velocity_ratio.
   double metres_per_unit = 0;
   HeldOutFigures before, after;  // base and kept weights
   // Kept / base: median per held-out triplet of the depth median ratio and the |t| ratio.
   double depth_scale_change = 1, translation_scale_change = 1;
   std::vector<std::string> notes;  // what a user should know (scale drift, early stop, ...)
   std::vector<std::pair<int, double>> loss_curve;      // training loss per logged step
-  std::vector<std::pair<int, double>> held_out_curve;  // held-out loss per check (step 0 = base)
+  std::vector<std::pair<int, double>> held_out_curve;  // held-out photometric loss per check (0 = base)
 };
 
 // Fine-tunes the model at `base_checkpoint` on frames [first, end) of `source` (any kind) and
