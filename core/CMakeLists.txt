@@ -47,6 +47,9 @@ if(MOVEDEPTH_WITH_TORCH)
   )
   target_include_directories(movedepth_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/net)
-  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc nlohmann_json::nlohmann_json)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(MINIZIP REQUIRED IMPORTED_TARGET minizip)  # checkpoint CRC verification
+  target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc nlohmann_json::nlohmann_json
+                        PkgConfig::MINIZIP)
   target_compile_definitions(movedepth_net PUBLIC MOVEDEPTH_HAVE_TORCH=1)
 endif()

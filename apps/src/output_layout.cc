@@ -9,8 +9,21 @@
 
 namespace movedepth {
 
+std::vector<std::string> ReconstructLayout::OwnedEntries() const {
+  return {dir_ + "/depth",  dir_ + "/uncertainty", VideosDir(),       AdaptDir(),        FramesCsv(),
+          TrajectoryKitti(), TrajectoryTum(),      MapPly(),          MapPcd(),          Summary(),
+          ConfigEffective(), RunLog(),             RunLogPartial()};
+}
+
 Status ReconstructLayout::Create(bool overwrite) const {
   MOVEDEPTH_RETURN_IF_ERROR(PrepareOutputDir(dir_, overwrite));
+  if (overwrite) {
+    for (const std::string& e : OwnedEntries()) {
+      std::error_code ec;
+      std::filesystem::remove_all(e, ec);
+      if (ec) return IoError(e + ": cannot remove the earlier run's output (" + ec.message() + ")");
+    }
+  }
   for (const std::string& sub : {dir_ + "/depth", dir_ + "/uncertainty", VideosDir()}) {
     std::error_code ec;
     std::filesystem::create_directories(sub, ec);

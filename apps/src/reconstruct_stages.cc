@@ -161,7 +161,22 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   for (int i = in.first; i < in.end; ++i) {
     Result<Frame> fr = source.Read(i);
     if (!fr.ok()) {
-      if (fr.status().code() == StatusCode::kOutOfRange) break;
+      if (fr.status().code() == StatusCode::kOutOfRange) {
+        // The input ended before the count it announced (a video container's frame count): a few
+        // frames short is a count that was rounded; more is a decode failure or a truncated file.
+        const int missing = in.end - i, tolerance = std::max(2, (in.end - in.first) / 100);
+        if (missing > tolerance) {
+          const std::string m = source.path() + ": the input ended at frame " + std::to_string(i) + " but announced " +
+                                std::to_string(in.end) + " frames (decoding failed or the file is truncated)";
+          if (config.input.on_bad_frame == BadFramePolicy::kStop) {
+            return InvalidArgument(m + "; input.on_bad_frame = skip keeps the " + std::to_string(i - in.first) +
+                                   " frames read");
+          }
+          log.warn("{}; {} frames missing", m, missing);
+          fe.skipped.push_back({{"index", i}, {"count", missing}, {"error", m}});
+        }
+        break;
+      }
       if (config.input.on_bad_frame == BadFramePolicy::kStop) return fr.status().WithContext("input.on_bad_frame = stop");
       log.warn("skipping bad frame: {}", fr.status().message());
       fe.skipped.push_back({{"index", i}, {"error", fr.status().message()}});

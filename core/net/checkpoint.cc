@@ -1,6 +1,9 @@
 #include "checkpoint.h"
 
+#include <minizip/unzip.h>
+
 #include <sstream>
+#include <vector>
 
 #include "movedepth/core/file_util.h"
 
@@ -33,10 +36,41 @@ Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool h
   return WriteFileAtomically(path, bytes.str());
 }
 
+Status VerifyArchiveIntegrity(const std::string& path) {
+  unzFile z = unzOpen64(path.c_str());
+  if (!z) return ParseError(path + ": not a movedepth checkpoint (not a zip archive, or its directory is damaged)");
+  std::vector<char> buf(1 << 16);
+  Status status = Status::Ok();
+  int r = unzGoToFirstFile(z);
+  for (; r == UNZ_OK; r = unzGoToNextFile(z)) {
+    char name[512] = {0};
+    unz_file_info64 info;
+    if (unzGetCurrentFileInfo64(z, &info, name, sizeof(name), nullptr, 0, nullptr, 0) != UNZ_OK ||
+        unzOpenCurrentFile(z) != UNZ_OK) {
+      status = ParseError(path + ": an entry of the archive cannot be read: the file is corrupt");
+      break;
+    }
+    int n = 0;
+    while ((n = unzReadCurrentFile(z, buf.data(), static_cast<unsigned>(buf.size()))) > 0) {
+    }
+    const int closed = unzCloseCurrentFile(z);
+    if (n < 0 || closed != UNZ_OK) {
+      status = ParseError(path + ": entry '" + name + "' " +
+                          (closed == UNZ_CRCERROR ? "fails its CRC check" : "cannot be read") +
+                          ": the file is corrupt (copy or export it again)");
+      break;
+    }
+  }
+  if (status.ok() && r != UNZ_END_OF_LIST_OF_FILE) status = ParseError(path + ": the archive's directory is damaged");
+  unzClose(z);
+  return status;
+}
+
 Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile,
                                       const ArchiveReader& extra) {
   if (!FileExists(path)) return NotFound(path + ": checkpoint does not exist");
   torch::serialize::InputArchive archive;
+  MOVEDEPTH_RETURN_IF_ERROR(VerifyArchiveIntegrity(path));
   try {
     archive.load_from(path);
   } catch (const c10::Error& e) {
@@ -71,6 +105,9 @@ Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string
       std::ostringstream s;
       s << path << ": weight '" << key << "' has shape " << t.sizes() << ", the profile expects " << dst.sizes();
       return ParseError(s.str());
+    }
+    if (!torch::isfinite(t).all().item<bool>()) {
+      return ParseError(path + ": weight '" + key + "' has non-finite values (NaN or infinity): the model is unusable");
     }
     dst.copy_(t.to(dst.scalar_type()));
     return Status::Ok();

@@ -21,7 +21,12 @@ using ArchiveReader = std::function<Status(torch::serialize::InputArchive&)>;
 Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool half,
                       const std::string& kind = "inference", const ArchiveWriter& extra = {});
 
-// Reads the profile, builds the model and loads the weights. A checkpoint whose profile name is
+// Every entry of the archive read through and checked against its zip CRC (minizip): flipped
+// bytes anywhere are an error naming the entry.
+Status VerifyArchiveIntegrity(const std::string& path);
+
+// Verifies the archive (VerifyArchiveIntegrity), reads the profile, builds the model and loads the
+// weights; a missing, misshapen or non-finite weight is an error naming it. A checkpoint whose profile name is
 // not `expected_profile` (when non-empty) is an error naming both.
 Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile = "",
                                       const ArchiveReader& extra = {});

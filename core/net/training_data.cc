@@ -53,6 +53,7 @@ Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const Mode
   s.k = NetworkIntrinsics(src.intrinsics(), p);
   for (int i = first; i < end; ++i) {
     Result<Frame> fr = src.Read(i);
+    if (!fr.ok() && fr.status().code() == StatusCode::kOutOfRange && i > first) break;  // a video's count was high
     if (!fr.ok()) return fr.status().WithContext("frame " + std::to_string(i));
     const Frame& f = *fr;
     cv::Mat small, rgb;

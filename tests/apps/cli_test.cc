@@ -102,11 +102,19 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_NE(again.code, 0);
   EXPECT_EQ(CountLines(again.err), 1) << again.err;
   EXPECT_NE(again.err.find("--overwrite"), std::string::npos);
+  // --overwrite removes the earlier run's outputs (a shorter run leaves none of its extra frames)
+  // and nothing else.
+  ASSERT_TRUE(std::filesystem::exists(tmp / "out/depth/000005.png"));
+  WriteText(tmp / "out/my_notes.txt", "mine");
   CliRun over = Movedepth("reconstruct --overwrite --no-progress --max-frames 3 --input " +
                            (tmp / "seq") + model + " --out " + (tmp / "out"), tmp);
   EXPECT_EQ(over.code, 0) << over.err;
   std::ifstream in2(tmp / "out/summary.json");
   EXPECT_EQ(nlohmann::json::parse(in2)["frames"], 3);
+  EXPECT_TRUE(std::filesystem::exists(tmp / "out/depth/000002.png"));
+  EXPECT_FALSE(std::filesystem::exists(tmp / "out/depth/000003.png"));
+  EXPECT_FALSE(std::filesystem::exists(tmp / "out/uncertainty/000005.png"));
+  EXPECT_TRUE(std::filesystem::exists(tmp / "out/my_notes.txt"));
   // A user speed log gives the folder (which has no speed of its own) a metric scale: 5 m/s over
   // the 0.5 s of six frames at 10 frames/s is 2.5 m.
   WriteText(tmp / "speed.csv", "timestamp_s,speed_mps\n0.0,5.0\n1.0,5.0\n");
@@ -123,6 +131,33 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_NE(bs.code, 0);
   EXPECT_NE(bs.err.find("bad_speed.csv:2: speed -1 m/s is negative"), std::string::npos) << bs.err;
   EXPECT_FALSE(std::filesystem::exists(tmp / "out_bad_speed/summary.json"));
+}
+
+// A video that stops decoding long before the frame count its container announces is an error
+// (on_bad_frame: stop) or a recorded gap (skip), never a complete-looking short run.
+TEST(Cli, TruncatedVideoIsNotSilentlyShort) {
+  TempDir tmp;
+  {
+    cv::VideoWriter w(tmp / "t.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(160, 48));
+    ASSERT_TRUE(w.isOpened());
+    cv::Mat texture(48, 300, CV_8UC3);
+    cv::randu(texture, 0, 255);
+    for (int i = 0; i < 36; ++i) w << texture(cv::Rect(3 * i, 0, 160, 48)).clone();
+  }
+  std::filesystem::resize_file(tmp / "t.avi", std::filesystem::file_size(tmp / "t.avi") / 4);
+  WriteText(tmp / "k.yaml", "fx: 92.8\nfy: 92.2\ncx: 79.5\ncy: 23.5\nwidth: 160\nheight: 48\n");
+  const std::string args = "reconstruct --no-progress --input " + (tmp / "t.avi") + " --calib " + (tmp / "k.yaml") +
+                           " --model " + TinyModel(tmp);
+  CliRun stop = Movedepth(args + " --out " + (tmp / "out_stop"), tmp);
+  EXPECT_NE(stop.code, 0);
+  EXPECT_NE(stop.err.find("but announced 36 frames"), std::string::npos) << stop.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "out_stop/summary.json"));
+  CliRun skip = Movedepth(args + " --set input.on_bad_frame=skip --out " + (tmp / "out_skip"), tmp);
+  ASSERT_EQ(skip.code, 0) << skip.err;
+  std::ifstream in(tmp / "out_skip/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(in);
+  ASSERT_EQ(s["frames_skipped"].size(), 1u);
+  EXPECT_EQ(s["frames_skipped"][0]["count"].get<int>() + s["frames"].get<int>(), 36);
 }
 
 TEST(Cli, AdaptAloneAndInsideReconstruct) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/net/training.h"
@@ -145,6 +146,46 @@ TEST(Train, InitWeightsFinetunesAcrossBinCounts) {
   auto missing = RunTraining(c, false, 0, false);
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("none.ckpt"), std::string::npos) << missing.status().message();
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// A corrupt checkpoint is refused: flipped bytes by the zip CRC (the entry is named), NaN weights by
+// name; `train --resume` on a corrupt last.ckpt refuses and leaves the file as it was.
+TEST(Train, CorruptCheckpointsAreRefused) {
+  Tiny t;
+  TrainConfig c = t.config;
+  c.out_dir = t.dir / "run";
+  c.steps = 2;
+  ASSERT_TRUE(RunTraining(c, false, 0, false).ok());
+  const std::string ckpt = c.out_dir + "/last.ckpt";
+  ASSERT_TRUE(net::LoadCheckpoint(ckpt).ok());
+  std::string bytes = Slurp(ckpt);
+  // Flip bytes in the middle of the file (tensor data), keeping its size.
+  for (size_t i = bytes.size() / 2; i < bytes.size() / 2 + 8; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
+  { std::ofstream(ckpt, std::ios::binary | std::ios::trunc) << bytes; }
+  auto bad = net::LoadCheckpoint(ckpt);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("fails its CRC check"), std::string::npos) << bad.status().message();
+  c.steps = 4;
+  auto resumed = RunTraining(c, true, 0, false);
+  ASSERT_FALSE(resumed.ok());
+  EXPECT_NE(resumed.status().message().find("corrupt"), std::string::npos) << resumed.status().message();
+  EXPECT_EQ(Slurp(ckpt), bytes);  // not overwritten
+  // NaN weights in an otherwise intact archive.
+  net::MoveDepthModel m(LoadModelProfile(t.dir / "tiny.yaml").value());
+  {
+    torch::NoGradGuard ng;
+    m->parameters()[3].fill_(std::nanf(""));
+  }
+  ASSERT_TRUE(net::SaveCheckpoint(t.dir / "nan.ckpt", *m, false).ok());
+  auto nan = net::LoadCheckpoint(t.dir / "nan.ckpt");
+  ASSERT_FALSE(nan.ok());
+  EXPECT_NE(nan.status().message().find("non-finite"), std::string::npos) << nan.status().message();
+  EXPECT_NE(nan.status().message().find(m->named_parameters().keys()[3]), std::string::npos) << nan.status().message();
 }
 
 TEST(Train, BadInputsAreClearErrors) {

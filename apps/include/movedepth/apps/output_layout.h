@@ -22,8 +22,12 @@ class ReconstructLayout {
   explicit ReconstructLayout(std::string dir) : dir_(std::move(dir)) {}
   const std::string& dir() const { return dir_; }
 
-  // Creates the folder and its subfolders (PrepareOutputDir rules for a non-empty folder).
+  // Creates the folder and its subfolders (PrepareOutputDir rules for a non-empty folder). With
+  // `overwrite`, every file and folder named here is removed first (an earlier run's outputs, so a
+  // failed or shorter run leaves none of them behind); anything else in the folder is kept.
   Status Create(bool overwrite) const;
+  // The entries Create(overwrite) removes: the per-frame folders, videos/, adapt/ and the files.
+  std::vector<std::string> OwnedEntries() const;
 
   std::string DepthPng(int frame) const;
   std::string UncertaintyPng(int frame) const;
