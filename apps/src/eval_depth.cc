@@ -30,7 +30,12 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
       MOVEDEPTH_ASSIGN_OR_RETURN(gt, ReadDepthPng(synth_layout::DenseDepthPath(o.input, src->FrameNumber(idx))));
     } else {
       if (!FileExists(src->VelodynePath(idx))) continue;
-      MOVEDEPTH_ASSIGN_OR_RETURN(gt, src->GroundTruthDepth(idx));
+      Result<cv::Mat> g = src->GroundTruthDepth(idx);
+      if (!g.ok() && g.status().code() == StatusCode::kNotFound) {
+        out << "  frame " << idx << " not scored: " << g.status().message() << "\n";
+        continue;
+      }
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt, std::move(g));
     }
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat pred, ReadDepthPng(layout.DepthPng(j)));
     // A video codec may drop a row or column to reach an even size (an MP4 of 1242x375 frames

@@ -211,6 +211,10 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   }
   progress.Finish();
   if (odometry->num_frames() == 0) return InvalidArgument(source.Describe() + ": no frame could be read");
+  if (odometry->num_frames() == 1) {
+    log.warn("only one frame: its depth is the monocular prior alone (no multi-view depth, no motion, no metric scale "
+             "from speed)");
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(fe.odometry, odometry->Finish());
   const OdometryResult& od = fe.odometry;
   if (geometry) {

@@ -95,6 +95,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   Progress progress("eval", static_cast<int>(frames.size()));
   progress.set_enabled(o.progress);
   nlohmann::json per_frame = nlohmann::json::array();
+  nlohmann::json no_gt = nlohmann::json::array();  // frames not scored, with the reason
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   for (int i : frames) {
@@ -114,7 +115,13 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
         moving_mask = moving_mask > 127;
       }
     } else {
-      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, src->GroundTruthDepth(i, vo));
+      Result<cv::Mat> g = src->GroundTruthDepth(i, vo);
+      if (!g.ok() && g.status().code() == StatusCode::kNotFound) {
+        no_gt.push_back({{"index", i}, {"reason", g.status().message()}});
+        progress.Update(++done);
+        continue;
+      }
+      MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, std::move(g));
     }
     if (gt_depth.size() != cur.image.size()) {
       return InvalidArgument("ground truth of frame " + std::to_string(i) + " is not at the image size");
@@ -139,7 +146,10 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     for (int m = 0; m < 4; ++m) {
       double ratio = 1.0;
       const DepthMetrics dm = ImageDepthMetrics(gt_depth, *preds[m], mask, o.median_scaling, o.min_depth, o.max_depth, &ratio);
-      if (dm.count == 0) continue;
+      if (dm.count == 0) {
+        if (m == 0) no_gt.push_back({{"index", i}, {"reason", "no ground-truth pixel inside the crop and depth range"}});
+        continue;
+      }
       for (const std::string& g : groups) acc[std::string(modes[m]) + "/" + g].Add(dm);
       ratios[modes[m]].Add(ratio);
       fj[modes[m]] = {{"abs_rel", dm.abs_rel}, {"ratio", ratio}};
@@ -182,7 +192,8 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"frames", frames.size()},
       {"results", results},
       {"median_scaling_ratios", ratio_json},
-      {"per_frame", per_frame}};
+      {"per_frame", per_frame},
+      {"frames_without_ground_truth", no_gt}};
   report.json = j.dump(2) + "\n";
   char line[256];
   std::string t = "                         AbsRel  SqRel   RMSE   RMSElog  d1     d2     d3     images\n";
@@ -190,6 +201,11 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     std::snprintf(line, sizeof(line), "%-24s %.4f  %.4f  %6.3f  %.4f  %.3f  %.3f  %.3f  %d\n", key.c_str(), m.abs_rel,
                   m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3, m.count);
     t += line;
+  }
+  if (!no_gt.empty()) {
+    t += std::to_string(no_gt.size()) + " of " + std::to_string(frames.size()) +
+         " frames had no usable ground truth and are not scored (frames_without_ground_truth in the report), e.g. " +
+         no_gt[0]["reason"].get<std::string>() + "\n";
   }
   report.table = t;
   return report;

@@ -158,6 +158,10 @@ Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool r
 Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
   const auto t_start = Clock::now();
   Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
+  if (!prof.ok() && !FileExists(c.profile)) {
+    return InvalidArgument("profile '" + c.profile +
+                           "' is neither a built-in profile (official, paper, lite) nor a profile YAML file");
+  }
   if (!prof.ok()) prof = LoadModelProfile(c.profile);
   if (!prof.ok()) return prof.status().WithContext("profile '" + c.profile + "'");
   ModelProfile p = *prof;

@@ -224,6 +224,7 @@ Result<cv::Mat> KittiRawSource::GroundTruthDepth(int index,
     return OutOfRange(path_ + ": frame " + std::to_string(index) + " is past the end");
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(VelodynePath(index)));
+  if (scan.empty()) return NotFound(VelodynePath(index) + ": the velodyne scan is empty (0 points): no ground truth");
   const Eigen::Vector2i size = calib_.s_rect[camera_];
   return VelodyneToDepthMap(scan, calib_, camera_, cv::Size(size.x(), size.y()), options);
 }

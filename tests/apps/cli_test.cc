@@ -111,6 +111,11 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_EQ(over.code, 0) << over.err;
   std::ifstream in2(tmp / "out/summary.json");
   EXPECT_EQ(nlohmann::json::parse(in2)["frames"], 3);
+  // One frame: it works, and says that only the monocular prior was possible.
+  CliRun one = Movedepth("reconstruct --no-progress --max-frames 1 --input " + (tmp / "seq") + model + " --out " +
+                             (tmp / "out_one"), tmp);
+  EXPECT_EQ(one.code, 0) << one.err;
+  EXPECT_NE(one.err.find("only one frame"), std::string::npos) << one.err;
   EXPECT_TRUE(std::filesystem::exists(tmp / "out/depth/000002.png"));
   EXPECT_FALSE(std::filesystem::exists(tmp / "out/depth/000003.png"));
   EXPECT_FALSE(std::filesystem::exists(tmp / "out/uncertainty/000005.png"));

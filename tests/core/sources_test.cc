@@ -158,6 +158,22 @@ void WriteMiniRawDrive(const std::string& date_dir, int n) {
   WriteText(drive + "/image_02/timestamps.txt", stamps);
 }
 
+// An empty velodyne scan is "no ground truth" (NotFound, naming the file), not an all-zero depth map.
+TEST(KittiRawSource, EmptyVelodyneScanIsNoGroundTruth) {
+  TempDir dir;
+  WriteMiniRawDrive(dir / "2011_01_01", 2);
+  const std::string drive = dir / "2011_01_01/2011_01_01_drive_0001_sync";
+  auto src = KittiRawSource::Open(drive, 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  std::filesystem::create_directories(drive + "/velodyne_points/data");
+  WriteText((*src)->VelodynePath(0), "");
+  auto gt = (*src)->GroundTruthDepth(0);
+  ASSERT_FALSE(gt.ok());
+  EXPECT_EQ(gt.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(gt.status().message().find("empty"), std::string::npos) << gt.status().message();
+  EXPECT_NE(gt.status().message().find((*src)->VelodynePath(0)), std::string::npos);
+}
+
 TEST(KittiRawSource, MiniDriveWithOxts) {
   TempDir dir;
   WriteMiniRawDrive(dir / "2011_01_01", 3);

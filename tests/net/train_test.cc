@@ -211,6 +211,12 @@ TEST(Train, BadInputsAreClearErrors) {
   auto split = RunTraining(c, false, 0, false);
   ASSERT_FALSE(split.ok());
   EXPECT_NE(split.status().message().find("frame 40"), std::string::npos) << split.status().message();
+  // An unknown profile name lists the built-in ones.
+  TrainConfig hc = t.config;
+  hc.profile = "huge";
+  auto huge = RunTraining(hc, false, 0, false);
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.status().message().find("official, paper, lite"), std::string::npos) << huge.status().message();
   // Missing config key.
   WriteText(t.dir / "t.yaml", "steps: 10\n");
   auto cfg = LoadTrainConfig(t.dir / "t.yaml");
