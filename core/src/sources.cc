@@ -244,8 +244,18 @@ Result<std::unique_ptr<KittiOdometrySource>> KittiOdometrySource::Open(
   MOVEDEPTH_ASSIGN_OR_RETURN(src->calib_, ReadKittiOdometryCalibration(calib));
 
   int first = 0;
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> files,
-                             ListImages(seq_dir + "/image_" + std::to_string(camera), &first));
+  const std::string image_dir = seq_dir + "/image_" + std::to_string(camera);
+  if (!IsDirectory(image_dir)) {
+    // Name the cameras the sequence has (grey-only sequences have image_0 and image_1).
+    std::string have;
+    for (int c = 0; c < 4; ++c) {
+      if (IsDirectory(seq_dir + "/image_" + std::to_string(c))) have += (have.empty() ? "" : ", ") + std::to_string(c);
+    }
+    return NotFound(image_dir + ": camera " + std::to_string(camera) + " is not in this sequence" +
+                    (have.empty() ? std::string(" (it has no image_N folder)")
+                                  : " (it has camera " + have + ": pass --camera " + have.substr(0, 1) + ")"));
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> files, ListImages(image_dir, &first));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<double> times,
                              ReadTimestamps(seq_dir + "/times.txt", first, files.size(), false));
   for (size_t i = 0; i < files.size(); ++i) src->images_.push_back({files[i], times[i]});

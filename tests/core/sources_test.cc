@@ -257,6 +257,12 @@ TEST(KittiOdometrySource, ReadsSequenceAndConvertsGroundTruthToCamera) {
   auto f = (*src)->Read(3);
   ASSERT_TRUE(f.ok());
   EXPECT_NEAR(f->timestamp_s, 0.3, 1e-9);
+  // Asking for a camera the sequence lacks names the cameras it has.
+  auto cam0 = KittiOdometrySource::Open(seq, 0);
+  ASSERT_FALSE(cam0.ok());
+  EXPECT_NE(cam0.status().message().find("camera 0 is not in this sequence (it has camera 2: pass --camera 2)"),
+            std::string::npos)
+      << cam0.status().message();
 }
 
 }  // namespace
