@@ -2,6 +2,8 @@
 #include <cmath>
 #include <iomanip>
 
+#include <vector>
+
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/progress.h"
@@ -36,17 +38,32 @@ Status RunInfo(const InfoOptions& o, std::ostream& out) {
   if (o.decode) {
     Progress progress("decode", source->NumFrames());
     double t0 = 0, t1 = 0;
+    int good = 0;
+    std::vector<std::string> bad;  // every frame that fails, not only the first
     for (int i = 0; i < source->NumFrames(); ++i) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, source->Read(i));
-      if (i == 0) t0 = f.timestamp_s;
-      t1 = f.timestamp_s;
+      Result<Frame> f = source->Read(i);
+      if (!f.ok()) {
+        if (f.status().code() == StatusCode::kOutOfRange) {
+          bad.push_back("the input ends at frame " + std::to_string(i) + ": " + f.status().message());
+          break;
+        }
+        bad.push_back(f.status().message());
+        continue;
+      }
+      if (good == 0) t0 = f->timestamp_s;
+      t1 = f->timestamp_s;
+      ++good;
       progress.Update(i + 1);
     }
     progress.Finish();
-    if (source->NumFrames() > 1) {
-      out << "frame step:  " << (t1 - t0) / (source->NumFrames() - 1) << " s (mean)\n";
+    if (good > 1) out << "frame step:  " << (t1 - t0) / (good - 1) << " s (mean)\n";
+    if (bad.empty()) {
+      out << "decoded:     all frames OK\n";
+    } else {
+      out << "decoded:     " << good << " frames OK, " << bad.size() << " failed:\n";
+      for (const std::string& b : bad) out << "  " << b << "\n";
+      return InvalidArgument(o.input + ": " + std::to_string(bad.size()) + " frame(s) cannot be decoded (listed above)");
     }
-    out << "decoded:     all frames OK\n";
   }
   return Status::Ok();
 }

@@ -138,6 +138,20 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   EXPECT_FALSE(std::filesystem::exists(tmp / "out_bad_speed/summary.json"));
 }
 
+// info --decode reports every corrupt frame, not only the first.
+TEST(Cli, InfoDecodeListsEveryCorruptFrame) {
+  TempDir tmp;
+  WriteImageFolder(tmp / "seq", 6);
+  WriteText(tmp / "seq/0001.png", "not a png");
+  WriteText(tmp / "seq/0004.png", "not a png either");
+  CliRun r = Movedepth("info --decode --input " + (tmp / "seq"), tmp);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("4 frames OK, 2 failed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("0001.png"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("0004.png"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("2 frame(s) cannot be decoded"), std::string::npos) << r.err;
+}
+
 // A video that stops decoding long before the frame count its container announces is an error
 // (on_bad_frame: stop) or a recorded gap (skip), never a complete-looking short run.
 TEST(Cli, TruncatedVideoIsNotSilentlyShort) {
