@@ -173,6 +173,18 @@ Result<std::unique_ptr<KittiRawSource>> KittiRawSource::Open(const std::string& 
       std::vector<double> times,
       ReadTimestamps(cam_dir + "/timestamps.txt", src->first_number_, files.size(), true));
   for (size_t i = 0; i < files.size(); ++i) src->images_.push_back({files[i], times[i]});
+  // The calibration's image size must be the images' (a wrong S_rect_0N would otherwise surface
+  // as a decode failure of frame 0). An unreadable first image is left to Read to report.
+  if (!files.empty()) {
+    const Result<cv::Mat> img = ReadColorImage(files.front());
+    const cv::Mat first = img.ok() ? *img : cv::Mat();
+    if (!first.empty() && (first.cols != src->intrinsics_.width || first.rows != src->intrinsics_.height)) {
+      return InvalidArgument(calib_folder + "/calib_cam_to_cam.txt: S_rect_0" + std::to_string(camera) + " is " +
+                             std::to_string(src->intrinsics_.width) + "x" + std::to_string(src->intrinsics_.height) +
+                             " but the images are " + std::to_string(first.cols) + "x" + std::to_string(first.rows) +
+                             " (" + files.front() + ")");
+    }
+  }
 
   const std::string oxts_dir = drive_dir + "/oxts/data";
   if (IsDirectory(oxts_dir)) {

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -191,6 +193,21 @@ TEST(KittiRawSource, MiniDriveWithOxts) {
   auto detected = OpenFrameSource(At(drive + "/"));
   ASSERT_TRUE(detected.ok()) << detected.status().message();
   EXPECT_EQ((*detected)->kind(), SourceKind::kKittiRaw);
+  // A calibration whose S_rect_02 is not the images' size is named as such at Open.
+  {
+    std::ifstream in(dir / "2011_01_01/calib_cam_to_cam.txt");
+    std::string cam((std::istreambuf_iterator<char>(in)), {});
+    const std::string good = cam;
+    const size_t at = cam.find("S_rect_02: 1200 360");
+    ASSERT_NE(at, std::string::npos);
+    cam.replace(at, 19, "S_rect_02: 1000 300");
+    WriteText(dir / "2011_01_01/calib_cam_to_cam.txt", cam);
+    auto wrong = KittiRawSource::Open(drive, 2);
+    ASSERT_FALSE(wrong.ok());
+    EXPECT_NE(wrong.status().message().find("S_rect_02 is 1000x300 but the images are 1200x360"), std::string::npos)
+        << wrong.status().message();
+    WriteText(dir / "2011_01_01/calib_cam_to_cam.txt", good);
+  }
   // Missing calibration.
   std::filesystem::remove(dir / "2011_01_01/calib_cam_to_cam.txt");
   auto nocalib = KittiRawSource::Open(drive, 2);
