@@ -3,8 +3,8 @@
 // Per pixel and channel, over 3x3 windows with reflection padding: the SSIM term
 // s = clamp((1 - n / d) / 2, 0, 1), n = (2 mx my + c1)(2 sxy + c2), d = (mx^2 + my^2 + c1)(sxx + syy + c2),
 // and L = w mean_c(s) + (1 - w) mean_c |x - y|. The chain of ~25 ATen ops it replaces reads and
-// writes the full tensors each time; here one pass per plane computes the loss, and one computes
-// dL/dx from the window statistics: with m = E[x], e = E[x^2], c = E[xy] of a window,
+// writes the full tensors each time; here the window means of each plane come from separable
+// running sums, one pass computes the loss, and one computes dL/dx from the window statistics: with m = E[x], e = E[x^2], c = E[xy] of a window,
 //   ds/dm = S_n (2 my B - 2 my A) + S_d (2 mx D - 2 mx C),  ds/de = S_d C,  ds/dc = 2 S_n A,
 // (A = 2 mx my + c1, B = 2 sxy + c2, C = mx^2 + my^2 + c1, D = sxx + syy + c2, S_n = -1 / 2d,
 // S_d = n / 2d^2), and each pixel q collects (ds/dm + 2 x_q ds/de + y_q ds/dc) / 9 from every
@@ -26,21 +26,6 @@ inline int Reflect(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - i :
 struct Window {
   float mx, my, exx, eyy, exy;
 };
-
-inline Window Stats(const float* x, const float* y, const int* rows, const int* cols, int yy, int xx, int w) {
-  Window s{0, 0, 0, 0, 0};
-  for (int dy = 0; dy < 3; ++dy) {
-    const int r = rows[yy + dy] * w;
-    for (int dx = 0; dx < 3; ++dx) {
-      const int i = r + cols[xx + dx];
-      const float a = x[i], b = y[i];
-      s.mx += a, s.my += b, s.exx += a * a, s.eyy += b * b, s.exy += a * b;
-    }
-  }
-  constexpr float k = 1.0f / 9;
-  s.mx *= k, s.my *= k, s.exx *= k, s.eyy *= k, s.exy *= k;
-  return s;
-}
 
 struct Terms {
   float A, B, C, D, n, d, s;
@@ -66,6 +51,62 @@ std::vector<int> PadMap(int n) {
   return m;
 }
 
+// 3x3 window means of x, y, x^2, y^2, xy for every pixel of one h x w plane (reflection padding),
+// by separable running sums: out[k] are 5 arrays of h * w.
+void WindowMeans(const float* x, const float* y, int h, int w, const int* rows, const int* cols,
+                 std::vector<float> out[5]) {
+  const int w2 = w + 2, h2 = h + 2;
+  std::vector<float> hs[5];
+  for (auto& v : hs) v.assign(static_cast<size_t>(h2) * w, 0.0f);
+  std::vector<float> row[5];
+  for (auto& v : row) v.resize(w2);
+  for (int r = 0; r < h2; ++r) {
+    const int sr = rows[r] * w;
+    for (int j = 0; j < w2; ++j) {
+      const float a = x[sr + cols[j]], b = y[sr + cols[j]];
+      row[0][j] = a, row[1][j] = b, row[2][j] = a * a, row[3][j] = b * b, row[4][j] = a * b;
+    }
+    for (int k = 0; k < 5; ++k) {
+      float* o = hs[k].data() + static_cast<size_t>(r) * w;
+      const float* v = row[k].data();
+      for (int j = 0; j < w; ++j) o[j] = v[j] + v[j + 1] + v[j + 2];
+    }
+  }
+  constexpr float ninth = 1.0f / 9;
+  for (int k = 0; k < 5; ++k) {
+    out[k].resize(static_cast<size_t>(h) * w);
+    for (int i = 0; i < h; ++i) {
+      const float* a = hs[k].data() + static_cast<size_t>(i) * w;
+      float* o = out[k].data() + static_cast<size_t>(i) * w;
+      for (int j = 0; j < w; ++j) o[j] = (a[j] + a[j + w] + a[j + 2 * w]) * ninth;
+    }
+  }
+}
+
+// For each padded position (r, s) of an (h + 2) x (w + 2) grid: the sum of g over the windows that
+// contain it (windows at i = r-2..r, j = s-2..s), i.e. the adjoint of the 3x3 window sum.
+void WindowAdjoint(const std::vector<float>& g, int h, int w, std::vector<float>& out) {
+  const int w2 = w + 2, h2 = h + 2;
+  std::vector<float> hs(static_cast<size_t>(h) * w2, 0.0f);
+  for (int i = 0; i < h; ++i) {
+    const float* gi = g.data() + static_cast<size_t>(i) * w;
+    float* o = hs.data() + static_cast<size_t>(i) * w2;
+    for (int s = 0; s < w2; ++s) {
+      float acc = 0;
+      for (int j = std::max(0, s - 2); j <= std::min(w - 1, s); ++j) acc += gi[j];
+      o[s] = acc;
+    }
+  }
+  out.assign(static_cast<size_t>(h2) * w2, 0.0f);
+  for (int r = 0; r < h2; ++r) {
+    float* o = out.data() + static_cast<size_t>(r) * w2;
+    for (int i = std::max(0, r - 2); i <= std::min(h - 1, r); ++i) {
+      const float* a = hs.data() + static_cast<size_t>(i) * w2;
+      for (int s = 0; s < w2; ++s) o[s] += a[s];
+    }
+  }
+}
+
 class PhotometricFn : public torch::autograd::Function<PhotometricFn> {
  public:
   static torch::Tensor forward(torch::autograd::AutogradContext* ctx, torch::Tensor pred, torch::Tensor target,
@@ -75,30 +116,28 @@ class PhotometricFn : public torch::autograd::Function<PhotometricFn> {
     ctx->save_for_backward({x, y});
     ctx->saved_data["w"] = w;
     const std::vector<int> rows = PadMap(static_cast<int>(h)), cols = PadMap(static_cast<int>(wd));
-    torch::Tensor out = torch::zeros({b, 1, h, wd}, x.options());
     const float* px = x.data_ptr<float>();
     const float* py = y.data_ptr<float>();
-    float* po = out.data_ptr<float>();
     const float ws = static_cast<float>(w / c), wl = static_cast<float>((1 - w) / c);
     const int64_t plane = h * wd;
-    at::parallel_for(0, b * h, 1, [&](int64_t begin, int64_t end) {
-      for (int64_t bi_y = begin; bi_y < end; ++bi_y) {
-        const int64_t bi = bi_y / h;
-        const int yy = static_cast<int>(bi_y % h);
-        float* o = po + bi * plane + yy * wd;
-        for (int64_t ci = 0; ci < c; ++ci) {
-          const float* xc = px + (bi * c + ci) * plane;
-          const float* yc = py + (bi * c + ci) * plane;
-          for (int xx = 0; xx < wd; ++xx) {
-            float s = Ssim(Stats(xc, yc, rows.data(), cols.data(), yy, xx, static_cast<int>(wd))).s;
-            s = std::min(std::max(s, 0.0f), 1.0f);
-            const int64_t i = yy * wd + xx;
-            o[xx] += ws * s + wl * std::abs(xc[i] - yc[i]);
-          }
+    // Per channel into its own plane (planes in parallel), then the mean over channels.
+    torch::Tensor per = torch::empty({b, c, h, wd}, x.options());
+    float* pp = per.data_ptr<float>();
+    at::parallel_for(0, b * c, 1, [&](int64_t begin, int64_t end) {
+      std::vector<float> m[5];
+      for (int64_t bc = begin; bc < end; ++bc) {
+        const float* xc = px + bc * plane;
+        const float* yc = py + bc * plane;
+        WindowMeans(xc, yc, static_cast<int>(h), static_cast<int>(wd), rows.data(), cols.data(), m);
+        float* o = pp + bc * plane;
+        for (int64_t i = 0; i < plane; ++i) {
+          float s = Ssim(Window{m[0][i], m[1][i], m[2][i], m[3][i], m[4][i]}).s;
+          s = std::min(std::max(s, 0.0f), 1.0f);
+          o[i] = ws * s + wl * std::abs(xc[i] - yc[i]);
         }
       }
     });
-    return out;
+    return per.sum(1, true);
   }
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
@@ -117,40 +156,42 @@ class PhotometricFn : public torch::autograd::Function<PhotometricFn> {
     float* pgx = gx.data_ptr<float>();
     const float ws = static_cast<float>(w / c), wl = static_cast<float>((1 - w) / c);
     at::parallel_for(0, b * c, 1, [&](int64_t begin, int64_t end) {
-      std::vector<float> acc_m(plane), acc_e(plane), acc_c(plane);
+      std::vector<float> m[5], gm(plane), ge(plane), gcv(plane), am, ae, ac;
+      const int w2 = static_cast<int>(wd) + 2;
       for (int64_t bc = begin; bc < end; ++bc) {
         const int64_t bi = bc / c;
         const float* xc = px + bc * plane;
         const float* yc = py + bc * plane;
         const float* gc = pg + bi * plane;
         float* out = pgx + bc * plane;
-        std::fill(acc_m.begin(), acc_m.end(), 0.0f);
-        std::fill(acc_e.begin(), acc_e.end(), 0.0f);
-        std::fill(acc_c.begin(), acc_c.end(), 0.0f);
-        for (int yy = 0; yy < h; ++yy) {
-          for (int xx = 0; xx < wd; ++xx) {
-            const int64_t i = yy * wd + xx;
-            const float up = gc[i];
-            out[i] += up * wl * ((xc[i] > yc[i]) - (xc[i] < yc[i]));
-            const Window t = Stats(xc, yc, rows.data(), cols.data(), yy, xx, static_cast<int>(wd));
-            const Terms r = Ssim(t);
-            if (r.s < 0 || r.s > 1) continue;  // clamped: no gradient (as ATen's clamp)
-            const float k = up * ws / 9;
-            const float sn = -0.5f / r.d, sd = 0.5f * r.n / (r.d * r.d);
-            const float dm = sn * (2 * t.my * r.B - 2 * t.my * r.A) + sd * (2 * t.mx * r.D - 2 * t.mx * r.C);
-            const float de = sd * r.C, dc = 2 * sn * r.A;
-            for (int dy = 0; dy < 3; ++dy) {
-              const int64_t rr = rows[yy + dy] * wd;
-              for (int dx = 0; dx < 3; ++dx) {
-                const int64_t q = rr + cols[xx + dx];
-                acc_m[q] += k * dm;
-                acc_e[q] += k * de;
-                acc_c[q] += k * dc;
-              }
-            }
+        WindowMeans(xc, yc, static_cast<int>(h), static_cast<int>(wd), rows.data(), cols.data(), m);
+        for (int64_t i = 0; i < plane; ++i) {
+          const float up = gc[i];
+          out[i] = up * wl * ((xc[i] > yc[i]) - (xc[i] < yc[i]));
+          const Window t{m[0][i], m[1][i], m[2][i], m[3][i], m[4][i]};
+          const Terms r = Ssim(t);
+          if (r.s < 0 || r.s > 1) {  // clamped: no gradient (as ATen's clamp)
+            gm[i] = ge[i] = gcv[i] = 0;
+            continue;
+          }
+          const float k = up * ws / 9;
+          const float sn = -0.5f / r.d, sd = 0.5f * r.n / (r.d * r.d);
+          gm[i] = k * (sn * (2 * t.my * r.B - 2 * t.my * r.A) + sd * (2 * t.mx * r.D - 2 * t.mx * r.C));
+          ge[i] = k * sd * r.C;
+          gcv[i] = k * 2 * sn * r.A;
+        }
+        WindowAdjoint(gm, static_cast<int>(h), static_cast<int>(wd), am);
+        WindowAdjoint(ge, static_cast<int>(h), static_cast<int>(wd), ae);
+        WindowAdjoint(gcv, static_cast<int>(h), static_cast<int>(wd), ac);
+        // Fold the padded grid onto the source pixels (reflection), then the chain rule per pixel.
+        std::vector<float> fm(plane, 0.0f), fe(plane, 0.0f), fc(plane, 0.0f);
+        for (int r = 0; r < h + 2; ++r) {
+          for (int q = 0; q < w2; ++q) {
+            const int64_t src = static_cast<int64_t>(rows[r]) * wd + cols[q], pad = static_cast<int64_t>(r) * w2 + q;
+            fm[src] += am[pad], fe[src] += ae[pad], fc[src] += ac[pad];
           }
         }
-        for (int64_t q = 0; q < plane; ++q) out[q] += acc_m[q] + 2 * xc[q] * acc_e[q] + yc[q] * acc_c[q];
+        for (int64_t q = 0; q < plane; ++q) out[q] += fm[q] + 2 * xc[q] * fe[q] + yc[q] * fc[q];
       }
     });
     return {gx, torch::Tensor(), torch::Tensor()};
