@@ -206,7 +206,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   std::vector<SampleRef> probe = held_out;
   for (size_t i = 0; i < train.size(); i += 3) probe.push_back(train[i]);
   auto probe_scale = [&]() { return EvaluateHeldOut(*model, seqs, probe, c).figures.metres_per_unit; };
-  if (rep.velocity_supervised && !probe_scale()) {
+  const std::optional<double> base_mpu = rep.velocity_supervised ? probe_scale() : std::nullopt;
+  if (rep.velocity_supervised && !base_mpu) {
     rep.velocity_supervised = false;
     rep.notes.push_back("no triplet with a known speed above 0.05 m per frame: velocity supervision off");
   }
@@ -238,7 +239,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   bool out_of_time = false;
   while (step < o.steps) {
     if (step == velocity_from) {
-      const std::optional<double> mpu = probe_scale();
+      const std::optional<double> mpu = step == 0 ? base_mpu : probe_scale();  // no training yet: the base's
       if (mpu) {
         rep.metres_per_unit = *mpu;
         model->set_velocity_ratio(*mpu);

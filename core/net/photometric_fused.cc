@@ -156,7 +156,7 @@ class PhotometricFn : public torch::autograd::Function<PhotometricFn> {
     float* pgx = gx.data_ptr<float>();
     const float ws = static_cast<float>(w / c), wl = static_cast<float>((1 - w) / c);
     at::parallel_for(0, b * c, 1, [&](int64_t begin, int64_t end) {
-      std::vector<float> m[5], gm(plane), ge(plane), gcv(plane), am, ae, ac;
+      std::vector<float> m[5], gm(plane), ge(plane), gcv(plane), am, ae, ac, fm(plane), fe(plane), fc(plane);
       const int w2 = static_cast<int>(wd) + 2;
       for (int64_t bc = begin; bc < end; ++bc) {
         const int64_t bi = bc / c;
@@ -184,7 +184,7 @@ class PhotometricFn : public torch::autograd::Function<PhotometricFn> {
         WindowAdjoint(ge, static_cast<int>(h), static_cast<int>(wd), ae);
         WindowAdjoint(gcv, static_cast<int>(h), static_cast<int>(wd), ac);
         // Fold the padded grid onto the source pixels (reflection), then the chain rule per pixel.
-        std::vector<float> fm(plane, 0.0f), fe(plane, 0.0f), fc(plane, 0.0f);
+        for (auto* v : {&fm, &fe, &fc}) std::fill(v->begin(), v->end(), 0.0f);
         for (int r = 0; r < h + 2; ++r) {
           for (int q = 0; q < w2; ++q) {
             const int64_t src = static_cast<int64_t>(rows[r]) * wd + cols[q], pad = static_cast<int64_t>(r) * w2 + q;
