@@ -2,9 +2,11 @@
 // Argument parsing only; the command bodies live in movedepth_commands.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include "movedepth/apps/commands.h"
+#include "movedepth/core/console.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/net/torch_runtime.h"
@@ -12,10 +14,11 @@
 
 namespace {
 
+// Our message first; what libraries printed (libpng, FFmpeg, ...) after it, behind a header.
 int Report(const movedepth::Status& s) {
-  if (s.ok()) return 0;
-  std::fprintf(stderr, "movedepth: error: %s\n", s.message().c_str());
-  return 1;
+  if (!s.ok()) std::fprintf(movedepth::Console(), "movedepth: error: %s\n", s.message().c_str());
+  movedepth::FlushLibraryOutput();
+  return s.ok() ? 0 : 1;
 }
 
 }  // namespace
@@ -252,6 +255,12 @@ int Main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  }
+  // From here on, library output on stderr is kept apart from ours (core/console.h);
+  // MOVEDEPTH_RAW_STDERR=1 leaves stderr alone (debugging).
+  if (!std::getenv("MOVEDEPTH_RAW_STDERR")) {
+    const movedepth::Status captured = movedepth::CaptureLibraryOutput();
+    if (!captured.ok()) std::fprintf(stderr, "movedepth: warning: %s\n", captured.message().c_str());
   }
 
   if (r->parsed()) return Report(movedepth::RunReconstruct(rec));

@@ -2,6 +2,7 @@
 add_library(movedepth_core
   src/adapt_options.cc
   src/camera.cc
+  src/console.cc
   src/config.cc
   src/depth_metrics.cc
   src/file_util.cc

@@ -15,6 +15,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev
   libminizip-dev
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -37,6 +37,7 @@ target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_
 
 movedepth_test(mapping_tests
   mapping/alignment_test.cc
+  mapping/cloud_readers_test.cc
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc
   mapping/map_io_test.cc
@@ -46,7 +47,14 @@ movedepth_test(mapping_tests
   mapping/scale_test.cc
   mapping/trajectory_metrics_test.cc
 )
-target_link_libraries(mapping_tests PRIVATE movedepth_mapping opencv_imgproc)
+# PCL here only to check that files cross both ways between PCL and our readers/writers.
+find_package(PCL REQUIRED COMPONENTS common io)
+target_include_directories(mapping_tests SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(mapping_tests PRIVATE ${PCL_DEFINITIONS})
+if(MOVEDEPTH_SANITIZE)
+  target_compile_definitions(mapping_tests PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)  # as in mapping/
+endif()
+target_link_libraries(mapping_tests PRIVATE movedepth_mapping opencv_imgproc ${PCL_LIBRARIES})
 
 movedepth_test(viz_tests viz/colormap_test.cc viz/renderer_test.cc viz/synth_test.cc)
 target_link_libraries(viz_tests PRIVATE movedepth_viz opencv_imgproc opencv_imgcodecs)

@@ -1,6 +1,7 @@
 // The network commands: import-official, export-model, train, eval (need LibTorch).
 #include <cstdio>
 
+#include "movedepth/core/console.h"
 #include "movedepth/apps/commands.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
@@ -16,7 +17,7 @@ Status RunImportOfficial(const ImportOfficialOptions& o) {
 #ifdef MOVEDEPTH_HAVE_TORCH
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::ImportOfficial(o.dir));
   MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
-  std::fprintf(stderr, "import-official: %lld parameters from %s -> %s (profile official)\n",
+  std::fprintf(Console(), "import-official: %lld parameters from %s -> %s (profile official)\n",
                static_cast<long long>(est->num_parameters()), o.dir.c_str(), o.out.c_str());
   return Status::Ok();
 #else
@@ -28,7 +29,7 @@ Status RunExportModel(const ExportModelOptions& o) {
 #ifdef MOVEDEPTH_HAVE_TORCH
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<DepthEstimator> est, DepthEstimator::Load(o.in));
   MOVEDEPTH_RETURN_IF_ERROR(est->Save(o.out, o.half));
-  std::fprintf(stderr, "export-model: %s (profile %s, %lld parameters) -> %s%s\n", o.in.c_str(), est->profile().name.c_str(),
+  std::fprintf(Console(), "export-model: %s (profile %s, %lld parameters) -> %s%s\n", o.in.c_str(), est->profile().name.c_str(),
                static_cast<long long>(est->num_parameters()), o.out.c_str(), o.half ? " (float16)" : "");
   return Status::Ok();
 #else
@@ -41,7 +42,7 @@ Status RunTrain(const TrainOptions& o) {
   MOVEDEPTH_ASSIGN_OR_RETURN(TrainConfig config, LoadTrainConfig(o.config_path));
   if (!o.out_dir.empty()) config.out_dir = o.out_dir;
   MOVEDEPTH_ASSIGN_OR_RETURN(TrainSummary s, RunTraining(config, o.resume, o.max_steps, o.progress));
-  std::fprintf(stderr, "train: at step %d of %d after %.0f s, loss %.4f, checkpoint %s\n", s.steps_done,
+  std::fprintf(Console(), "train: at step %d of %d after %.0f s, loss %.4f, checkpoint %s\n", s.steps_done,
                config.steps, s.seconds, s.last_loss, s.checkpoint.c_str());
   return Status::Ok();
 #else

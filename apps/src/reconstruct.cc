@@ -4,7 +4,7 @@
 // pose graph, so memory does not grow with the drive. Every artefact is written under a temporary
 // name and renamed when complete; run.log stays run.log.partial unless the run succeeded.
 #include <spdlog/sinks/basic_file_sink.h>
-#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/sinks/ansicolor_sink.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "movedepth/core/console.h"
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/mapping/alignment.h"
@@ -37,17 +38,22 @@ class RunLog {
   explicit RunLog(const ReconstructLayout& layout)
       : layout_(layout),
         file_(std::make_shared<spdlog::sinks::basic_file_sink_mt>(layout.RunLogPartial(), true)),
-        console_(std::make_shared<spdlog::sinks::stderr_color_sink_mt>()),
+        console_(std::make_shared<ConsoleSink>(Console(), spdlog::color_mode::automatic)),
         log_("reconstruct", {console_, file_}),
         file_log_("reconstruct", file_) {
     console_->set_level(spdlog::level::warn);
+    // Library chatter (libpng, FFmpeg) lands in the log, not on the console.
+    const Status routed = SendLibraryOutputTo(layout.RunLogPartial());
+    if (!routed.ok()) log_.warn("{}", routed.message());
     for (spdlog::logger* l : {&log_, &file_log_}) {
       l->set_level(spdlog::level::info);
       l->flush_on(spdlog::level::info);
     }
   }
+  ~RunLog() { StopSendingLibraryOutput(); }
   spdlog::logger& log() { return log_; }
   Status Close(const Status& run) {
+    StopSendingLibraryOutput();
     if (!run.ok()) {
       file_log_.error("{}", run.message());  // the CLI prints it on stderr
       return run;
@@ -62,7 +68,8 @@ class RunLog {
  private:
   const ReconstructLayout& layout_;
   std::shared_ptr<spdlog::sinks::basic_file_sink_mt> file_;
-  std::shared_ptr<spdlog::sinks::stderr_color_sink_mt> console_;
+  using ConsoleSink = spdlog::sinks::ansicolor_sink<spdlog::details::console_mutex>;
+  std::shared_ptr<ConsoleSink> console_;
   spdlog::logger log_, file_log_;
 };
 
@@ -161,7 +168,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(layout.Summary(), summary.dump(2) + "\n"));
   const std::string table = times.Table(total_s, n, config.threads);
   log.info("{}", table);
-  if (o.progress) std::fprintf(stderr, "%s\n", table.c_str());
+  if (o.progress) std::fprintf(Console(), "%s\n", table.c_str());
   return Status::Ok();
 }
 

@@ -1,6 +1,7 @@
 // `movedepth synth`: the synthetic driving world as a KITTI-raw-layout sequence.
 #include <cstdio>
 
+#include "movedepth/core/console.h"
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_dir.h"
 #include "movedepth/core/progress.h"
@@ -26,11 +27,11 @@ Status RunSynth(const SynthOptions& o) {
                                 [&](int done, int) { progress.Update(done); }));
   progress.Finish();
   if (o.progress) {
-    std::fprintf(stderr, "synth: %d frames %dx%d, render %.2f s, write %.2f s -> %s\n",
+    std::fprintf(Console(), "synth: %d frames %dx%d, render %.2f s, write %.2f s -> %s\n",
                  static_cast<int>(result.frames.size()), result.intrinsics.width,
                  result.intrinsics.height, result.render_seconds, result.write_seconds,
                  result.drive_dir.c_str());
-    std::fprintf(stderr, "synth: GT warp check (t-1 into t): static %.2f, moving objects %.2f grey levels\n",
+    std::fprintf(Console(), "synth: GT warp check (t-1 into t): static %.2f, moving objects %.2f grey levels\n",
                  result.warp_error_static, result.warp_error_moving);
   }
   return Status::Ok();

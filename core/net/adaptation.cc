@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "checkpoint.h"
+#include "movedepth/core/console.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/net/torch_runtime.h"
 #include "training_internal.h"
@@ -143,7 +144,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     rep.skipped_reason = "the input has " + std::to_string(rep.frames) + " frames; adaptation needs at least 3";
     return rep;
   }
-  if (progress) std::fprintf(stderr, "[adapt] decoding %d frames at %dx%d\n", rep.frames, p.width, p.height);
+  if (progress) std::fprintf(Console(), "[adapt] decoding %d frames at %dx%d\n", rep.frames, p.width, p.height);
   Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at);
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
@@ -222,7 +223,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss
   if (progress) {
     const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);
-    std::fprintf(stderr, "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
+    std::fprintf(Console(), "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
                  rep.train_samples, rep.held_out_samples, vs.c_str(), best_loss);
   }
 
@@ -244,7 +245,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         rep.metres_per_unit = *mpu;
         model->set_velocity_ratio(*mpu);
         loss_c.velocity_weight = o.velocity_weight;
-        if (progress) std::fprintf(stderr, "[adapt] velocity supervision from step %lld at %.2f m per unit\n", static_cast<long long>(step), *mpu);
+        if (progress) std::fprintf(Console(), "[adapt] velocity supervision from step %lld at %.2f m per unit\n", static_cast<long long>(step), *mpu);
       }
     }
     const Batch batch = next.valid() ? next.get() : make(step);
@@ -282,7 +283,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       rep.loss_curve.push_back({static_cast<int>(step), loss});
       if (progress) {
         const double rate = step / std::max(1e-9, Seconds(t_train));
-        std::fprintf(stderr, "[adapt] step %lld/%d  loss %.4f  velocity err %.3f m  %s%s  %.2f s/step  ETA %.0f s\n",
+        std::fprintf(Console(), "[adapt] step %lld/%d  loss %.4f  velocity err %.3f m  %s%s  %.2f s/step  ETA %.0f s\n",
                      static_cast<long long>(step), o.steps, loss, L.velocity.item<double>(),
                      held.empty() ? "" : "held-out ", held.c_str(), 1.0 / rate, (o.steps - step) / rate);
       }

@@ -267,7 +267,8 @@ class Unpickler {
 
 }  // namespace
 
-Result<NamedTensors> ReadStateDictPth(const std::string& path) {
+namespace {
+Result<NamedTensors> ReadStateDictPthUnguarded(const std::string& path) {
   std::unique_ptr<caffe2::serialize::PyTorchStreamReader> zip;
   try {
     zip = std::make_unique<caffe2::serialize::PyTorchStreamReader>(path);
@@ -288,6 +289,18 @@ Result<NamedTensors> ReadStateDictPth(const std::string& path) {
     if (const auto* t = std::get_if<torch::Tensor>(&v->v)) out.emplace_back(*key, *t);
   }
   return out;
+}
+}  // namespace
+
+Result<NamedTensors> ReadStateDictPth(const std::string& path) {
+  // The zip reader throws on corrupt records (a bad offset, CRC or size) at any getRecord.
+  try {
+    return ReadStateDictPthUnguarded(path);
+  } catch (const c10::Error& e) {
+    return ParseError(path + ": corrupt PyTorch archive (" + e.what_without_backtrace() + ")");
+  } catch (const std::exception& e) {
+    return ParseError(path + ": corrupt PyTorch archive (" + e.what() + ")");
+  }
 }
 
 }  // namespace movedepth::net

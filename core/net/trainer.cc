@@ -13,6 +13,7 @@
 
 #include "checkpoint.h"
 #include "losses.h"
+#include "movedepth/core/console.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/kitti.h"
@@ -252,7 +253,7 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
       if (progress) {
         const double el = bar.ElapsedSeconds();
         const double rate = el > 0 ? (step - first) / el : 0;
-        std::fprintf(stderr, "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f)  %.2f it/s  ETA %.0f s\n",
+        std::fprintf(Console(), "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f)  %.2f it/s  ETA %.0f s\n",
                      static_cast<long long>(step), c.steps, loss, L.mono.item<double>(), L.mvs.item<double>(),
                      L.fuse.item<double>(), rate, rate > 0 ? (end - step) / rate : 0.0);
       }

@@ -76,8 +76,9 @@ Result<KittiRawCalibration> ReadKittiRawCalibration(const std::string& dir) {
     if (!(p[0] > 0 && p[5] > 0 && p[10] == 1.0)) {
       return ParseError(cam_path + ": key 'P_rect_" + n + "' is not a pinhole projection");
     }
-    if (s[0] < 1 || s[1] < 1 || s[0] != std::floor(s[0]) || s[1] != std::floor(s[1])) {
-      return ParseError(cam_path + ": key 'S_rect_" + n + "' is not a positive integer size");
+    if (!(s[0] >= 1 && s[1] >= 1 && s[0] <= 100000 && s[1] <= 100000) || s[0] != std::floor(s[0]) ||
+        s[1] != std::floor(s[1])) {
+      return ParseError(cam_path + ": key 'S_rect_" + n + "' is not a positive integer size (at most 100000)");
     }
     calib.s_rect[i] = Eigen::Vector2i(static_cast<int>(s[0]), static_cast<int>(s[1]));
   }

@@ -1,4 +1,5 @@
 #include "movedepth/core/progress.h"
+#include "movedepth/core/console.h"
 
 #include <unistd.h>
 
@@ -11,7 +12,7 @@ Progress::Progress(std::string stage, int total, std::string unit, double min_in
       unit_(std::move(unit)),
       total_(total),
       min_interval_s_(min_interval_s),
-      tty_(::isatty(STDERR_FILENO) != 0),
+      tty_(::isatty(fileno(Console())) != 0),
       start_(std::chrono::steady_clock::now()),
       last_print_(start_) {}
 
@@ -29,17 +30,17 @@ void Progress::Update(int done) {
   const double t = ElapsedSeconds();
   const double rate = t > 0 ? done / t : 0.0;
   const double eta = rate > 0 && total_ > done ? (total_ - done) / rate : 0.0;
-  std::fprintf(stderr, "%s[%s] %d/%d %s  %.1f %s/s  ETA %.1f s%s", tty_ ? "\r" : "",
+  std::fprintf(Console(), "%s[%s] %d/%d %s  %.1f %s/s  ETA %.1f s%s", tty_ ? "\r" : "",
                stage_.c_str(), done, total_, unit_.c_str(), rate, unit_.c_str(), eta,
                tty_ ? "   " : "\n");
-  std::fflush(stderr);
+  std::fflush(Console());
 }
 
 void Progress::Finish() {
   if (finished_) return;
   finished_ = true;
   if (!enabled_) return;
-  std::fprintf(stderr, "%s[%s] %d %s in %.2f s\n", tty_ ? "\r" : "", stage_.c_str(), done_,
+  std::fprintf(Console(), "%s[%s] %d %s in %.2f s\n", tty_ ? "\r" : "", stage_.c_str(), done_,
                unit_.c_str(), ElapsedSeconds());
 }
 

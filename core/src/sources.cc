@@ -69,34 +69,6 @@ Result<std::vector<std::string>> ListImages(const std::string& dir, int* first_n
   return out;
 }
 
-// One timestamp per frame from a KITTI "YYYY-MM-DD hh:mm:ss.f" file (kitti = true) or plain
-// seconds (kitti = false). `offset` skips the lines before the first frame.
-Result<std::vector<double>> ReadTimestamps(const std::string& path, size_t offset, size_t count,
-                                           bool kitti) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> lines, internal::ReadLines(path));
-  while (!lines.empty() && internal::Trim(lines.back()).empty()) lines.pop_back();
-  if (lines.size() < offset + count) {
-    return ParseError(path + ": " + std::to_string(lines.size()) + " timestamps for " +
-                      std::to_string(offset + count) + " frames");
-  }
-  std::vector<double> t;
-  for (size_t i = offset; i < offset + count; ++i) {
-    const std::string where = path + ":" + std::to_string(i + 1);
-    if (kitti) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(double s, internal::ParseKittiTimestamp(lines[i], where));
-      t.push_back(s);
-    } else {
-      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<double> v, internal::ParseNumbers(lines[i], where));
-      if (v.size() != 1) return ParseError(where + ": expected one number (seconds)");
-      t.push_back(v[0]);
-    }
-    if (t.size() > 1 && !(t.back() > t[t.size() - 2])) {
-      return ParseError(where + ": timestamps must increase");
-    }
-  }
-  return t;
-}
-
 Status CheckSize(const cv::Mat& img, const Intrinsics& k, const std::string& what) {
   if (img.cols != k.width || img.rows != k.height) {
     return InvalidArgument(what + " is " + std::to_string(img.cols) + "x" +
@@ -158,10 +130,20 @@ Result<std::unique_ptr<KittiRawSource>> KittiRawSource::Open(const std::string& 
   src->camera_ = camera;
   fs::path drive = fs::absolute(fs::path(drive_dir)).lexically_normal();
   if (drive.filename().empty()) drive = drive.parent_path();  // "drive/" names the same folder
-  const std::string calib_folder = calib_dir.empty() ? drive.parent_path().string() : calib_dir;
+  std::string calib_folder = calib_dir.empty() ? drive.parent_path().string() : calib_dir;
+  // --calib may name one of the three files (calib_cam_to_cam.txt ...): its folder holds all three.
+  if (!calib_dir.empty() && FileExists(calib_dir) && !IsDirectory(calib_dir)) {
+    const fs::path file(calib_dir);
+    const std::string name = file.filename().string();
+    if (name != "calib_cam_to_cam.txt" && name != "calib_velo_to_cam.txt" && name != "calib_imu_to_velo.txt") {
+      return InvalidArgument(calib_dir + ": a KITTI raw calibration is a folder with calib_cam_to_cam.txt, "
+                             "calib_velo_to_cam.txt and calib_imu_to_velo.txt (or one of those files)");
+    }
+    calib_folder = file.has_parent_path() ? file.parent_path().string() : ".";
+  }
   if (!FileExists(calib_folder + "/calib_cam_to_cam.txt")) {
     return NotFound(calib_folder + "/calib_cam_to_cam.txt: KITTI raw calibration is missing "
-                    "(KITTI keeps it in the date folder above the drive; pass --calib DIR)");
+                    "(KITTI keeps it in the date folder above the drive; pass --calib DIR or FILE)");
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(src->calib_, ReadKittiRawCalibration(calib_folder));
   src->intrinsics_ = src->calib_.RectifiedIntrinsics(camera);
@@ -171,7 +153,7 @@ Result<std::unique_ptr<KittiRawSource>> KittiRawSource::Open(const std::string& 
                              ListImages(cam_dir + "/data", &src->first_number_));
   MOVEDEPTH_ASSIGN_OR_RETURN(
       std::vector<double> times,
-      ReadTimestamps(cam_dir + "/timestamps.txt", src->first_number_, files.size(), true));
+      internal::ReadTimestamps(cam_dir + "/timestamps.txt", src->first_number_, files.size(), true));
   for (size_t i = 0; i < files.size(); ++i) src->images_.push_back({files[i], times[i]});
   // The calibration's image size must be the images' (a wrong S_rect_0N would otherwise surface
   // as a decode failure of frame 0). An unreadable first image is left to Read to report.
@@ -198,7 +180,7 @@ Result<std::unique_ptr<KittiRawSource>> KittiRawSource::Open(const std::string& 
     src->world_from_cam_ = OxtsToWorldFromCam(src->oxts_, src->calib_, camera);
     if (FileExists(drive_dir + "/oxts/timestamps.txt")) {
       MOVEDEPTH_ASSIGN_OR_RETURN(src->oxts_timestamps_s_,
-                                 ReadTimestamps(drive_dir + "/oxts/timestamps.txt",
+                                 internal::ReadTimestamps(drive_dir + "/oxts/timestamps.txt",
                                                 src->first_number_, files.size(), true));
     } else {
       src->oxts_timestamps_s_ = times;
@@ -269,7 +251,7 @@ Result<std::unique_ptr<KittiOdometrySource>> KittiOdometrySource::Open(
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> files, ListImages(image_dir, &first));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<double> times,
-                             ReadTimestamps(seq_dir + "/times.txt", first, files.size(), false));
+                             internal::ReadTimestamps(seq_dir + "/times.txt", first, files.size(), false));
   for (size_t i = 0; i < files.size(); ++i) src->images_.push_back({files[i], times[i]});
   // The calibration has no image size: take it from the first frame.
   MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat first_img, ReadColorImage(files.front()));
@@ -321,7 +303,7 @@ Result<std::unique_ptr<ImageFolderSource>> ImageFolderSource::Open(
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> files, ListImages(dir, &first));
   std::vector<double> times;
   if (FileExists(dir + "/timestamps.txt")) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(times, ReadTimestamps(dir + "/timestamps.txt", 0, files.size(), false));
+    MOVEDEPTH_ASSIGN_OR_RETURN(times, internal::ReadTimestamps(dir + "/timestamps.txt", 0, files.size(), false));
   } else {
     for (size_t i = 0; i < files.size(); ++i) times.push_back(static_cast<double>(i) / k.fps);
   }

@@ -1,4 +1,5 @@
 #include "movedepth/core/status.h"
+#include "movedepth/core/console.h"
 
 #include <cstdio>
 #include <cstdlib>
@@ -45,7 +46,7 @@ Status StatusFromCurrentException(const std::string& what) {
 }
 
 void CheckFailed(const char* file, int line, const char* condition, const std::string& detail) {
-  std::fprintf(stderr, "movedepth: internal error: %s:%d: check '%s' failed%s%s\n", file, line, condition,
+  std::fprintf(Console(), "movedepth: internal error: %s:%d: check '%s' failed%s%s\n", file, line, condition,
                detail.empty() ? "" : ": ", detail.c_str());
   std::abort();
 }

@@ -104,4 +104,32 @@ Result<double> ParseKittiTimestamp(const std::string& text, const std::string& w
   return static_cast<double>(timegm(&tm)) + frac;
 }
 
+// One timestamp per frame from a KITTI "YYYY-MM-DD hh:mm:ss.f" file (kitti = true) or plain
+// seconds (kitti = false). `offset` skips the lines before the first frame.
+Result<std::vector<double>> ReadTimestamps(const std::string& path, size_t offset, size_t count,
+                                           bool kitti) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<std::string> lines, ReadLines(path));
+  while (!lines.empty() && Trim(lines.back()).empty()) lines.pop_back();
+  if (lines.size() < offset + count) {
+    return ParseError(path + ": " + std::to_string(lines.size()) + " timestamps for " +
+                      std::to_string(offset + count) + " frames");
+  }
+  std::vector<double> t;
+  for (size_t i = offset; i < offset + count; ++i) {
+    const std::string where = path + ":" + std::to_string(i + 1);
+    if (kitti) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(double s, ParseKittiTimestamp(lines[i], where));
+      t.push_back(s);
+    } else {
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<double> v, ParseNumbers(lines[i], where));
+      if (v.size() != 1) return ParseError(where + ": expected one number (seconds)");
+      t.push_back(v[0]);
+    }
+    if (t.size() > 1 && !(t.back() > t[t.size() - 2])) {
+      return ParseError(where + ": timestamps must increase");
+    }
+  }
+  return t;
+}
+
 }  // namespace movedepth::internal

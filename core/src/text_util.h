@@ -35,4 +35,9 @@ Result<double> ParseKittiTimestamp(const std::string& text, const std::string& w
 
 std::string Trim(const std::string& s);
 
+// One timestamp per frame from a KITTI "YYYY-MM-DD hh:mm:ss.f" file (kitti = true) or plain
+// seconds (kitti = false): lines [offset, offset + count), strictly increasing. Errors name the
+// file and line.
+Result<std::vector<double>> ReadTimestamps(const std::string& path, size_t offset, size_t count, bool kitti);
+
 }  // namespace movedepth::internal

@@ -112,7 +112,14 @@ Result<std::vector<YamlFields>> YamlFields::List(const std::string& key) {
 Status YamlFields::CheckNoUnknownKeys() const {
   if (!node_.IsMap()) return Status::Ok();
   for (const auto& kv : node_) {
-    const std::string key = kv.first.as<std::string>();
+    // A complex key ("? [a, b]" or a mapping) would throw from as<string>.
+    if (!kv.first.IsScalar()) {
+      const int line = kv.first.Mark().line;
+      return InvalidArgument(file_ + (line >= 0 ? ":" + std::to_string(line + 1) : std::string()) + ": " +
+                             (prefix_.empty() ? std::string("a key") : "a key under '" + prefix_ + "'") +
+                             " is not a plain name");
+    }
+    const std::string key = kv.first.Scalar();
     if (!known_.count(key)) return InvalidArgument(file_ + ": unknown key '" + Path(key) + "'");
   }
   return Status::Ok();

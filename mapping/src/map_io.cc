@@ -1,14 +1,6 @@
-// Streaming PLY / PCD writers (the count comes first, then the points one by one) and the PCL
-// readers. The formats match what PCL writes for the same point type, so PCL and other tools
-// read them back.
-#define PCL_NO_PRECOMPILE
-#include <pcl/console/print.h>
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/conversions.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/io/ply_io.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
+// Streaming PLY / PCD writers (the count comes first, then the points one by one) and the
+// readers (cloud_readers.cc). The formats match what
+// PCL writes for the same point type, so PCL and other tools read them back.
 #include <unistd.h>
 
 #include <cmath>
@@ -18,24 +10,9 @@
 #include <map>
 #include <sstream>
 
+#include "cloud_readers.h"
 #include "map_sink.h"
 #include "movedepth/core/file_util.h"
-
-namespace movedepth {
-namespace pcl_types {
-struct EIGEN_ALIGN16 PointXYZRGBC {
-  PCL_ADD_POINT4D;
-  PCL_ADD_RGB;
-  float confidence;
-  PCL_MAKE_ALIGNED_OPERATOR_NEW
-};
-}  // namespace pcl_types
-}  // namespace movedepth
-
-POINT_CLOUD_REGISTER_POINT_STRUCT(movedepth::pcl_types::PointXYZRGBC,
-                                  (float, x, x)(float, y, y)(float, z, z)(float, rgb,
-                                                                          rgb)(float, confidence,
-                                                                               confidence))
 
 namespace movedepth {
 namespace {
@@ -159,24 +136,6 @@ class CollectSink : public PointSink {
   size_t max_, every_ = 1, i_ = 0;
 };
 
-using Cloud = pcl::PointCloud<pcl_types::PointXYZRGBC>;
-
-std::vector<MapPoint> FromCloud(const Cloud& c) {
-  std::vector<MapPoint> out;
-  out.reserve(c.size());
-  for (const auto& q : c)
-    out.push_back({Eigen::Vector3f(q.x, q.y, q.z), q.r, q.g, q.b, q.confidence});
-  return out;
-}
-
-// PCL's fromPCLPointCloud2 indexes point 0 of an empty cloud (undefined behaviour): skip it then.
-std::vector<MapPoint> FromBlob(const pcl::PCLPointCloud2& blob) {
-  if (static_cast<size_t>(blob.width) * blob.height == 0) return {};
-  Cloud c;
-  pcl::fromPCLPointCloud2(blob, c);
-  return FromCloud(c);
-}
-
 Status WriteAll(const std::string& path, const std::vector<MapPoint>& points) {
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<PointSink> sink, OpenMapFileSink(path));
   MOVEDEPTH_RETURN_IF_ERROR(sink->Begin(points.size()));
@@ -212,95 +171,14 @@ Status WritePcd(const std::string& path, const std::vector<MapPoint>& points) {
   return WriteAll(path, points);
 }
 
-namespace {
-
-// The PLY header's element counts checked against the file size before PCL allocates for them
-// (a header claiming 10^12 vertices would otherwise end in bad_alloc). Errors name the line.
-Status CheckPlyHeader(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return NotFound(path + ": cannot open PLY file");
-  in.seekg(0, std::ios::end);
-  const long long size = static_cast<long long>(in.tellg());
-  in.seekg(0);
-  std::string line, format;
-  int line_no = 0;
-  long long body_min = 0, row = 0, count = 0;
-  bool sized = true;  // every property of the current element has a fixed size
-  auto close_element = [&]() {
-    if (sized) body_min += count * row;
-    row = 0;
-    count = 0;
-    sized = true;
-  };
-  const std::map<std::string, int> bytes = {{"char", 1},   {"uchar", 1},  {"int8", 1},    {"uint8", 1},
-                                            {"short", 2},  {"ushort", 2}, {"int16", 2},   {"uint16", 2},
-                                            {"int", 4},    {"uint", 4},   {"int32", 4},   {"uint32", 4},
-                                            {"float", 4},  {"float32", 4}, {"double", 8}, {"float64", 8}};
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line_no == 1 && line != "ply") return ParseError(path + ":1: not a PLY file (no 'ply' magic line)");
-    std::istringstream ls(line);
-    std::string word;
-    ls >> word;
-    if (word == "format") {
-      ls >> format;
-    } else if (word == "element") {
-      close_element();
-      std::string name, n;
-      ls >> name >> n;
-      char* end = nullptr;
-      const double v = std::strtod(n.c_str(), &end);
-      if (n.empty() || *end != '\0' || !(v >= 0) || v != std::floor(v) || v > 1e12) {
-        return ParseError(path + ":" + std::to_string(line_no) + ": element '" + name + "' has an invalid count '" + n + "'");
-      }
-      count = static_cast<long long>(v);
-    } else if (word == "property") {
-      std::string type;
-      ls >> type;
-      const auto it = bytes.find(type);
-      if (it == bytes.end()) {
-        sized = false;  // a list property: rows have no fixed size
-      } else {
-        row += it->second;
-      }
-    } else if (word == "end_header") {
-      close_element();
-      const long long body = size - static_cast<long long>(in.tellg());
-      // ASCII: every value takes at least two characters (digit and separator).
-      const long long need = format == "ascii" ? body_min / 2 : body_min;
-      if (need > body) {
-        return ParseError(path + ": the header declares " + std::to_string(body_min) + " bytes of " +
-                          (format.empty() ? "data" : format + " data") + " but only " + std::to_string(body) +
-                          " follow it (truncated file or a corrupt element count)");
-      }
-      return Status::Ok();
-    }
-  }
-  return ParseError(path + ": PLY header has no end_header line");
-}
-
-}  // namespace
-
 Result<std::vector<MapPoint>> ReadPly(const std::string& path) {
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);  // failures come back here
   if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  MOVEDEPTH_RETURN_IF_ERROR(CheckPlyHeader(path));
-  return GuardExceptions(path, [&]() -> Result<std::vector<MapPoint>> {
-    pcl::PCLPointCloud2 blob;
-    if (pcl::io::loadPLYFile(path, blob) != 0) return ParseError(path + ": cannot read PLY point cloud");
-    return FromBlob(blob);
-  });
+  return GuardExceptions(path, [&] { return internal::ReadPlyPoints(path); });
 }
 
 Result<std::vector<MapPoint>> ReadPcd(const std::string& path) {
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   if (!FileExists(path)) return NotFound(path + ": point cloud does not exist");
-  return GuardExceptions(path, [&]() -> Result<std::vector<MapPoint>> {
-    pcl::PCLPointCloud2 blob;
-    if (pcl::io::loadPCDFile(path, blob) != 0) return ParseError(path + ": cannot read PCD point cloud");
-    return FromBlob(blob);
-  });
+  return GuardExceptions(path, [&] { return internal::ReadPcdPoints(path); });
 }
 
 }  // namespace movedepth

@@ -152,6 +152,44 @@ TEST(Cli, InfoDecodeListsEveryCorruptFrame) {
   EXPECT_NE(r.err.find("2 frame(s) cannot be decoded"), std::string::npos) << r.err;
 }
 
+// libpng's own complaint ("libpng error: IDAT: CRC error") comes after our message, behind a
+// header; during reconstruct it goes to run.log only.
+TEST(Cli, LibraryMessagesStayBehindOurs) {
+  TempDir tmp;
+  WriteImageFolder(tmp / "seq", 6);
+  for (int i = 0; i < 6; ++i) {  // textured frames: a large IDAT chunk to corrupt
+    cv::Mat img(48, 160, CV_8UC3);
+    cv::randu(img, 0, 255);
+    char name[32];
+    std::snprintf(name, sizeof(name), "/%04d.png", i);
+    cv::imwrite(tmp / "seq" + name, img);
+  }
+  {
+    std::fstream f(tmp / "seq/0002.png", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(std::filesystem::file_size(tmp / "seq/0002.png") / 2));
+    f.write("corrupted bytes!", 16);
+  }
+  CliRun info = Movedepth("info --decode --input " + (tmp / "seq"), tmp);
+  EXPECT_NE(info.code, 0);
+  const size_t ours = info.err.find("movedepth: error:");
+  const size_t header = info.err.find("movedepth: messages from libraries:");
+  const size_t lib = info.err.find("libpng");
+  ASSERT_NE(ours, std::string::npos) << info.err;
+  ASSERT_NE(lib, std::string::npos) << info.err;
+  EXPECT_LT(ours, header) << info.err;
+  EXPECT_LT(header, lib) << info.err;
+  EXPECT_NE(info.err.find("  | libpng"), std::string::npos) << info.err;
+
+  CliRun rec = Movedepth("reconstruct --no-progress --input " + (tmp / "seq") + " --model " + TinyModel(tmp) +
+                             " --set input.on_bad_frame=skip --out " + (tmp / "out"),
+                         tmp);
+  ASSERT_EQ(rec.code, 0) << rec.err;
+  EXPECT_EQ(rec.err.find("libpng"), std::string::npos) << rec.err;
+  std::ifstream log(tmp / "out/run.log");
+  const std::string text(std::istreambuf_iterator<char>(log), {});
+  EXPECT_NE(text.find("libpng"), std::string::npos) << text;
+}
+
 // A video that stops decoding long before the frame count its container announces is an error
 // (on_bad_frame: stop) or a recorded gap (skip), never a complete-looking short run.
 TEST(Cli, TruncatedVideoIsNotSilentlyShort) {

@@ -171,3 +171,26 @@ TEST(SplitFile, ReadsAndRejects) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+// Found by tests/fuzz (kitti_calibration): an S_rect of 1.3e10 was cast to int (undefined).
+TEST(KittiRawCalibration, HugeImageSizeIsAnError) {
+  testing::TempDir dir;
+  testing::WriteRawCalibration(dir.path());
+  const std::string cam = dir / "calib_cam_to_cam.txt";
+  std::ifstream in(cam);
+  std::string text(std::istreambuf_iterator<char>(in), {});
+  const size_t at = text.find("S_rect_02:");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, text.find('\n', at) - at, "S_rect_02: 1.3242e+10 375");
+  testing::WriteText(cam, text);
+  Result<KittiRawCalibration> c = ReadKittiRawCalibration(dir.path());
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("S_rect_02' is not a positive integer size"), std::string::npos)
+      << c.status().message();
+}
+
+}  // namespace
+}  // namespace movedepth

@@ -176,6 +176,27 @@ TEST(KittiRawSource, EmptyVelodyneScanIsNoGroundTruth) {
   EXPECT_NE(gt.status().message().find((*src)->VelodynePath(0)), std::string::npos);
 }
 
+// --calib may name the calib_cam_to_cam.txt file itself, not only its folder (issue 16).
+TEST(KittiRawSource, CalibrationGivenAsAFile) {
+  TempDir dir;
+  WriteMiniRawDrive(dir / "2011_01_01", 2);
+  const std::string drive = dir / "2011_01_01/2011_01_01_drive_0001_sync";
+  std::filesystem::create_directories(dir / "elsewhere");
+  for (const char* f : {"calib_cam_to_cam.txt", "calib_velo_to_cam.txt", "calib_imu_to_velo.txt"}) {
+    std::filesystem::rename(dir / "2011_01_01" + "/" + f, dir / "elsewhere" + "/" + f);
+  }
+  auto by_file = KittiRawSource::Open(drive, 2, dir / "elsewhere/calib_cam_to_cam.txt");
+  ASSERT_TRUE(by_file.ok()) << by_file.status().message();
+  auto by_dir = KittiRawSource::Open(drive, 2, dir / "elsewhere");
+  ASSERT_TRUE(by_dir.ok()) << by_dir.status().message();
+  EXPECT_DOUBLE_EQ((*by_file)->intrinsics().fx, (*by_dir)->intrinsics().fx);
+  WriteText(dir / "elsewhere/other.txt", "x");
+  auto wrong = KittiRawSource::Open(drive, 2, dir / "elsewhere/other.txt");
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("other.txt: a KITTI raw calibration is a folder"), std::string::npos)
+      << wrong.status().message();
+}
+
 TEST(KittiRawSource, MiniDriveWithOxts) {
   TempDir dir;
   WriteMiniRawDrive(dir / "2011_01_01", 3);

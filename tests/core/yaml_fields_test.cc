@@ -126,3 +126,24 @@ TEST(OptionTable, UnknownAndRemovedKeysInFilesAndEmptyFiles) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+// Found by tests/fuzz (yaml_config): a complex key ("? [a, b]") threw YAML::BadConversion out of
+// the unknown-key check.
+TEST(YamlFields, ComplexKeyIsAnError) {
+  testing::TempDir dir;
+  testing::WriteText(dir / "c.yaml", "steps: 3\n? [a, b]\n: 4\n");
+  Result<YAML::Node> root = LoadYamlFile(dir / "c.yaml");
+  ASSERT_TRUE(root.ok()) << root.status().message();
+  YamlFields f(*root, dir / "c.yaml");
+  int steps = 0;
+  ASSERT_TRUE(f.Int("steps", &steps, 0, 10).ok());
+  const Status s = f.CheckNoUnknownKeys();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("c.yaml:2: a key is not a plain name"), std::string::npos) << s.message();
+}
+
+}  // namespace
+}  // namespace movedepth

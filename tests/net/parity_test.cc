@@ -11,6 +11,7 @@
 #include "movedepth_model.h"
 #include "parity_weights.h"
 #include "pth_reader.h"
+#include "test_util.h"
 
 namespace movedepth {
 namespace {
@@ -103,6 +104,28 @@ TEST(Parity, ImporterLoadsTheGenuinePthFiles) {
   auto notzip = net::ReadStateDictPth(FixtureDir() + "/manifest.json");
   ASSERT_FALSE(notzip.ok());
   EXPECT_NE(notzip.status().message().find("manifest.json"), std::string::npos);
+}
+
+// Found by tests/fuzz (pth): a corrupt record inside the zip made PyTorchStreamReader::getRecord
+// throw out of ReadStateDictPth. Every single-byte corruption is now a result, never a throw.
+TEST(Parity, CorruptPthIsAnErrorNotACrash) {
+  REQUIRE_FIXTURE();
+  std::ifstream in(FixtureDir() + "/mask_cnn.pth", std::ios::binary);
+  const std::string bytes(std::istreambuf_iterator<char>(in), {});
+  ASSERT_GT(bytes.size(), 1000u);
+  testing::TempDir dir;
+  int errors = 0, tried = 0;
+  for (size_t at = 0; at < bytes.size(); at += bytes.size() / 97 + 1, ++tried) {
+    std::string bad = bytes;
+    bad[at] = static_cast<char>(bad[at] ^ 0x5A);
+    testing::WriteText(dir / "bad.pth", bad);
+    Result<net::NamedTensors> r = net::ReadStateDictPth(dir / "bad.pth");
+    if (!r.ok()) {
+      ++errors;
+      EXPECT_NE(r.status().message().find("bad.pth"), std::string::npos) << r.status().message();
+    }
+  }
+  EXPECT_GT(errors, tried / 4) << errors << " of " << tried;
 }
 
 struct Case {

@@ -36,7 +36,8 @@ class ImageListSource : public FrameSource {
 };
 
 // KITTI raw drive: <drive>/image_0N/{data/*.png, timestamps.txt}, <drive>/oxts/, velodyne_points/,
-// calibration in the date folder above the drive (or `calib_dir`). Frames are the rectified
+// calibration in the date folder above the drive (or `calib_dir`: that folder, or one of its three
+// calib_*.txt files, whose folder is then used). Frames are the rectified
 // images of camera N (2 = left colour, 3 = right colour).
 class KittiRawSource : public ImageListSource {
  public:

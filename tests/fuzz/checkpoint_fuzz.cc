@@ -1,0 +1,39 @@
+// Fuzz target: the movedepth checkpoint loader (zip CRCs, profile, every weight's shape and
+// finiteness), as `reconstruct --model`, `train --resume` and `adapt` use it.
+// Seed: run with MOVEDEPTH_FUZZ_WRITE_SEED=PATH to write a checkpoint of a tiny profile (a few
+// hundred kB, small enough to mutate quickly) and exit; scripts/fuzz.sh does this.
+#include <torch/torch.h>
+
+#include <cstdio>
+#include <cstdlib>
+
+#include "checkpoint.h"
+#include "fuzz_util.h"
+#include "movedepth/core/model_profile.h"
+
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  const char* seed = std::getenv("MOVEDEPTH_FUZZ_WRITE_SEED");
+  if (!seed) return 0;
+  using namespace movedepth;
+  Result<ModelProfile> p = ParseModelProfile(
+      "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+      "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n",
+      "tiny fuzz profile");
+  if (!p.ok()) {
+    std::fprintf(stderr, "%s\n", p.status().message().c_str());
+    std::exit(1);
+  }
+  torch::manual_seed(1);
+  net::MoveDepthModel model(*p);
+  Status s = net::SaveCheckpoint(seed, *model, /*half=*/true);
+  if (!s.ok()) {
+    std::fprintf(stderr, "%s\n", s.message().c_str());
+    std::exit(1);
+  }
+  std::exit(0);
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  (void)movedepth::net::LoadCheckpoint(movedepth::fuzz::WriteFile("model.ckpt", data, size));
+  return 0;
+}

@@ -1,0 +1,2 @@
+steps: 10
+batch_size: 2
