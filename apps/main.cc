@@ -194,6 +194,12 @@ int Main(int argc, char** argv) {
   t->add_flag("--resume", tr.resume, "Continue from <out>/last.ckpt");
   t->add_option("--max-steps", tr.max_steps, "Stop after this many steps in this run");
   t->add_flag("!--no-progress", tr.progress, "Do not print progress");
+  t->add_option("--threads", tr.threads, "CPU threads of this process (overrides the config's threads)");
+  t->add_option("--world-size", tr.world_size, "Data-parallel: number of ranks (default $WORLD_SIZE or 1)");
+  t->add_option("--rank", tr.rank, "Data-parallel: this process's rank 0..N-1 (default $RANK or 0)");
+  t->add_option("--master", tr.master, "Data-parallel: ADDR:PORT of rank 0's store (default $MASTER_ADDR:$MASTER_PORT or 127.0.0.1:29500)");
+  t->add_option("--backend", tr.backend, "Data-parallel backend: auto (default) | gloo | nccl");
+  t->add_option("--dist-timeout", tr.dist_timeout_s, "Data-parallel: seconds to wait for a rank (joining, each collective; default 300)");
 
   movedepth::EvalCommandOptions ev;
   CLI::App* e = AddEval(app, ev);

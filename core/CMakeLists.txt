@@ -34,6 +34,7 @@ if(MOVEDEPTH_WITH_TORCH)
   add_library(movedepth_net
     net/checkpoint.cc
     net/depth_estimator.cc
+    net/distributed.cc
     net/evaluation.cc
     net/losses.cc
     net/photometric_fused.cc
@@ -53,4 +54,14 @@ if(MOVEDEPTH_WITH_TORCH)
   target_link_libraries(movedepth_net PUBLIC movedepth_core PRIVATE ${TORCH_LIBRARIES} opencv_imgproc nlohmann_json::nlohmann_json
                         PkgConfig::MINIZIP)
   target_compile_definitions(movedepth_net PUBLIC MOVEDEPTH_HAVE_TORCH=1)
+  # Data-parallel training: c10d's ProcessGroupGloo header needs Gloo's (libgloo-dev) and
+  # USE_C10D_GLOO; without them `train --world-size > 1` says so.
+  find_path(GLOO_INCLUDE_DIR gloo/config.h)
+  find_library(GLOO_LIBRARY gloo)
+  if(GLOO_INCLUDE_DIR AND GLOO_LIBRARY)
+    target_compile_definitions(movedepth_net PRIVATE USE_C10D_GLOO)
+    target_link_libraries(movedepth_net PRIVATE ${GLOO_LIBRARY})
+  else()
+    message(WARNING "libgloo-dev not found: distributed training (train --world-size > 1) disabled")
+  endif()
 endif()

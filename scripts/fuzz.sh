@@ -52,7 +52,7 @@ for f in configs/train_*.yaml configs/ablation/train_*.yaml; do add_seed train_c
 for f in configs/model_*.yaml configs/ablation/model_*.yaml; do add_seed model_profile "$f"; done
 for f in configs/synth_*.yaml; do add_seed synth_config "$f"; done
 add_seed pth "$SHARED/fixtures/movedepth_parity/mask_cnn.pth"
-[ -f "$BUILD_DIR/corpus/checkpoint/seed_tiny.ckpt" ] ||
+[ -f "$BUILD_DIR/corpus/checkpoint/seed_tiny.ckpt" ] && [ "$BUILD_DIR/corpus/checkpoint/seed_tiny.ckpt" -nt tests/fuzz/checkpoint_fuzz.cc ] ||
   MOVEDEPTH_FUZZ_WRITE_SEED="$BUILD_DIR/corpus/checkpoint/seed_tiny.ckpt" "$FUZZ_BIN/checkpoint_fuzz"
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
@@ -64,8 +64,13 @@ run_one() {
   rm -rf "$findings" && mkdir -p "$findings"  # a finding stays until the next run of its target
   local extra=()
   [ -n "${FUZZ_RUNS:-}" ] && extra+=(-runs="$FUZZ_RUNS")
-  # The checkpoint seed is a few hundred kB: let its mutants be as long as the seed.
-  [ "$t" != checkpoint ] && extra+=(-max_len=65536)
+  # The checkpoint seed is a few hundred kB: let its mutants be as long as the seed (libFuzzer
+  # would cut every input to 1 MB at most, and a cut zip fails its first check).
+  if [ "$t" = checkpoint ]; then
+    extra+=(-max_len=$(( $(stat -c %s "$BUILD_DIR/corpus/checkpoint/seed_tiny.ckpt") + 4096 )))
+  else
+    extra+=(-max_len=65536)
+  fi
   # Leak checks after every input make the torch targets ~5x slower: fuzz without them, then
   # replay the whole corpus once with leak detection on.
   "$FUZZ_BIN/${t}_fuzz" -max_total_time="$SECONDS_PER_TARGET" -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=1024 \

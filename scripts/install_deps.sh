@@ -14,7 +14,7 @@ PACKAGES=(
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev
-  libminizip-dev
+  libminizip-dev libgloo-dev
   clang libclang-rt-14-dev
 )
 

@@ -22,7 +22,9 @@ class TempDir {
                 .string();
     std::filesystem::create_directories(path_);
   }
+  // MOVEDEPTH_KEEP_TEST_DIRS=1 keeps the folders (debugging a failed test).
   ~TempDir() {
+    if (std::getenv("MOVEDEPTH_KEEP_TEST_DIRS")) return;
     std::error_code ec;
     std::filesystem::remove_all(path_, ec);
   }

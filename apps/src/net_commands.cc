@@ -1,4 +1,5 @@
 // The network commands: import-official, export-model, train, eval (need LibTorch).
+#include <algorithm>
 #include <cstdio>
 
 #include "movedepth/core/console.h"
@@ -41,9 +42,29 @@ Status RunTrain(const TrainOptions& o) {
 #ifdef MOVEDEPTH_HAVE_TORCH
   MOVEDEPTH_ASSIGN_OR_RETURN(TrainConfig config, LoadTrainConfig(o.config_path));
   if (!o.out_dir.empty()) config.out_dir = o.out_dir;
-  MOVEDEPTH_ASSIGN_OR_RETURN(TrainSummary s, RunTraining(config, o.resume, o.max_steps, o.progress));
-  std::fprintf(Console(), "train: at step %d of %d after %.0f s, loss %.4f, checkpoint %s\n", s.steps_done,
-               config.steps, s.seconds, s.last_loss, s.checkpoint.c_str());
+  if (o.threads) {
+    if (*o.threads < 1 || *o.threads > 1024) return InvalidArgument("--threads must be in [1, 1024], got " + std::to_string(*o.threads));
+    config.threads = *o.threads;
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(DistributedOptions d, DistributedOptionsFromEnvironment());
+  if (o.world_size) d.world_size = *o.world_size;
+  if (o.rank) d.rank = *o.rank;
+  if (!o.master.empty()) d.master = o.master;
+  d.backend = o.backend;
+  d.timeout_s = o.dist_timeout_s;
+  MOVEDEPTH_ASSIGN_OR_RETURN(TrainSummary s, RunTraining(config, o.resume, o.max_steps, o.progress, d));
+  if (s.world_size > 1) {
+    const int n = std::max(1, s.steps_this_run);
+    std::fprintf(Console(),
+                 "train: rank %d of %d at step %d, mean loss %.4f, weights fingerprint %.17g (same on every rank); "
+                 "%.3f s/step, gradient all-reduce %.1f ms/step%s%s\n",
+                 s.rank, s.world_size, s.steps_done, s.last_loss, s.weights_fingerprint, s.step_seconds / n,
+                 1000 * s.allreduce_seconds / n, s.checkpoint.empty() ? "" : ", checkpoint ", s.checkpoint.c_str());
+  } else {
+    std::fprintf(Console(), "train: at step %d of %d after %.0f s (%.3f s/step), loss %.4f, checkpoint %s\n",
+                 s.steps_done, config.steps, s.seconds, s.step_seconds / std::max(1, s.steps_this_run), s.last_loss,
+                 s.checkpoint.c_str());
+  }
   return Status::Ok();
 #else
   return Unimplemented("this build has no LibTorch (MOVEDEPTH_WITH_TORCH=OFF)");

@@ -1,5 +1,7 @@
 #include "networks.h"
 
+#include "distributed.h"
+
 #include <cmath>
 
 namespace movedepth::net {
@@ -13,8 +15,8 @@ int Scaled(int c, double width) { return std::max(4, static_cast<int>(std::lroun
 torch::nn::Conv2d Conv(int in, int out, int k, int stride, int pad, bool bias) {
   return torch::nn::Conv2d(torch::nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(bias));
 }
-torch::nn::BatchNorm2d Bn(int c) {
-  return torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(c).eps(1e-5).momentum(0.1));
+SyncBatchNorm Bn(int c) {
+  return SyncBatchNorm(c, 2);
 }
 }  // namespace
 
@@ -176,7 +178,7 @@ std::pair<torch::Tensor, torch::Tensor> Fpn4Impl::forward(const torch::Tensor& x
 // ---------------------------------------------------------------------------------------------
 ConvBnReLU3dImpl::ConvBnReLU3dImpl(int in, int out, int stride) {
   conv = register_module("conv", torch::nn::Conv3d(torch::nn::Conv3dOptions(in, out, 3).stride(stride).padding(1).bias(false)));
-  bn = register_module("bn", torch::nn::BatchNorm3d(torch::nn::BatchNorm3dOptions(out).eps(1e-5).momentum(0.1)));
+  bn = register_module("bn", SyncBatchNorm(out, 3));
 }
 
 torch::Tensor ConvBnReLU3dImpl::forward(torch::Tensor x, bool fast) {
@@ -189,12 +191,12 @@ namespace {
 torch::nn::Sequential Up3d(int in, int out) {
   return torch::nn::Sequential(
       torch::nn::ConvTranspose3d(torch::nn::ConvTranspose3dOptions(in, out, 3).stride(2).padding(1).output_padding(1).bias(false)),
-      torch::nn::BatchNorm3d(torch::nn::BatchNorm3dOptions(out).eps(1e-5).momentum(0.1)), torch::nn::ReLU());
+      SyncBatchNorm(out, 3), torch::nn::ReLU());
 }
 torch::Tensor RunUp(torch::nn::Sequential s, const torch::Tensor& x, bool fast) {
   if (!fast) return s->forward(x);
   auto ct = s[0]->as<torch::nn::ConvTranspose3d>();
-  return torch::relu(s[1]->as<torch::nn::BatchNorm3d>()->forward(FastConvTranspose3dS2(x, ct->weight)));
+  return torch::relu(s[1]->as<SyncBatchNorm>()->forward(FastConvTranspose3dS2(x, ct->weight)));
 }
 }  // namespace
 
@@ -284,4 +286,26 @@ torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor&
   return out;
 }
 
+}  // namespace movedepth::net
+
+namespace movedepth::net {
+SyncBatchNormImpl::SyncBatchNormImpl(int64_t f, int dims, double e, double m)
+    : features(f), spatial_dims(dims), eps(e), momentum(m) {
+  weight = register_parameter("weight", torch::ones({f}));
+  bias = register_parameter("bias", torch::zeros({f}));
+  running_mean = register_buffer("running_mean", torch::zeros({f}));
+  running_var = register_buffer("running_var", torch::ones({f}));
+  num_batches_tracked = register_buffer("num_batches_tracked", torch::tensor(0, torch::dtype(torch::kLong)));
+}
+
+torch::Tensor SyncBatchNormImpl::forward(const torch::Tensor& x) {
+  TORCH_CHECK(x.dim() == spatial_dims + 2, "SyncBatchNorm: expected a ", spatial_dims + 2, "-D input, got ", x.dim(), "-D");
+  if (is_training() && SyncBatchNormGroup()) return SyncBatchNormForward(*this, x);
+  if (is_training()) {
+    torch::NoGradGuard no_grad;
+    num_batches_tracked += 1;
+  }
+  return torch::batch_norm(x, weight, bias, running_mean, running_var, is_training(), momentum, eps,
+                           at::globalContext().userEnabledCuDNN());
+}
 }  // namespace movedepth::net

@@ -8,13 +8,27 @@
 
 namespace movedepth::net {
 
+// Batch norm (2-D or 3-D) whose training statistics span every rank while a sync group is set
+// (distributed.h); otherwise exactly torch::nn::BatchNorm{2,3}d (eps, momentum, running
+// statistics), with the same parameter and buffer names, so checkpoints and the authors' .pth
+// files load unchanged.
+struct SyncBatchNormImpl : torch::nn::Module {
+  SyncBatchNormImpl(int64_t features, int spatial_dims, double eps = 1e-5, double momentum = 0.1);
+  torch::Tensor forward(const torch::Tensor& x);
+  int64_t features;
+  int spatial_dims;
+  double eps, momentum;
+  torch::Tensor weight, bias, running_mean, running_var, num_batches_tracked;
+};
+TORCH_MODULE(SyncBatchNorm);
+
 // ---- ResNet encoder (torchvision layout under "encoder."), Monodepth2 feature list.
 struct ResNetBlockImpl : torch::nn::Module {
   ResNetBlockImpl(int in, int planes, int stride, bool bottleneck, int width_out);
   torch::Tensor forward(torch::Tensor x);
   bool bottleneck;
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
-  torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
+  SyncBatchNorm bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
   torch::nn::Sequential downsample{nullptr};
 };
 TORCH_MODULE(ResNetBlock);
@@ -23,7 +37,7 @@ struct ResNetImpl : torch::nn::Module {
   // layers: 18 or 50; `num_input_images` frames stacked on channels; `width` scales all widths.
   ResNetImpl(int layers, int num_input_images, double width);
   torch::nn::Conv2d conv1{nullptr};
-  torch::nn::BatchNorm2d bn1{nullptr};
+  SyncBatchNorm bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
   std::vector<int64_t> num_ch_enc;
 };
@@ -76,7 +90,7 @@ struct ConvBnReLUImpl : torch::nn::Module {
   ConvBnReLUImpl(int in, int out, int k, int stride);
   torch::Tensor forward(torch::Tensor x);
   torch::nn::Conv2d conv{nullptr};
-  torch::nn::BatchNorm2d bn{nullptr};
+  SyncBatchNorm bn{nullptr};
 };
 TORCH_MODULE(ConvBnReLU);
 
@@ -94,7 +108,7 @@ struct ConvBnReLU3dImpl : torch::nn::Module {
   ConvBnReLU3dImpl(int in, int out, int stride);
   torch::Tensor forward(torch::Tensor x, bool fast_batch1);
   torch::nn::Conv3d conv{nullptr};
-  torch::nn::BatchNorm3d bn{nullptr};
+  SyncBatchNorm bn{nullptr};
 };
 TORCH_MODULE(ConvBnReLU3d);
 

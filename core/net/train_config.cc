@@ -1,3 +1,4 @@
+#include <cstdlib>
 #include <yaml-cpp/yaml.h>
 
 #include "movedepth/net/training.h"
@@ -47,6 +48,8 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("out_dir", &c.out_dir, {}));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("checkpoint_every", &c.checkpoint_every, 1, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("log_every", &c.log_every, 1, 100000000));
@@ -87,12 +90,38 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
+  e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
+  e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
   e << YAML::Key << "out_dir" << YAML::Value << c.out_dir;
   e << YAML::Key << "init_weights" << YAML::Value << c.init_weights;
   e << YAML::Key << "checkpoint_every" << YAML::Value << c.checkpoint_every;
   e << YAML::Key << "log_every" << YAML::Value << c.log_every;
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
+}
+
+Result<DistributedOptions> DistributedOptionsFromEnvironment(DistributedOptions d) {
+  auto integer = [](const char* name, int lo, int hi, int* out) -> Status {
+    const char* v = std::getenv(name);
+    if (!v || !*v) return Status::Ok();
+    char* end = nullptr;
+    const long x = std::strtol(v, &end, 10);
+    if (*end != '\0' || x < lo || x > hi) {
+      return InvalidArgument(std::string("environment variable ") + name + "='" + v + "' must be an integer in [" +
+                             std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    }
+    *out = static_cast<int>(x);
+    return Status::Ok();
+  };
+  MOVEDEPTH_RETURN_IF_ERROR(integer("WORLD_SIZE", 1, 4096, &d.world_size));
+  MOVEDEPTH_RETURN_IF_ERROR(integer("RANK", 0, 4095, &d.rank));
+  const size_t colon = d.master.rfind(':');
+  std::string host = colon == std::string::npos ? d.master : d.master.substr(0, colon);
+  int port = colon == std::string::npos ? 29500 : std::atoi(d.master.c_str() + colon + 1);
+  if (const char* a = std::getenv("MASTER_ADDR"); a && *a) host = a;
+  MOVEDEPTH_RETURN_IF_ERROR(integer("MASTER_PORT", 1, 65535, &port));
+  d.master = host + ":" + std::to_string(port);
+  return d;
 }
 
 }  // namespace movedepth

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "checkpoint.h"
+#include "distributed.h"
 #include "losses.h"
 #include "movedepth/core/console.h"
 #include "movedepth/core/file_util.h"
@@ -43,11 +44,13 @@ Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelPr
   return s;
 }
 
-Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress);
+Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress,
+                                          const DistributedOptions& d);
 }  // namespace
 
-Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
-  return GuardExceptions("train", [&] { return RunTrainingUnguarded(c, resume, max_steps_this_run, progress); });
+Result<TrainSummary> RunTraining(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress,
+                                 const DistributedOptions& d) {
+  return GuardExceptions("train", [&] { return RunTrainingUnguarded(c, resume, max_steps_this_run, progress, d); });
 }
 
 namespace {
@@ -111,7 +114,7 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
 
 struct ModelState {
   net::MoveDepthModel model{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt;
+  std::unique_ptr<torch::optim::Optimizer> opt;
   int64_t step = 0;
 };
 
@@ -121,9 +124,13 @@ Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool r
   torch::manual_seed(c.seed);
   net::MoveDepthModel model(p);
   int64_t step = 0;
-  std::unique_ptr<torch::optim::Adam> opt;
+  std::unique_ptr<torch::optim::Optimizer> opt;
   auto make_opt = [&]() {
-    opt = std::make_unique<torch::optim::Adam>(model->parameters(), torch::optim::AdamOptions(c.learning_rate));
+    if (c.optimizer == "sgd") {
+      opt = std::make_unique<torch::optim::SGD>(model->parameters(), torch::optim::SGDOptions(c.learning_rate));
+    } else {
+      opt = std::make_unique<torch::optim::Adam>(model->parameters(), torch::optim::AdamOptions(c.learning_rate));
+    }
   };
   if (resume) {
     if (!FileExists(ckpt)) return NotFound(ckpt + ": nothing to resume from");
@@ -156,7 +163,8 @@ Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool r
   return st;
 }
 
-Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress) {
+Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int max_steps_this_run, bool progress,
+                                          const DistributedOptions& dopt) {
   const auto t_start = Clock::now();
   Result<ModelProfile> prof = BuiltinModelProfile(c.profile);
   if (!prof.ok() && !FileExists(c.profile)) {
@@ -172,8 +180,16 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     if (!torch::cuda::is_available()) return InvalidArgument("device cuda asked for but LibTorch has no CUDA device");
     dev = torch::kCUDA;
   }
+  // Rendezvous first: a rank that never joins fails every rank before minutes of decoding.
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<net::Distributed> dist, net::Distributed::Connect(dopt));
+  const bool writer = dist->rank() == 0;  // only rank 0 writes checkpoints, logs and curves
+  progress = progress && writer;
+  struct SyncBnScope {
+    explicit SyncBnScope(net::Distributed* g) { net::SetSyncBatchNormGroup(g); }
+    ~SyncBnScope() { net::SetSyncBatchNormGroup(nullptr); }
+  } sync_bn(c.sync_batch_norm ? dist.get() : nullptr);
   std::error_code ec;
-  std::filesystem::create_directories(c.out_dir, ec);
+  if (writer) std::filesystem::create_directories(c.out_dir, ec);
   if (ec) return IoError(c.out_dir + ": cannot create output folder (" + ec.message() + ")");
 
   MOVEDEPTH_ASSIGN_OR_RETURN(TrainingData data, LoadTrainingData(c, p));
@@ -181,9 +197,14 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   const std::vector<SampleRef>& samples = data.samples;
 
   const std::string ckpt = c.out_dir + "/last.ckpt";
+  if (resume && !FileExists(ckpt)) {
+    return NotFound(ckpt + ": nothing to resume from" +
+                    (dist->active() ? " (rank " + std::to_string(dist->rank()) + "; --resume needs out_dir on storage every rank reads)" : ""));
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(ModelState state, InitModel(c, p, resume, ckpt, dev));
   net::MoveDepthModel model = state.model;
-  std::unique_ptr<torch::optim::Adam> opt = std::move(state.opt);
+  MOVEDEPTH_RETURN_IF_ERROR(dist->Broadcast(*model));
+  std::unique_ptr<torch::optim::Optimizer> opt = std::move(state.opt);
   int64_t step = state.step;
   model->train();
 
@@ -203,7 +224,7 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
       if (std::sscanf(line.c_str(), "%d,%lf,%lf", &st, &lr, &loss) == 3) curve.push_back({st, loss});
     }
   }
-  MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(c.out_dir + "/train_config.yaml", TrainConfigToYaml(c)));
+  if (writer) MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(c.out_dir + "/train_config.yaml", TrainConfigToYaml(c)));
 
   TrainSummary sum;
   const int64_t end = max_steps_this_run > 0 ? std::min<int64_t>(c.steps, step + max_steps_this_run) : c.steps;
@@ -222,26 +243,54 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   // The next batch is built on a background thread while this step runs (a pure function of step).
   auto make = [&](int64_t s) {
     UseConfiguredTorchThreads();  // once per thread: a fresh (OpenMP) thread would otherwise use every core
-    return net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p));
+    return net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p), dist->rank(), dist->world());
+  };
+  const net::training::SumOverRanks sum_over_ranks = [&](double v) -> double {
+    if (!dist->active()) return v;
+    Result<double> m = dist->Mean(v);
+    if (!m.ok()) throw std::runtime_error(m.status().message());
+    return *m * dist->world();
+  };
+  auto check_identical = [&]() -> Status {
+    // Per-rank batch norm statistics: rank 0's are the ones kept (and written), as with PyTorch DDP.
+    if (!c.sync_batch_norm) MOVEDEPTH_RETURN_IF_ERROR(dist->BroadcastBuffers(*model));
+    MOVEDEPTH_RETURN_IF_ERROR(dist->CheckIdentical(*model, &sum.weights_fingerprint));
+    return Status::Ok();
   };
   std::future<Batch> next_batch;
   while (step < end) {
     const double lr = c.learning_rate * std::pow(c.lr_gamma, static_cast<double>(step / c.lr_step));
-    for (auto& g : opt->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+    for (auto& g : opt->param_groups()) g.options().set_lr(lr);
     const Batch batch = next_batch.valid() ? next_batch.get() : make(step);
     if (c.prefetch && step + 1 < end) next_batch = std::async(std::launch::async, make, step + 1);
-    const Losses L = net::training::TrainingLosses(*model, batch, c, step);
-    const double loss = L.total.item<double>();
-    if (!std::isfinite(loss)) {
-      return InvalidArgument("training loss became non-finite at step " + std::to_string(step) +
-                             "; stopped, the last good checkpoint is " + (FileExists(ckpt) ? ckpt : "(none yet)"));
+    const auto t_step = Clock::now();
+    if (!c.sync_batch_norm) MOVEDEPTH_RETURN_IF_ERROR(dist->BroadcastBuffers(*model));
+    Losses L;
+    double loss = 0;
+    // A collective that fails inside the forward or backward (sync batch norm, the masked means)
+    // throws; it becomes an error naming the lost rank.
+    try {
+      L = net::training::TrainingLosses(*model, batch, c, step, sum_over_ranks);
+      MOVEDEPTH_ASSIGN_OR_RETURN(loss, dist->Mean(L.total.item<double>()));
+      if (!std::isfinite(loss)) {
+        return InvalidArgument("training loss became non-finite at step " + std::to_string(step) +
+                               "; stopped, the last good checkpoint is " + (FileExists(ckpt) ? ckpt : "(none yet)"));
+      }
+      opt->zero_grad();
+      L.total.backward();
+    } catch (const std::exception& e) {
+      if (!dist->active()) throw;
+      return dist->Failure("step " + std::to_string(step), e.what());
     }
-    opt->zero_grad();
-    L.total.backward();
+    const auto t_reduce = Clock::now();
+    MOVEDEPTH_RETURN_IF_ERROR(dist->AverageGradients(*model));
+    if (dist->active()) sum.allreduce_seconds += std::chrono::duration<double>(Clock::now() - t_reduce).count();
     opt->step();
     ++step;
+    ++sum.steps_this_run;
+    sum.step_seconds += std::chrono::duration<double>(Clock::now() - t_step).count();
     sum.last_loss = loss;
-    if (step % c.log_every == 0 || step == end) {
+    if (writer && (step % c.log_every == 0 || step == end)) {
       char row[256];
       std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f\n", static_cast<long long>(step), lr,
                     loss, L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.mask.item<double>(),
@@ -259,15 +308,22 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
       }
     }
     if (step % c.checkpoint_every == 0 || step == end) {
-      MOVEDEPTH_RETURN_IF_ERROR(save());
-      MOVEDEPTH_RETURN_IF_ERROR(net::training::WriteLossCurve(c.out_dir + "/loss_curve.png", curve));
-      sum.checkpoint = ckpt;
+      MOVEDEPTH_RETURN_IF_ERROR(check_identical());  // every rank, before rank 0 writes
+      if (writer) {
+        MOVEDEPTH_RETURN_IF_ERROR(save());
+        MOVEDEPTH_RETURN_IF_ERROR(net::training::WriteLossCurve(c.out_dir + "/loss_curve.png", curve));
+        sum.checkpoint = ckpt;
+      }
     }
   }
-  if (step >= c.steps) {
+  if (step >= c.steps && writer) {
     model->eval();
     MOVEDEPTH_RETURN_IF_ERROR(net::SaveCheckpoint(c.out_dir + "/model.ckpt", *model, true));
   }
+  MOVEDEPTH_RETURN_IF_ERROR(check_identical());
+  MOVEDEPTH_RETURN_IF_ERROR(dist->Barrier());  // rank 0's files are complete when any rank returns
+  sum.rank = dist->rank();
+  sum.world_size = dist->world();
   sum.steps_done = static_cast<int>(step);
   sum.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   return sum;

@@ -182,7 +182,7 @@ Batch Finish(BatchLists& l, torch::Device dev) {
 }  // namespace
 
 Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
-                int64_t step, torch::Device dev, IntrinsicsRule rule) {
+                int64_t step, torch::Device dev, IntrinsicsRule rule, int rank, int world) {
   BatchLists l;
   std::uniform_real_distribution<double> u(0, 1);
   const int n = static_cast<int>(samples.size());
@@ -191,8 +191,9 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
   // epoch that this batch touches (at most two).
   int64_t perm_epoch = -1;
   std::vector<int> perm(n);
-  for (int i = 0; i < c.batch_size; ++i) {
-    const int64_t g = step * c.batch_size + i;
+  const int64_t global = static_cast<int64_t>(c.batch_size) * world;
+  for (int64_t i = static_cast<int64_t>(rank) * c.batch_size; i < static_cast<int64_t>(rank + 1) * c.batch_size; ++i) {
+    const int64_t g = step * global + i;
     const int64_t epoch = g / epoch_len;
     if (epoch != perm_epoch) {
       std::iota(perm.begin(), perm.end(), 0);
@@ -206,7 +207,10 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
     const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
     AddSample(l, seqs[s.seq], s.index, flip, shared, &rng, &c, rule);
   }
-  return Finish(l, dev);
+  Batch b = Finish(l, dev);
+  b.first_sample = static_cast<int64_t>(rank) * c.batch_size;
+  b.global_batch = global;
+  return b;
 }
 
 Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, torch::Device dev,
@@ -216,7 +220,8 @@ Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>
   return Finish(l, dev);
 }
 
-Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step) {
+Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step,
+                      const SumOverRanks& sum_over_ranks) {
   const ModelProfile& p = m.profile();
   const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
   Losses L;
@@ -231,9 +236,12 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const torch::Tensor transforms[2] = {t_m1, t_p1};
   // Identity reprojection for the auto-mask (same for all scales).
   torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
+  const int64_t global_bs = std::max(b.global_batch, bs);
+  const double ranks = static_cast<double>(global_bs / bs);  // equal slices
+  auto global_count = [&](double local) { return sum_over_ranks ? sum_over_ranks(local) : local; };
   const torch::Tensor id_loss =
       torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
-      torch::randn({bs, 1, h, w}, gen).to(b.raw[1].device()) * 1e-5;
+      torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   for (int s = 0; s < 4; ++s) {
     const torch::Tensor up = F::interpolate(
@@ -246,7 +254,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       r = k == 0 ? pe : torch::min(r, pe);
     }
     const torch::Tensor mask = (r <= id_loss).to(r.scalar_type()).detach();
-    const torch::Tensor lr = (mask * r).sum() / (mask.sum() + 1e-7);
+    const torch::Tensor lr = (mask * r).sum() * ranks / (global_count(mask.sum().item<double>()) + 1e-7);
     const torch::Tensor img_s = s == 0 ? b.raw[1]
                                        : F::interpolate(b.raw[1], F::InterpolateFuncOptions()
                                                                       .size(std::vector<int64_t>{h >> s, w >> s})
@@ -278,9 +286,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     const torch::Tensor norms = torch::stack({t_m1.index({Slice(), Slice(0, 3), 3}).norm(2, {1}),
                                               t_p1.index({Slice(), Slice(0, 3), 3}).norm(2, {1})}, 1);
     const torch::Tensor known = ~torch::isnan(b.step_m);
+    const double n_known = global_count(known.sum().item<double>());  // every rank takes part
     if (known.any().item<bool>()) {
       const torch::Tensor err = (p.velocity_ratio * norms - torch::nan_to_num(b.step_m, 0.0)).abs();
-      L.velocity = err.masked_select(known).mean();
+      L.velocity = err.masked_select(known).sum() * ranks / n_known;
       L.total = L.total + c.velocity_weight * L.velocity;
     }
   }

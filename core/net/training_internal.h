@@ -47,12 +47,17 @@ struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
   torch::Tensor K, invK, Kq, invKq;
   torch::Tensor step_m;  // B x 2: metres travelled between frames (-1, 0) and (0, +1); NaN = unknown
+  // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
+  // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
+  int64_t first_sample = 0, global_batch = 0;
 };
 
 // The batch of `step`: samples drawn from an epoch permutation of `samples` seeded by c.seed,
-// flipped and colour-jittered as c says.
+// flipped and colour-jittered as c says. With world > 1 the global batch is c.batch_size x world
+// and this is rank's slice of it: the ranks together see exactly what one process with the
+// combined batch would.
 Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, const TrainConfig& c,
-                int64_t step, torch::Device dev, IntrinsicsRule rule);
+                int64_t step, torch::Device dev, IntrinsicsRule rule, int rank = 0, int world = 1);
 // Exactly these samples, no augmentation (held-out checks).
 Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, torch::Device dev,
                  IntrinsicsRule rule);
@@ -63,10 +68,16 @@ struct Losses {
   net::TrainingForwardOutputs forward;
 };
 
+// The sum of a per-rank count over every rank (data-parallel training); empty = one process.
+using SumOverRanks = std::function<double(double)>;
+
 // Spec §3's losses; with c.velocity_weight > 0 also the velocity supervision term (PackNet-SfM):
 // | velocity_ratio x |t| - step_m | on every pair whose speed is known. Known speeds also set the
-// cost volume's velocity (as inference does with a known speed).
-Losses TrainingLosses(MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step);
+// cost volume's velocity (as inference does with a known speed). Means over masked pixels (the
+// auto-mask, the known-speed pairs) divide by the count over the global batch (`sum_over_ranks`),
+// scaled so that the ranks' average gradient is that of one process with the combined batch.
+Losses TrainingLosses(MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step,
+                      const SumOverRanks& sum_over_ranks = {});
 
 Status WriteLossCurve(const std::string& path, const std::vector<std::pair<int, double>>& pts,
                       const std::string& label = "total loss");

@@ -1,7 +1,8 @@
 // Fuzz target: the movedepth checkpoint loader (zip CRCs, profile, every weight's shape and
 // finiteness), as `reconstruct --model`, `train --resume` and `adapt` use it.
 // Seed: run with MOVEDEPTH_FUZZ_WRITE_SEED=PATH to write a checkpoint of a tiny profile (a few
-// hundred kB, small enough to mutate quickly) and exit; scripts/fuzz.sh does this.
+// hundred kB: libFuzzer truncates inputs over 1 MB unless -max_len says more) and exit;
+// scripts/fuzz.sh does this and sets -max_len to the seed's size.
 #include <torch/torch.h>
 
 #include <cstdio>
@@ -16,8 +17,8 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   if (!seed) return 0;
   using namespace movedepth;
   Result<ModelProfile> p = ParseModelProfile(
-      "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
-      "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n",
+      "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.0625\ndecoder_width: 0.0625\n"
+      "num_bins: 8\nnum_groups: 2\nfpn_base: 2\nreg3d_base: 2\n",
       "tiny fuzz profile");
   if (!p.ok()) {
     std::fprintf(stderr, "%s\n", p.status().message().c_str());

@@ -68,6 +68,12 @@ struct TrainOptions {
   bool resume = false;
   int max_steps = 0;        // > 0: stop after this many steps in this run (resume later)
   bool progress = true;
+  // Data-parallel (every rank runs the same command with its own --rank); unset / empty = from the
+  // environment (WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT), else 1 / 0 / 127.0.0.1:29500.
+  std::optional<int> world_size, rank;
+  std::optional<int> threads;  // overrides the config's `threads` (1..1024)
+  std::string master, backend = "auto";
+  double dist_timeout_s = 300;
 };
 Status RunTrain(const TrainOptions& options);
 

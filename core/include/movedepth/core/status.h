@@ -21,6 +21,8 @@ enum class StatusCode {
   kIoError,          // reading or writing failed at the OS level
   kOutOfRange,       // an index past the end (e.g. end of a video stream)
   kUnimplemented,    // a feature this build does not have
+  kUnavailable,      // a peer process (another training rank) is gone or did not answer in time
+  kInternal,         // an invariant of ours broke (e.g. training ranks whose weights diverged)
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -53,6 +55,8 @@ inline Status ParseError(std::string m) { return {StatusCode::kParseError, std::
 inline Status IoError(std::string m) { return {StatusCode::kIoError, std::move(m)}; }
 inline Status OutOfRange(std::string m) { return {StatusCode::kOutOfRange, std::move(m)}; }
 inline Status Unimplemented(std::string m) { return {StatusCode::kUnimplemented, std::move(m)}; }
+inline Status Unavailable(std::string m) { return {StatusCode::kUnavailable, std::move(m)}; }
+inline Status Internal(std::string m) { return {StatusCode::kInternal, std::move(m)}; }
 
 // Either a value or a failed Status. Accessing value() of a failed result is a programming error.
 template <typename T>

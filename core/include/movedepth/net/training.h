@@ -29,6 +29,8 @@ struct TrainConfig {
   int batch_size = 4;
   int steps = 6000;
   double learning_rate = 2e-4;
+  std::string optimizer = "adam";  // adam (the authors') | sgd (plain; e.g. to compare runs without Adam's
+                                   // amplification of rounding noise on near-zero gradients)
   int lr_step = 4500;     // StepLR: multiply by lr_gamma every lr_step steps
   double lr_gamma = 0.1;
   uint64_t seed = 1;
@@ -53,6 +55,10 @@ struct TrainConfig {
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
   // With it on, known speeds also set the cost volume's velocity, as inference does.
   double velocity_weight = 0.0;
+  // Data-parallel runs: batch norm statistics over every rank's batch (true) or each rank's own
+  // (false, as the authors train with DDP). true also at world size 1 uses the same arithmetic,
+  // so a 1-process run with the combined batch reproduces a multi-rank run.
+  bool sync_batch_norm = false;
   // Checkpoints and logs.
   std::string out_dir = "runs/train";
   int checkpoint_every = 200;
@@ -62,11 +68,31 @@ struct TrainConfig {
 Result<TrainConfig> LoadTrainConfig(const std::string& path);
 std::string TrainConfigToYaml(const TrainConfig& config);
 
+// Data-parallel training on c10d (Gloo on CPU). Every rank runs the same config; `batch_size` is
+// per rank (the global batch is batch_size x world_size, the samples of one global batch split by
+// rank), gradients are averaged over ranks before each optimiser step, and only rank 0 writes the
+// checkpoints, logs and loss curve. --resume needs out_dir on storage every rank can read.
+struct DistributedOptions {
+  int world_size = 1;
+  int rank = 0;
+  std::string master = "127.0.0.1:29500";  // rank 0 hosts the TCPStore here
+  std::string backend = "auto";            // auto | gloo | nccl (nccl needs a CUDA LibTorch)
+  double timeout_s = 300;                  // joining, and every collective: a lost rank fails within this
+};
+// WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT (as torchrun sets them) over `defaults`; a
+// malformed value is an error naming the variable.
+Result<DistributedOptions> DistributedOptionsFromEnvironment(DistributedOptions defaults = {});
+
 struct TrainSummary {
   int steps_done = 0;
   double seconds = 0.0;
   double last_loss = 0.0;
-  std::string checkpoint;  // the last checkpoint written
+  std::string checkpoint;  // the last checkpoint written (rank 0)
+  int rank = 0, world_size = 1;
+  double weights_fingerprint = 0;  // identical on every rank (checked at each checkpoint and at the end)
+  double allreduce_seconds = 0;    // this run's time in the gradient all-reduce (0 for one process)
+  double step_seconds = 0;         // this run's time in training steps (forward, backward, all-reduce, update)
+  int steps_this_run = 0;
 };
 
 // Trains from scratch, or from <out_dir>/last.ckpt when `resume`. Writes last.ckpt every
@@ -74,6 +100,6 @@ struct TrainSummary {
 // the run with an error and keeps the last good checkpoint. `max_steps_this_run` > 0 stops early
 // (for session-limited runs; resume later). Progress goes to stderr.
 Result<TrainSummary> RunTraining(const TrainConfig& config, bool resume, int max_steps_this_run = 0,
-                                 bool progress = true);
+                                 bool progress = true, const DistributedOptions& distributed = {});
 
 }  // namespace movedepth
