@@ -212,13 +212,9 @@ Status Distributed::Broadcast(torch::nn::Module& model) {
       std::vector<torch::Tensor> v = {t.data()};
       impl_->pg->broadcast(v)->wait();
     }
-    for (torch::Tensor t : model.buffers()) {
-      std::vector<torch::Tensor> v = {t};
-      impl_->pg->broadcast(v)->wait();
-    }
   });
 #endif
-  return Status::Ok();
+  return BroadcastBuffers(model);
 }
 
 Status Distributed::BroadcastBuffers(torch::nn::Module& model) {

@@ -16,6 +16,7 @@
 #include "checkpoint.h"
 #include "movedepth/viz/synthetic_world.h"
 #include "test_util.h"
+#include "tiny_training_data.h"
 
 namespace movedepth {
 namespace {
@@ -38,18 +39,7 @@ struct DdpSetup {
   TempDir dir;
   std::string sequences;
   DdpSetup() {
-    WriteText(dir / "tiny.yaml",
-              "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
-              "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
-    SynthConfig s;
-    s.width = 128;
-    s.height = 64;
-    s.speed_profile = {{8.0, 0.0, 5.0}};
-    for (int seed : {101, 102}) {
-      auto r = GenerateSyntheticSequence(s, seed, 6, dir / ("seq" + std::to_string(seed)));
-      EXPECT_TRUE(r.ok()) << r.status().message();
-      sequences += "  - " + r->drive_dir + "\n";
-    }
+    for (const std::string& d : testing::WriteTinyTrainingData(dir)) sequences += "  - " + d + "\n";
   }
   // A train YAML: `batch` per rank.
   std::string Config(const std::string& name, int batch, int steps, int checkpoint_every, const std::string& extra = "") {

@@ -11,6 +11,7 @@
 #include "movedepth/viz/synthetic_world.h"
 #include "checkpoint.h"
 #include "test_util.h"
+#include "tiny_training_data.h"
 
 namespace movedepth {
 namespace {
@@ -23,18 +24,7 @@ struct Tiny {
   TempDir dir;
   TrainConfig config;
   Tiny() {
-    WriteText(dir / "tiny.yaml",
-              "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
-              "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
-    SynthConfig s;
-    s.width = 128;
-    s.height = 64;
-    s.speed_profile = {{8.0, 0.0, 5.0}};
-    for (int seed : {101, 102}) {
-      auto r = GenerateSyntheticSequence(s, seed, 6, dir / ("seq" + std::to_string(seed)));
-      EXPECT_TRUE(r.ok()) << r.status().message();
-      config.sequences.push_back(r->drive_dir);
-    }
+    config.sequences = testing::WriteTinyTrainingData(dir);
     config.profile = dir / "tiny.yaml";
     config.batch_size = 2;
     config.steps = 4;
