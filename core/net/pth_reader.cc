@@ -49,6 +49,7 @@ class Unpickler {
     while (p_ < end_) {
       const uint8_t op = *p_++;
       Status s = Step(op);
+      if (truncated_) return Err("truncated pickle");
       if (!s.ok()) return s;
       if (op == '.') {
         if (stack_.empty()) return Err("empty stack at STOP");
@@ -61,9 +62,15 @@ class Unpickler {
  private:
   Status Err(const std::string& what) const { return ParseError(path_ + ": state dict pickle: " + what); }
   bool Need(size_t n) const { return static_cast<size_t>(end_ - p_) >= n; }
+  // Bounds-checked: past the end it returns 0 and marks the pickle truncated (Run() reports it).
   template <typename T>
   T ReadLe() {
-    T v;
+    T v{};
+    if (!Need(sizeof(T))) {
+      truncated_ = true;
+      p_ = end_;
+      return v;
+    }
     std::memcpy(&v, p_, sizeof(T));
     p_ += sizeof(T);
     return v;
@@ -168,8 +175,13 @@ class Unpickler {
         stack_.push_back(Make(Global{mod + "." + name}));
         return Status::Ok();
       }
-      case 'q': if (!Need(1)) return Err("truncated"); memo_[ReadLe<uint8_t>()] = stack_.back(); return Status::Ok();
-      case 'r': if (!Need(4)) return Err("truncated"); memo_[ReadLe<uint32_t>()] = stack_.back(); return Status::Ok();
+      case 'q': case 'r': {
+        // Found by tests/fuzz (pth): BINPUT on an empty stack read stack_.back() of an empty vector.
+        if (stack_.empty()) return Err("memo put with an empty stack");
+        const uint32_t k = op == 'q' ? ReadLe<uint8_t>() : ReadLe<uint32_t>();
+        memo_[k] = stack_.back();
+        return Status::Ok();
+      }
       case 'h': case 'j': {
         const uint32_t k = op == 'h' ? ReadLe<uint8_t>() : ReadLe<uint32_t>();
         auto it = memo_.find(k);
@@ -263,6 +275,7 @@ class Unpickler {
   std::string path_;
   std::vector<Ptr> stack_;
   std::map<uint32_t, Ptr> memo_;
+  bool truncated_ = false;
 };
 
 }  // namespace

@@ -11,6 +11,8 @@
 #include "movedepth_model.h"
 #include "parity_weights.h"
 #include "pth_reader.h"
+
+#include <caffe2/serialize/inline_container.h>
 #include "test_util.h"
 
 namespace movedepth {
@@ -126,6 +128,28 @@ TEST(Parity, CorruptPthIsAnErrorNotACrash) {
     }
   }
   EXPECT_GT(errors, tried / 4) << errors << " of " << tried;
+}
+
+// Found by tests/fuzz (pth): BINPUT ('q') with nothing on the stack read the back of an empty
+// vector; BINGET ('h') at the end of the pickle read past it. Both are now named errors.
+TEST(Parity, MalformedPicklesAreErrors) {
+  testing::TempDir dir;
+  const std::pair<std::string, const char*> cases[] = {
+      {std::string("\x80\x02q\x00.", 5), "memo put with an empty stack"},
+      {std::string("\x80\x02h", 3), "truncated pickle"},
+      {std::string("\x80\x02", 2), "no STOP opcode"},
+  };
+  for (const auto& [pickle, message] : cases) {
+    const std::string path = dir / "p.pth";
+    {
+      caffe2::serialize::PyTorchStreamWriter w(path);
+      w.writeRecord("data.pkl", pickle.data(), pickle.size());
+      w.writeEndOfFile();
+    }
+    Result<net::NamedTensors> r = net::ReadStateDictPth(path);
+    ASSERT_FALSE(r.ok()) << message;
+    EXPECT_NE(r.status().message().find(message), std::string::npos) << r.status().message();
+  }
 }
 
 struct Case {
