@@ -13,8 +13,8 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "movedepth/core/console.h"
 #include "movedepth/apps/commands.h"
+#include "movedepth/core/console.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/mapping/alignment.h"
 #include "summary_schema.h"

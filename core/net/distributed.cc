@@ -203,32 +203,27 @@ Result<std::unique_ptr<Distributed>> Distributed::Connect(const DistributedOptio
   }
 #endif
 
-Status Distributed::Broadcast(torch::nn::Module& model) {
+Status Distributed::BroadcastFromRank0(const std::vector<torch::Tensor>& tensors, const std::string& during) {
   if (!active()) return Status::Ok();
 #ifdef USE_C10D_GLOO
   torch::NoGradGuard no_grad;
-  MOVEDEPTH_COLLECTIVE("the initial broadcast of rank 0's weights", {
-    for (torch::Tensor t : model.parameters()) {
-      std::vector<torch::Tensor> v = {t.data()};
-      impl_->pg->broadcast(v)->wait();
-    }
-  });
-#endif
-  return BroadcastBuffers(model);
-}
-
-Status Distributed::BroadcastBuffers(torch::nn::Module& model) {
-  if (!active()) return Status::Ok();
-#ifdef USE_C10D_GLOO
-  torch::NoGradGuard no_grad;
-  MOVEDEPTH_COLLECTIVE("the buffer broadcast", {
-    for (torch::Tensor t : model.buffers()) {
-      std::vector<torch::Tensor> v = {t};
+  MOVEDEPTH_COLLECTIVE(during, {
+    for (const torch::Tensor& t : tensors) {
+      std::vector<torch::Tensor> v = {t.detach()};  // shares storage: rank 0's values land in place
       impl_->pg->broadcast(v)->wait();
     }
   });
 #endif
   return Status::Ok();
+}
+
+Status Distributed::Broadcast(torch::nn::Module& model) {
+  MOVEDEPTH_RETURN_IF_ERROR(BroadcastFromRank0(model.parameters(), "the initial broadcast of rank 0's weights"));
+  return BroadcastBuffers(model);
+}
+
+Status Distributed::BroadcastBuffers(torch::nn::Module& model) {
+  return BroadcastFromRank0(model.buffers(), "the buffer broadcast");
 }
 
 Status Distributed::AverageGradients(torch::nn::Module& model, double bucket_mb) {
@@ -269,18 +264,24 @@ Status Distributed::AverageGradients(torch::nn::Module& model, double bucket_mb)
   return Status::Ok();
 }
 
-Result<double> Distributed::Mean(double v) {
+Result<double> Distributed::Sum(double v) {
   if (!active()) return v;
 #ifdef USE_C10D_GLOO
   std::vector<torch::Tensor> t = {torch::full({1}, v, torch::kDouble)};
-  MOVEDEPTH_COLLECTIVE("the loss all-reduce", impl_->pg->allreduce(t)->wait());
-  return t[0].item<double>() / world_;
+  MOVEDEPTH_COLLECTIVE("a scalar all-reduce", impl_->pg->allreduce(t)->wait());
+  return t[0].item<double>();
 #else
   return v;
 #endif
 }
 
+Result<double> Distributed::Mean(double v) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(const double sum, Sum(v));
+  return sum / world_;
+}
+
 Status Distributed::CheckIdentical(torch::nn::Module& model, double* fingerprint) {
+  if (!active()) return Status::Ok();  // one process: nothing to compare
   torch::NoGradGuard no_grad;
   // Position-weighted sums of every parameter and buffer: any differing bit almost surely shows.
   double f = 0;
@@ -294,7 +295,6 @@ Status Distributed::CheckIdentical(torch::nn::Module& model, double* fingerprint
     f += (t.detach().reshape(-1).to(torch::kDouble).sum().item<double>()) * (++k);
   }
   if (fingerprint) *fingerprint = f;
-  if (!active()) return Status::Ok();
 #ifdef USE_C10D_GLOO
   std::vector<torch::Tensor> lo = {torch::full({1}, f, torch::kDouble)}, hi = {torch::full({1}, f, torch::kDouble)};
   c10d::AllreduceOptions mn, mx;

@@ -36,10 +36,11 @@ class Distributed {
   Status BroadcastBuffers(torch::nn::Module& model);
   // Gradients summed over ranks and divided by the world size, in buckets of about bucket_mb.
   Status AverageGradients(torch::nn::Module& model, double bucket_mb = 25.0);
-  // The mean of `v` over ranks.
+  // The sum and the mean of `v` over ranks.
+  Result<double> Sum(double v);
   Result<double> Mean(double v);
   // Every rank's weights are bit-identical (min == max of a fingerprint over ranks); `fingerprint`
-  // receives this rank's value.
+  // receives this rank's value (untouched for one process).
   Status CheckIdentical(torch::nn::Module& model, double* fingerprint);
   Status Barrier();
   // Sum over ranks, differentiable (the gradient is summed over ranks too): SyncBatchNorm's
@@ -51,6 +52,7 @@ class Distributed {
 
  private:
   Distributed() = default;
+  Status BroadcastFromRank0(const std::vector<torch::Tensor>& tensors, const std::string& during);
   struct Impl;
   std::unique_ptr<Impl> impl_;
   int rank_ = 0, world_ = 1;

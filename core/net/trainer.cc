@@ -133,8 +133,7 @@ Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool r
     }
   };
   if (resume) {
-    if (!FileExists(ckpt)) return NotFound(ckpt + ": nothing to resume from");
-    torch::serialize::InputArchive opt_state;
+    torch::serialize::InputArchive opt_state;  // the caller checked that `ckpt` exists
     int64_t saved_step = -1;
     MOVEDEPTH_ASSIGN_OR_RETURN(model, net::LoadCheckpoint(ckpt, p.name, [&](torch::serialize::InputArchive& a) -> Status {
       c10::IValue s;
@@ -247,9 +246,9 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   };
   const net::training::SumOverRanks sum_over_ranks = [&](double v) -> double {
     if (!dist->active()) return v;
-    Result<double> m = dist->Mean(v);
-    if (!m.ok()) throw std::runtime_error(m.status().message());
-    return *m * dist->world();
+    Result<double> total = dist->Sum(v);
+    if (!total.ok()) throw std::runtime_error(total.status().message());
+    return *total;
   };
   auto check_identical = [&]() -> Status {
     // Per-rank batch norm statistics: rank 0's are the ones kept (and written), as with PyTorch DDP.

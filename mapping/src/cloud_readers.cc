@@ -407,12 +407,6 @@ void UnpackRgb(const unsigned char* p, const PcdField& f, MapPoint* m) {
 
 }  // namespace
 
-Status CheckPcdHeader(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return NotFound(path + ": cannot open PCD file");
-  return ParsePcdHeader(in, path).status();
-}
-
 Result<std::vector<MapPoint>> ReadPcdPoints(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return NotFound(path + ": cannot open PCD file");

@@ -19,13 +19,10 @@ namespace movedepth::internal {
 // and row.
 Result<std::vector<MapPoint>> ReadPlyPoints(const std::string& path);
 
-// The PCD v0.7 header (VERSION, FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, VIEWPOINT, POINTS, DATA):
-// each line well-formed and consistent, and the data long enough for POINTS rows. Errors name the
-// file and line.
-Status CheckPcdHeader(const std::string& path);
-
-// DATA ascii, binary and binary_compressed (LZF); x, y, z (any numeric type), colour from a packed
-// `rgb`/`rgba` field, `confidence`; other fields skipped; non-finite points dropped.
+// PCD v0.7: the header (VERSION, FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, VIEWPOINT, POINTS, DATA)
+// checked line by line and against the file size, then DATA ascii, binary or binary_compressed
+// (LZF); x, y, z (any numeric type), colour from a packed `rgb`/`rgba` field, `confidence`; other
+// fields skipped; non-finite points dropped. Errors name the file and the line or point.
 Result<std::vector<MapPoint>> ReadPcdPoints(const std::string& path);
 
 }  // namespace movedepth::internal

@@ -1,6 +1,6 @@
-// Streaming PLY / PCD writers (the count comes first, then the points one by one) and the
-// readers (cloud_readers.cc). The formats match what
-// PCL writes for the same point type, so PCL and other tools read them back.
+// Streaming PLY / PCD writers (the count comes first, then the points one by one) and the readers
+// (cloud_readers.cc). The formats match what PCL writes for the same point type, so PCL and other
+// tools read them back.
 #include <unistd.h>
 
 #include <cmath>
