@@ -20,7 +20,9 @@ world:
   lane_width_m: 3.5
   parking_width_m: 2.2
   sidewalk_width_m: 3.0
-  moving_cars: 6
+  moving_cars: 6                  # oncoming on the left, with the flow on the right, planned
+  traffic_min_gap_m: 2.0          # around the ego car: where two cars share a lane, bodies stay
+  traffic_headway_s: 1.0          # min_gap + headway x closing speed apart at every frame
   parked_car_density: 0.5
   tree_spacing_m: 14
   plain_wall_fraction: 0.12       # textureless facades

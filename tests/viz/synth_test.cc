@@ -108,6 +108,43 @@ TEST(Synth, SameSeedSameBytesOtherSeedOtherWorld) {
   EXPECT_NE(Slurp(a / img), Slurp(c / img));
 }
 
+// No car drives through (or parks on) the ego car: across several seeds of the default world (lane
+// changes into the oncoming lane, a full stop, creeping) no frame has more than 1 % of its pixels
+// nearer than 1.5 m. Seed 2001 is the drive where, before traffic was planned around the ego car,
+// an oncoming car filled the bottom third of frames 80-103 at 0.4-0.5 m.
+TEST(Synth, NoCarComesInsideTheEgoCar) {
+  auto loaded = LoadSynthConfig(std::string(MOVEDEPTH_SOURCE_DIR) + "/configs/synth_default.yaml");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  SynthConfig c = *loaded;
+  c.width = 320;
+  c.height = 96;
+  int placed = 0, moving_frames = 0;
+  for (uint64_t seed : {2001u, 2002u, 31u, 47u}) {
+    TempDir dir;
+    auto res = GenerateSyntheticSequence(c, seed, 120, dir.path());
+    ASSERT_TRUE(res.ok()) << res.status().message();
+    placed += res->moving_cars_placed;
+    double worst = 0;
+    int worst_frame = -1;
+    for (int i = 0; i < 120; ++i) {
+      const cv::Mat d = cv::imread(res->drive_dir + "/proj_depth/groundtruth/image_02/" +
+                                       cv::format("%010d.png", i), cv::IMREAD_ANYDEPTH);
+      ASSERT_EQ(d.type(), CV_16U) << seed << " frame " << i;
+      const double near = cv::countNonZero(d < static_cast<uint16_t>(1.5 * 256)) / double(d.total());
+      if (near > worst) worst = near, worst_frame = i;
+      if (res->frames[i].moving_pixels > 0) ++moving_frames;
+    }
+    std::printf("seed %llu: %d of %d moving cars placed; nearest-1.5 m share worst %.4f (frame %d)\n",
+                static_cast<unsigned long long>(seed), res->moving_cars_placed, c.moving_cars, worst,
+                worst_frame);
+    EXPECT_LE(worst, 0.01) << "seed " << seed << " frame " << worst_frame;
+    EXPECT_LE(res->moving_cars_placed, c.moving_cars);
+  }
+  // Traffic is still there: most cars find a plan and are seen.
+  EXPECT_GE(placed, 4 * c.moving_cars / 2);
+  EXPECT_GT(moving_frames, 4 * 120 / 4);
+}
+
 TEST(Synth, BadConfigsNameTheKey) {
   TempDir dir;
   struct Case {

@@ -66,6 +66,8 @@ Result<SynthConfig> LoadSynthConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("parking_width_m", &c.parking_width_m, 0, 5));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("sidewalk_width_m", &c.sidewalk_width_m, 0.5, 10));
   MOVEDEPTH_RETURN_IF_ERROR(w.Int("moving_cars", &c.moving_cars, 0, 200));
+  MOVEDEPTH_RETURN_IF_ERROR(w.Double("traffic_min_gap_m", &c.traffic_min_gap_m, 0.5, 100));
+  MOVEDEPTH_RETURN_IF_ERROR(w.Double("traffic_headway_s", &c.traffic_headway_s, 0, 10));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("parked_car_density", &c.parked_car_density, 0, 1));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("tree_spacing_m", &c.tree_spacing_m, 2, 1000));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("plain_wall_fraction", &c.plain_wall_fraction, 0, 1));

@@ -237,6 +237,62 @@ std::vector<MotionSample> IntegrateMotion(const SynthConfig& c, int frames) {
   return out;
 }
 
+// ---- Traffic planning. A track is a car's place along the road centreline at every frame.
+struct TrafficTrack {
+  std::vector<double> s;    // centre of the body, arclength along the centreline (wrapped, [0, L))
+  std::vector<double> v;    // signed speed along the centreline, m/s
+  std::vector<double> lat;  // lateral offset of the centre, metres right of the centreline
+  double half_length = 2.25;
+  double half_width = 0.9;
+};
+
+constexpr int kTrafficAttempts = 200;
+constexpr double kEgoLength = 4.5;           // the ego car's body
+constexpr double kEgoCameraAhead = 1.2;      // camera ahead of the body's centre
+constexpr double kLateralMargin = 0.5;       // two bodies closer than this side by side share a lane
+
+TrafficTrack MoverTrack(const MovingCar& m, double length, const std::vector<MotionSample>& motion,
+                        double road_length) {
+  TrafficTrack t;
+  t.half_length = length / 2;
+  for (const MotionSample& ms : motion) {
+    t.s.push_back(std::fmod(m.s0 + m.dir * m.speed * ms.t + 10 * road_length, road_length));
+    t.v.push_back(m.dir * m.speed);
+    t.lat.push_back(m.lat);
+  }
+  return t;
+}
+
+template <typename SAt, typename OffsetAt>
+TrafficTrack EgoTrack(const std::vector<MotionSample>& motion, SAt s_at, OffsetAt offset_at) {
+  TrafficTrack t;
+  t.half_length = kEgoLength / 2;
+  for (const MotionSample& ms : motion) {
+    const double s_cam = s_at(ms.distance);
+    t.s.push_back(s_cam - kEgoCameraAhead);
+    t.v.push_back(ms.speed);
+    t.lat.push_back(offset_at(s_cam));
+  }
+  return t;
+}
+
+// True when `a` keeps its clearance from every track in `others` at every frame.
+bool TrafficClear(const TrafficTrack& a, const std::vector<TrafficTrack>& others, double road_length,
+                  const SynthConfig& c) {
+  for (const TrafficTrack& b : others) {
+    for (size_t i = 0; i < a.s.size(); ++i) {
+      if (std::abs(a.lat[i] - b.lat[i]) >= a.half_width + b.half_width + kLateralMargin) continue;
+      double gap = b.s[i] - a.s[i];
+      gap -= road_length * std::round(gap / road_length);
+      // Rate at which the distance shrinks (> 0: approaching).
+      const double closing = std::max(0.0, -(gap >= 0 ? 1.0 : -1.0) * (b.v[i] - a.v[i]));
+      const double need = a.half_length + b.half_length + c.traffic_min_gap_m + c.traffic_headway_s * closing;
+      if (std::abs(gap) < need) return false;
+    }
+  }
+  return true;
+}
+
 std::string KittiTime(double t) {
   // 2026-01-01 12:00:00 + t, nanoseconds.
   const long long ns = static_cast<long long>(std::llround(t * 1e9));
@@ -274,6 +330,7 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
   using Clock = std::chrono::steady_clock;
   cv::RNG rng(seed * 2654435761ULL + 12345ULL);
 
+  SynthResult result;
   // Motion first: it decides how long the road must be.
   const std::vector<MotionSample> motion = IntegrateMotion(c, frames);
   const double s_start = 25.0;
@@ -302,13 +359,23 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
     cam_len.push_back(i == 0 ? 0.0 : cam_len.back() + (cam_path[i] - cam_path[i - 1]).norm());
   }
   const double len_at_start = cam_len[static_cast<size_t>(s_start / kStep)];
-  auto cam_pose = [&](double distance) {
+  // Where the camera is after `distance` metres of travel: the path segment j (from sample j-1 to
+  // j) and the fraction f along it.
+  auto locate = [&](double distance) {
     const double target = len_at_start + distance;
     const size_t j = std::min<size_t>(
         cam_len.size() - 1,
         std::max<size_t>(1, std::lower_bound(cam_len.begin(), cam_len.end(), target) - cam_len.begin()));
     const double seg = cam_len[j] - cam_len[j - 1];
-    const double f = seg > 0 ? (target - cam_len[j - 1]) / seg : 0.0;
+    return std::make_pair(j, seg > 0 ? (target - cam_len[j - 1]) / seg : 0.0);
+  };
+  // Centreline arclength of the camera after `distance` metres of travel.
+  auto ego_s = [&](double distance) {
+    const auto [j, f] = locate(distance);
+    return (j - 1 + f) * kStep;
+  };
+  auto cam_pose = [&](double distance) {
+    const auto [j, f] = locate(distance);
     const Vector2d p = (1 - f) * cam_path[j - 1] + f * cam_path[j];
     const Vector2d d = cam_path[j] - cam_path[j - 1];
     const double h = std::atan2(d.y(), d.x());
@@ -501,19 +568,35 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
     sky.m.normals.clear();
     MOVEDEPTH_RETURN_IF_ERROR(add_mesh(sky.m, palette["sky"][0]));
   }
-  // Independently moving cars in both lanes, with their own speeds.
+  // Independently moving cars, each in its own lane at its own constant speed: oncoming cars in
+  // the left lane, cars with the flow in the right one. The ego car's path is scripted, so traffic
+  // is planned around it: a candidate (start, speed) is kept only if, at every frame, it stays
+  // clear of the ego car and of every car kept before it wherever they share a lane (see
+  // TrafficClear); otherwise it is drawn again, and a car that finds no clear plan is left out.
   std::vector<MovingCar> movers;
   std::set<int> mover_ids;
+  std::vector<TrafficTrack> tracks;
+  tracks.push_back(EgoTrack(motion, [&](double d) { return ego_s(d); }, offset_at));
   for (int i = 0; i < c.moving_cars; ++i) {
     MovingCar m;
     m.dir = rng.uniform(0, 3) == 0 ? 1 : -1;  // mostly oncoming
-    m.lat = -c.lane_width_m / 2;  // the left lane, both directions
-    m.speed = rng.uniform(5.0, 14.0);
-    m.s0 = s_start + rng.uniform(10.0, std::max(20.0, L - s_start - 20.0));
-    MOVEDEPTH_ASSIGN_OR_RETURN(m.mesh, r.AddMesh(CarMesh(rng.uniform(3.8, 4.8), 1.8), pick("car"), 1.0f));
+    m.lat = m.dir > 0 ? c.lane_width_m / 2 : -c.lane_width_m / 2;
+    const double len = rng.uniform(3.8, 4.8);
+    bool placed = false;
+    for (int attempt = 0; attempt < kTrafficAttempts && !placed; ++attempt) {
+      m.speed = rng.uniform(5.0, 14.0);
+      m.s0 = s_start + rng.uniform(10.0, std::max(20.0, L - s_start - 20.0));
+      TrafficTrack t = MoverTrack(m, len, motion, L);
+      if (!TrafficClear(t, tracks, L, c)) continue;
+      tracks.push_back(std::move(t));
+      placed = true;
+    }
+    if (!placed) continue;
+    MOVEDEPTH_ASSIGN_OR_RETURN(m.mesh, r.AddMesh(CarMesh(len, 1.8), pick("car"), 1.0f));
     mover_ids.insert(m.mesh);
     movers.push_back(m);
   }
+  result.moving_cars_placed = static_cast<int>(movers.size());
   r.SetBackground(cv::Vec3b(235, 200, 160));
 
   // ---- Output folders and calibration.
@@ -556,7 +639,6 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
   }
 
   // ---- Render every frame.
-  SynthResult result;
   result.drive_dir = drive;
   result.intrinsics = k;
   RenderCamera cam;
@@ -665,6 +747,7 @@ Result<SynthResult> GenerateSyntheticSequence(const SynthConfig& c, uint64_t see
       {"road_length_m", L},
       {"junctions", junctions.size()},
       {"moving_cars", c.moving_cars},
+      {"moving_cars_placed", result.moving_cars_placed},
       {"depth_png", "proj_depth/groundtruth/image_02: uint16 camera z metres*256, 0 = none, 65535 = >= 256 m"},
       {"masks", "moving_masks/image_02: 255 = independently moving car"},
       {"poses", "poses.txt: world_from_cam (KITTI 3x4), world = camera at frame 0"},

@@ -52,7 +52,11 @@ struct SynthConfig {
   double lane_width_m = 3.5;      // two driving lanes
   double parking_width_m = 2.2;   // a parking strip on each side
   double sidewalk_width_m = 3.0;
-  int moving_cars = 4;
+  int moving_cars = 4;  // asked for; a car that finds no clear plan is left out (see SynthResult)
+  // Traffic clearance: wherever two cars (the ego car included) share a lane, their bodies stay at
+  // least traffic_min_gap_m + traffic_headway_s x closing speed apart, at every frame.
+  double traffic_min_gap_m = 2.0;
+  double traffic_headway_s = 1.0;
   double parked_car_density = 0.5;  // probability of a parked car per 7 m slot
   double tree_spacing_m = 14.0;
   double plain_wall_fraction = 0.12;       // textureless facades (a hard case)
@@ -88,6 +92,10 @@ struct SynthResult {
   double warp_error_moving = -1.0;
   double render_seconds = 0.0;
   double write_seconds = 0.0;
+  // Moving cars in the scene: oncoming ones in the left lane, cars with the flow in the right lane,
+  // each at a constant speed, planned around the ego car's scripted path and the cars placed before
+  // it (the clearance above); at most config.moving_cars.
+  int moving_cars_placed = 0;
 };
 
 // Generates `frames` frames with seed `seed` into `out_dir` (the KITTI "date" folder: calibration
