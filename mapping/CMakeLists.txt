@@ -6,6 +6,7 @@ find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_cons
 
 add_library(movedepth_mapping
   src/alignment.cc
+  src/bundle_adjustment.cc
   src/cloud_readers.cc
   src/fusion.cc
   src/geometric_refinement.cc

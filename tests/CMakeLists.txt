@@ -37,6 +37,7 @@ target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_
 
 movedepth_test(mapping_tests
   mapping/alignment_test.cc
+  mapping/bundle_adjustment_test.cc
   mapping/cloud_readers_test.cc
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc
@@ -50,6 +51,7 @@ movedepth_test(mapping_tests
 # PCL here only to check that files cross both ways between PCL and our readers/writers.
 find_package(PCL REQUIRED COMPONENTS common io)
 target_include_directories(mapping_tests SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_include_directories(mapping_tests PRIVATE ${PROJECT_SOURCE_DIR})  # internal headers (mapping/src)
 target_compile_definitions(mapping_tests PRIVATE ${PCL_DEFINITIONS})
 if(MOVEDEPTH_SANITIZE)
   target_compile_definitions(mapping_tests PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)  # as in mapping/

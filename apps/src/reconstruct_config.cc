@@ -77,6 +77,14 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("geometry.max_direction_gap_deg", &g.max_direction_gap_deg, 1e-3, 180, "vs the network, above: rejected");
   t->AddDouble("geometry.sigma_rotation_rad", &g.sigma_rotation_rad, 1e-8, 10, "pose-graph rotation sigma of geometric edges");
   t->AddDouble("geometry.image_scale", &g.image_scale, 0.11, 1, "frames resized by this before tracking");
+  t->AddInt("geometry.ba_window", &g.ba_window, 0, 100, "sliding-window bundle adjustment, frames (0 = off)");
+  t->AddInt("geometry.ba_stride", &g.ba_stride, 1, 100, "a window ends every this many frames");
+  t->AddInt("geometry.ba_min_track_length", &g.ba_min_track_length, 2, 100, "observations in the window to use a track");
+  t->AddDouble("geometry.ba_huber_px", &g.ba_huber_px, 1e-3, 100, "robust loss scale of the reprojection error");
+  t->AddDouble("geometry.ba_step_sigma", &g.ba_step_sigma, 1e-4, 10, "step-length prior sigma, fraction of the step");
+  t->AddInt("geometry.ba_max_iterations", &g.ba_max_iterations, 1, 1000);
+  t->AddDouble("geometry.ba_max_correction_deg", &g.ba_max_correction_deg, 1e-3, 180, "a window turning a step more: rejected");
+  t->AddDouble("geometry.ba_max_rms_px", &g.ba_max_rms_px, 1e-3, 100, "a window with a larger final RMS: rejected");
 
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");

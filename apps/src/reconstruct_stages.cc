@@ -224,6 +224,13 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     fe.geometry_frames = used;
     log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
              1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
+    if (config.geometry_options.ba_window > 0) {
+      int adjusted = 0;
+      for (const GeometricFrameInfo& g : geometry->frames()) adjusted += g.bundle_adjusted;
+      log.info("bundle adjustment: {} windows of {} frames accepted, {} frames adjusted ({:.1f} ms per frame)",
+               geometry->bundle_adjustment_windows(), config.geometry_options.ba_window, adjusted,
+               1000.0 * geometry->bundle_adjustment_seconds() / std::max<size_t>(1, geometry->frames().size()));
+    }
   }
   log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
            od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),

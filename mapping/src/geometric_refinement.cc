@@ -1,6 +1,8 @@
 #include "movedepth/mapping/geometric_refinement.h"
 
 #include <algorithm>
+#include <map>
+#include <unordered_map>
 #include <chrono>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
@@ -11,6 +13,8 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 #include <ceres/sphere_manifold.h>
+
+#include "bundle_adjustment.h"
 
 namespace movedepth {
 namespace {
@@ -136,6 +140,15 @@ Status GeometricRefinementOptions::Validate(const std::string& ctx) const {
   }
   if (!(sigma_rotation_rad > 0)) return InvalidArgument(ctx + ".sigma_rotation_rad must be > 0");
   if (!(image_scale > 0.1 && image_scale <= 1)) return InvalidArgument(ctx + ".image_scale must be in (0.1, 1]");
+  if (ba_window != 0 && ba_window < 3) return InvalidArgument(ctx + ".ba_window must be 0 (off) or >= 3");
+  if (ba_stride < 1 || (ba_window > 0 && ba_stride >= ba_window)) {
+    return InvalidArgument(ctx + ".ba_stride must be in [1, ba_window) so that windows overlap");
+  }
+  if (ba_min_track_length < 2) return InvalidArgument(ctx + ".ba_min_track_length must be >= 2");
+  if (!(ba_huber_px > 0) || !(ba_step_sigma > 0) || !(ba_max_correction_deg > 0) || !(ba_max_rms_px > 0)) {
+    return InvalidArgument(ctx + ": ba_huber_px, ba_step_sigma, ba_max_correction_deg and ba_max_rms_px must be > 0");
+  }
+  if (ba_max_iterations < 1) return InvalidArgument(ctx + ".ba_max_iterations must be >= 1");
   return Status::Ok();
 }
 
@@ -144,47 +157,138 @@ struct GeometricRefinement::Impl {
   cv::Mat prev_gray, prev_mask, cur_mask;
   std::vector<GeometricFrameInfo> info;
   std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
-  double seconds = 0;
+  double seconds = 0, ba_seconds = 0;
+  int ba_windows = 0;
+  // Tracks alive in the previous frame (tracking resolution) and their ids.
+  std::vector<cv::Point2f> carried;
+  std::vector<int> carried_ids;
+  int next_id = 0;
+  // Observations per frame, for the bundle adjustment: track id and pixel (tracking resolution).
+  struct TrackObs {
+    int id;
+    Eigen::Vector2d px;
+  };
+  std::vector<std::vector<TrackObs>> obs;
+  std::unordered_map<int, int> last_obs_frame;
+  BaCamera camera;
 
-  std::vector<cv::Point2f> Detect(const cv::Mat& gray) const {
+  // One pair's tracks: prev pixels, cur pixels, ids, and whether the geometry kept each one.
+  struct PairTracks {
+    std::vector<cv::Point2f> p0, p1;
+    std::vector<int> ids;
+    std::vector<uchar> keep;
+  };
+
+  // Corners on `gray`, bucketed, away from `existing` points.
+  std::vector<cv::Point2f> Detect(const cv::Mat& gray, const std::vector<cv::Point2f>& existing) const {
     std::vector<cv::Point2f> all;
     const int per = std::max(1, o.max_features / (o.grid_cols * o.grid_rows));
+    cv::Mat mask = prev_mask.empty() ? cv::Mat(gray.size(), CV_8U, cv::Scalar(255)) : prev_mask.clone();
+    const int radius = std::max(1, static_cast<int>(std::lround(o.min_corner_distance_px)));
+    for (const cv::Point2f& p : existing) cv::circle(mask, p, radius, cv::Scalar(0), -1);
     for (int r = 0; r < o.grid_rows; ++r) {
       for (int c = 0; c < o.grid_cols; ++c) {
         const cv::Rect cell(c * gray.cols / o.grid_cols, r * gray.rows / o.grid_rows, gray.cols / o.grid_cols,
                             gray.rows / o.grid_rows);
+        int have = 0;
+        for (const cv::Point2f& p : existing) have += cell.contains(cv::Point(static_cast<int>(p.x), static_cast<int>(p.y)));
+        if (have >= per) continue;
         std::vector<cv::Point2f> pts;
-        if (prev_mask.empty()) {
-          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px);
-        } else {
-          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px, prev_mask(cell));
-        }
+        cv::goodFeaturesToTrack(gray(cell), pts, per - have, o.corner_quality, o.min_corner_distance_px, mask(cell));
         for (const auto& p : pts) all.emplace_back(p.x + cell.x, p.y + cell.y);
       }
     }
     return all;
   }
 
-  // Tracks prev -> cur with the forward-backward check; returns matched pairs.
-  void Track(const cv::Mat& cur, std::vector<cv::Point2f>* p0, std::vector<cv::Point2f>* p1) const {
+  // Tracks prev -> cur with the forward-backward check; keeps the matched pairs (and their ids).
+  void Track(const cv::Mat& cur, PairTracks* t) const {
     std::vector<cv::Point2f> fwd, back;
     std::vector<uchar> st1, st2;
     std::vector<float> err;
     const cv::Size win(o.klt_window_px, o.klt_window_px);
-    cv::calcOpticalFlowPyrLK(prev_gray, cur, *p0, fwd, st1, err, win, o.klt_levels);
+    cv::calcOpticalFlowPyrLK(prev_gray, cur, t->p0, fwd, st1, err, win, o.klt_levels);
     cv::calcOpticalFlowPyrLK(cur, prev_gray, fwd, back, st2, err, win, o.klt_levels);
-    std::vector<cv::Point2f> a, b;
-    for (size_t i = 0; i < p0->size(); ++i) {
+    PairTracks out;
+    for (size_t i = 0; i < t->p0.size(); ++i) {
       if (!st1[i] || !st2[i]) continue;
-      const cv::Point2f d = back[i] - (*p0)[i];
+      const cv::Point2f d = back[i] - t->p0[i];
       if (d.x * d.x + d.y * d.y > o.fb_max_error_px * o.fb_max_error_px) continue;
       if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x > cur.cols - 1 || fwd[i].y > cur.rows - 1) continue;
       if (!cur_mask.empty() && !cur_mask.at<uchar>(cvRound(fwd[i].y), cvRound(fwd[i].x))) continue;
-      a.push_back((*p0)[i]);
-      b.push_back(fwd[i]);
+      out.p0.push_back(t->p0[i]);
+      out.p1.push_back(fwd[i]);
+      out.ids.push_back(t->ids[i]);
     }
-    *p0 = std::move(a);
-    *p1 = std::move(b);
+    out.keep.assign(out.p0.size(), 1);
+    *t = std::move(out);
+  }
+
+  // One bundle-adjustment window [start, end] over track->world_from_cam (see the header, step 6).
+  void AdjustWindow(int start, int end, const std::vector<PoseGraphEdge*>& consecutive, OdometryTrack* track) {
+    const int w = end - start + 1;
+    // Frames no window has adjusted yet start from their edge, chained on the (adjusted) frame
+    // before them.
+    for (int f = start + 1; f <= end; ++f) {
+      if (!info[f].bundle_adjusted) track->world_from_cam[f] = track->world_from_cam[f - 1] * consecutive[f]->a_from_b;
+    }
+    BundleAdjustmentProblem p;
+    p.camera = camera;
+    p.world_from_cam.assign(track->world_from_cam.begin() + start, track->world_from_cam.begin() + end + 1);
+    p.fixed.assign(w, false);
+    p.fixed[0] = true;
+    p.shares_pose_with.assign(w, -1);
+    std::map<int, std::vector<BaObservation>> by_id;
+    for (int i = 0; i < w; ++i) {
+      const int f = start + i;
+      if (i > 0 && track->frames[f].is_static) {
+        p.shares_pose_with[i] = i - 1;
+        continue;  // a stop adds no view
+      }
+      for (const TrackObs& t : obs[f]) by_id[t.id].push_back({i, 0, t.px});
+    }
+    for (auto& [id, list] : by_id) {
+      if (static_cast<int>(list.size()) < o.ba_min_track_length) continue;
+      Eigen::Vector3d x;
+      if (!TriangulatePoint(p.camera, p.world_from_cam, list, 0.5, 2 * o.ba_max_rms_px, &x)) continue;
+      for (BaObservation& ob : list) ob.point = static_cast<int>(p.points.size());
+      p.points.push_back(x);
+      p.observations.insert(p.observations.end(), list.begin(), list.end());
+    }
+    auto note = [&](const std::string& why) {
+      info[end].bundle_adjustment_note = "bundle adjustment of frames " + std::to_string(start) + "-" +
+                                         std::to_string(end) + " not used: " + why;
+    };
+    if (p.points.size() < 20) return note(std::to_string(p.points.size()) + " triangulated tracks");
+    for (int i = 1; i < w; ++i) {
+      const int f = start + i;
+      if (track->frames[f].is_static) continue;
+      const PoseGraphEdge& e = *consecutive[f];
+      const double len = e.a_from_b.translation().norm();
+      if (len > 1e-6) p.steps.push_back({i - 1, i, len, o.ba_step_sigma * len + 0.005});
+      if (info[f].source != PoseSource::kGeometry) {
+        p.relatives.push_back({i - 1, i, e.a_from_b, e.sigma_translation_m, e.sigma_rotation_rad});
+      }
+    }
+    BundleAdjustmentOptions bo;
+    bo.huber_px = o.ba_huber_px;
+    bo.max_iterations = o.ba_max_iterations;
+    const std::vector<Pose3> before = p.world_from_cam;
+    Result<BundleAdjustmentSummary> r = SolveBundleAdjustment(bo, &p);
+    if (!r.ok()) return note(r.status().message());
+    if (!r->usable) return note("the solver found no usable solution");
+    if (!(r->final_rms_px <= o.ba_max_rms_px)) return note("reprojection RMS " + std::to_string(r->final_rms_px) + " px");
+    for (int i = 1; i < w; ++i) {
+      const Pose3 a = before[i - 1].inverse() * before[i], b = p.world_from_cam[i - 1].inverse() * p.world_from_cam[i];
+      const double turn = RotationAngleRad(Pose3(a.linear().transpose() * b.linear())) * 180 / M_PI;
+      if (!(turn <= o.ba_max_correction_deg)) return note("it turned frame " + std::to_string(start + i) + " by " + std::to_string(turn) + " deg");
+    }
+    for (int i = 1; i < w; ++i) {
+      track->world_from_cam[start + i] = p.world_from_cam[i];
+      info[start + i].bundle_adjusted = true;
+      info[start + i].bundle_adjustment_note.clear();
+    }
+    ++ba_windows;
   }
 
   // Without a usable baseline the rotation is still observable: a pure-rotation fit of the tracks
@@ -212,10 +316,49 @@ struct GeometricRefinement::Impl {
   }
 
   // Two-view geometry of one pair; fills info and, on success, *prev_from_cur (unit translation).
+  // The live tracks, topped up with new corners, are tracked into `cur` (*pt).
   void Estimate(const cv::Mat& cur, const Intrinsics& k, const Pose3& network_prev_from_cur, GeometricFrameInfo* fi,
-                Pose3* prev_from_cur) const {
-    std::vector<cv::Point2f> p0 = Detect(prev_gray), p1;
-    if (!p0.empty()) Track(cur, &p0, &p1);
+                Pose3* prev_from_cur, PairTracks* pt) {
+    // Fresh corners every pair (re-anchoring: KLT positions carried over many frames drift, and
+    // the pairwise geometry is measurably worse on them); a corner within link_px of where a live
+    // track arrived continues that track.
+    pt->p0 = Detect(prev_gray, {});
+    pt->ids.assign(pt->p0.size(), -1);
+    {
+      const float link2 = 1.0f;  // (1 px)^2
+      const int cell = 4;
+      std::unordered_multimap<long long, int> grid;
+      auto key = [&](int gx, int gy) { return static_cast<long long>(gx) * 1000003LL + gy; };
+      for (size_t j = 0; j < carried.size(); ++j) {
+        grid.emplace(key(static_cast<int>(carried[j].x) / cell, static_cast<int>(carried[j].y) / cell), static_cast<int>(j));
+      }
+      std::vector<char> taken(carried.size(), 0);
+      for (size_t i = 0; i < pt->p0.size(); ++i) {
+        const cv::Point2f& c = pt->p0[i];
+        const int gx = static_cast<int>(c.x) / cell, gy = static_cast<int>(c.y) / cell;
+        int best = -1;
+        float best_d = link2;
+        for (int dx = -1; dx <= 1; ++dx) {
+          for (int dy = -1; dy <= 1; ++dy) {
+            auto range = grid.equal_range(key(gx + dx, gy + dy));
+            for (auto it = range.first; it != range.second; ++it) {
+              const cv::Point2f d = carried[it->second] - c;
+              const float d2 = d.x * d.x + d.y * d.y;
+              if (!taken[it->second] && d2 <= best_d) best_d = d2, best = it->second;
+            }
+          }
+        }
+        if (best >= 0) {
+          taken[best] = 1;
+          pt->ids[i] = carried_ids[best];
+        } else {
+          pt->ids[i] = next_id++;
+        }
+      }
+    }
+    if (!pt->p0.empty()) Track(cur, pt);
+    const std::vector<cv::Point2f>& p0 = pt->p0;
+    const std::vector<cv::Point2f>& p1 = pt->p1;
     fi->tracks = static_cast<int>(p0.size());
     if (fi->tracks < o.min_inliers) {
       fi->reason = "low texture: " + std::to_string(fi->tracks) + " tracks";
@@ -240,6 +383,7 @@ struct GeometricRefinement::Impl {
     }
     cv::Mat R, t;
     fi->inliers = cv::recoverPose(E, p0, p1, K, R, t, mask);
+    for (size_t i = 0; i < p0.size(); ++i) pt->keep[i] = mask.at<uchar>(static_cast<int>(i)) ? 1 : 0;
     Eigen::Matrix3d Re, Ke = k.K();
     Eigen::Vector3d te;
     cv::cv2eigen(R, Re);
@@ -322,6 +466,10 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   }
   GeometricFrameInfo fi;
   Pose3 geo = Pose3::Identity();
+  Impl::PairTracks pt;
+  m.camera = {k.fx, k.fy, k.cx, k.cy};
+  m.obs.resize(frame + 1);
+  bool tracked = false;
   if (frame == 0 || m.prev_gray.empty()) {
     fi.reason = "first frame";
   } else if (track.frames[frame].is_static) {
@@ -337,11 +485,30 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
     }
     if (!edge) return InvalidArgument("geometry: frame " + std::to_string(frame) + " has no odometry edge");
     try {
-      m.Estimate(gray, k, edge->a_from_b, &fi, &geo);
+      m.Estimate(gray, k, edge->a_from_b, &fi, &geo, &pt);
+      tracked = true;
     } catch (const cv::Exception& e) {
       fi = GeometricFrameInfo();
       fi.reason = std::string("OpenCV error: ") + e.what();
       fi.reason.erase(std::remove(fi.reason.begin(), fi.reason.end(), '\n'), fi.reason.end());
+    }
+  }
+  // Tracks live on into the next pair; where the geometry used them they become observations.
+  m.carried.clear();
+  m.carried_ids.clear();
+  if (tracked) {
+    const bool used = fi.source == PoseSource::kGeometry || fi.source == PoseSource::kGeometryRotation;
+    for (size_t i = 0; i < pt.p0.size(); ++i) {
+      if (!pt.keep[i]) continue;
+      m.carried.push_back(pt.p1[i]);
+      m.carried_ids.push_back(pt.ids[i]);
+      if (!used) continue;
+      auto last = m.last_obs_frame.find(pt.ids[i]);
+      if (last == m.last_obs_frame.end() || last->second != frame - 1) {
+        m.obs[frame - 1].push_back({pt.ids[i], Eigen::Vector2d(pt.p0[i].x, pt.p0[i].y)});
+      }
+      m.obs[frame].push_back({pt.ids[i], Eigen::Vector2d(pt.p1[i].x, pt.p1[i].y)});
+      m.last_obs_frame[pt.ids[i]] = frame;
     }
   }
   m.info.push_back(fi);
@@ -362,7 +529,7 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
   Impl& m = *impl_;
   const int n = static_cast<int>(track->frames.size());
   if (static_cast<int>(m.info.size()) != n) return InvalidArgument("geometry: observed " + std::to_string(m.info.size()) + " of " + std::to_string(n) + " frames");
-  std::vector<const PoseGraphEdge*> consecutive(n, nullptr);
+  std::vector<PoseGraphEdge*> consecutive(n, nullptr);
   for (PoseGraphEdge& e : track->edges) {
     if (e.b - e.a != 1) continue;
     consecutive[e.b] = &e;
@@ -377,12 +544,36 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
     if (!consecutive[i]) return InvalidArgument("geometry: frame " + std::to_string(i) + " has no consecutive edge");
     track->world_from_cam[i] = track->world_from_cam[i - 1] * consecutive[i]->a_from_b;
   }
+  if (m.o.ba_window >= 3 && n >= 3) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int end = std::min(m.o.ba_window, n) - 1;; end = std::min(n - 1, end + m.o.ba_stride)) {
+      m.AdjustWindow(std::max(0, end - m.o.ba_window + 1), end, consecutive, track);
+      if (end == n - 1) break;
+    }
+    // The adjusted poses become the consecutive edges; the chain is rebuilt from the edges (frames
+    // after the last accepted window follow the new poses with their own relative motion).
+    for (int i = 1; i < n; ++i) {
+      if (!m.info[i].bundle_adjusted || track->frames[i].is_static) continue;
+      Pose3 rel = track->world_from_cam[i - 1].inverse() * track->world_from_cam[i];
+      rel.linear() = Eigen::Quaterniond(rel.linear()).normalized().toRotationMatrix();
+      consecutive[i]->a_from_b = rel;
+      consecutive[i]->sigma_rotation_rad = m.o.sigma_rotation_rad;
+    }
+    for (int i = 1; i < n; ++i) track->world_from_cam[i] = track->world_from_cam[i - 1] * consecutive[i]->a_from_b;
+    m.ba_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
   for (int i = 0; i < n; ++i) {
     track->frames[i].pose_source = PoseSourceName(m.info[i].source);
     track->frames[i].pose_inliers = m.info[i].inliers;
-    track->frames[i].pose_note = m.info[i].reason;
+    std::string note = m.info[i].reason;
+    const std::string ba = m.info[i].bundle_adjusted ? "bundle-adjusted" : m.info[i].bundle_adjustment_note;
+    if (!ba.empty()) note += (note.empty() ? "" : "; ") + ba;
+    track->frames[i].pose_note = note;
   }
   return Status::Ok();
 }
+
+double GeometricRefinement::bundle_adjustment_seconds() const { return impl_->ba_seconds; }
+int GeometricRefinement::bundle_adjustment_windows() const { return impl_->ba_windows; }
 
 }  // namespace movedepth

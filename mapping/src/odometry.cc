@@ -104,13 +104,19 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
   }
   const bool use_speed = UsesSpeed(f.known_speed_mps) && has_prev;
   const double t_norm = f.cam_prev_from_cam_cur_units.translation().norm();
+  // The speed over the interval: the mean of both ends where both are known (exact for a constant
+  // acceleration; the end speed alone is 4 % short per step when braking at 9 m/s^2 at 10 Hz).
+  double interval_speed = f.known_speed_mps.value_or(0.0);
+  if (use_speed && UsesSpeed(track_.frames.back().known_speed_mps)) {
+    interval_speed = 0.5 * (*f.known_speed_mps + *track_.frames.back().known_speed_mps);
+  }
 
   // 1-2. This frame's scale estimate and the running scale.
   OdometryFrameRecord rec;
   rec.timestamp_s = f.timestamp_s;
   rec.known_speed_mps = f.known_speed_mps;
   rec.mean_uncertainty = f.mean_uncertainty;
-  if (use_speed) rec.scale_estimate = ScaleFromSpeed(*f.known_speed_mps, dt, t_norm, options_.static_speed_mps);
+  if (use_speed) rec.scale_estimate = ScaleFromSpeed(interval_speed, dt, t_norm, options_.static_speed_mps);
   // The camera-height estimate of this frame (needed for the motion scale without speed, and for
   // the depth's own scale).
   std::optional<double> height_estimate;
@@ -151,12 +157,14 @@ Result<OdometryFrameRecord> MetricOdometry::AddFrame(const OdometryFrame& f, con
   // 3-4. Metric motion and the static test.
   Pose3 prev_from_cur = f.cam_prev_from_cam_cur_units;
   if (use_speed && t_norm > 1e-9) {
-    prev_from_cur.translation() *= (*f.known_speed_mps * dt) / t_norm;  // network direction, speed length
+    prev_from_cur.translation() *= (interval_speed * dt) / t_norm;  // network direction, speed length
   } else {
     prev_from_cur.translation() *= rec.metres_per_unit;
   }
   rec.front_end_speed_mps = dt > 0 ? prev_from_cur.translation().norm() / dt : 0.0;
-  const double speed_for_static = f.known_speed_mps ? *f.known_speed_mps : rec.front_end_speed_mps;
+  // Static: no motion over the interval (a frame that arrives at a stop still moved on the way).
+  const double speed_for_static = f.known_speed_mps ? (use_speed ? interval_speed : *f.known_speed_mps)
+                                                    : rec.front_end_speed_mps;
   rec.is_static = has_prev && speed_for_static < options_.static_speed_mps;
   if (rec.is_static) {
     prev_from_cur = Pose3::Identity();

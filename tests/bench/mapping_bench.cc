@@ -155,7 +155,7 @@ BENCHMARK(BM_FusionMemory)->Arg(100)->Arg(400)->Arg(1600)->Iterations(1)->Unit(b
 
 }  // namespace
 
-// Tracking + two-view refinement per frame on the real KITTI drive (1242 x 375); the code is
+// Tracking + two-view refinement (+ windowed bundle adjustment) per frame on the real KITTI drive (1242 x 375); the code is
 // single-threaded (OpenCV may use its own threads inside): corners, KLT both ways, RANSAC, Ceres refinement.
 // Skips (with a message) where ../shared/data is absent.
 void BM_GeometricRefinement(benchmark::State& state) {
@@ -176,7 +176,9 @@ void BM_GeometricRefinement(benchmark::State& state) {
   int64_t done = 0;
   for (auto _ : state) {
     auto odo = movedepth::MetricOdometry::Create(movedepth::OdometryOptions{}).value();
-    odo->AddRefinement(std::make_unique<movedepth::GeometricRefinement>(movedepth::GeometricRefinementOptions{}));
+    movedepth::GeometricRefinementOptions go;
+    go.ba_window = static_cast<int>(state.range(0));
+    odo->AddRefinement(std::make_unique<movedepth::GeometricRefinement>(go));
     for (size_t i = 0; i < frames.size(); ++i) {
       movedepth::OdometryFrame f;
       f.timestamp_s = 0.1 * i;
@@ -194,6 +196,7 @@ void BM_GeometricRefinement(benchmark::State& state) {
   state.counters["s_per_frame"] =
       benchmark::Counter(static_cast<double>(done), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_GeometricRefinement)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Arg: the bundle-adjustment window (0 = pairwise only).
+BENCHMARK(BM_GeometricRefinement)->Arg(0)->Arg(7)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

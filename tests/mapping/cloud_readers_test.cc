@@ -163,7 +163,9 @@ TEST(CloudReaders, FuzzFindingsAreErrors) {
     for (const auto& e : std::filesystem::directory_iterator(root / kind)) {
       Result<std::vector<MapPoint>> r = std::string(kind) == "ply" ? ReadPly(e.path()) : ReadPcd(e.path());
       EXPECT_FALSE(r.ok()) << e.path();
-      if (!r.ok()) EXPECT_EQ(r.status().code(), StatusCode::kParseError) << r.status().message();
+      if (!r.ok()) {
+        EXPECT_EQ(r.status().code(), StatusCode::kParseError) << r.status().message();
+      }
       ++n;
     }
   }

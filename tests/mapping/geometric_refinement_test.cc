@@ -21,8 +21,16 @@ struct SampleRun {
   OdometryResult result;
   std::vector<GeometricFrameInfo> info;
   std::vector<double> rotation_error_deg;  // per frame first+1..end-1, against the truth
+  std::vector<Pose3> gt;
+  int ba_windows = 0;
 };
-SampleRun RunOnSample(int first, int end, bool masked, double noise_deg) {
+
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
+                      const GeometricRefinementOptions& go = GeometricRefinementOptions{}) {
   FrameSourceOptions so;
   so.path = SampleDrive();
   auto src = OpenFrameSource(so);
@@ -30,7 +38,7 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg) {
   OdometryOptions oo;
   oo.pose_graph = false;  // compare the refined chain itself
   auto odo = MetricOdometry::Create(oo).value();
-  auto geo = std::make_unique<GeometricRefinement>(GeometricRefinementOptions{});
+  auto geo = std::make_unique<GeometricRefinement>(go);
   const GeometricRefinement* g = geo.get();
   odo->AddRefinement(std::move(geo));
   std::mt19937 rng(7);
@@ -65,6 +73,8 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg) {
   EXPECT_TRUE(r.ok()) << r.status().message();
   SampleRun run;
   run.info = g->frames();
+  run.ba_windows = g->bundle_adjustment_windows();
+  run.gt = gt;
   run.result = std::move(r).value();
   for (size_t i = 1; i < gt.size(); ++i) {
     const auto& w = run.result.track.world_from_cam;
@@ -106,6 +116,42 @@ TEST(GeometricRefinement, AMovingCarDoesNotPullThePose) {
   std::printf("mean rotation error over the car's frames: %.4f deg unmasked, %.4f deg masked\n",
               sum_plain / plain.size(), sum_masked / masked.size());
   EXPECT_LT(std::abs(sum_plain - sum_masked) / plain.size(), 0.03);
+}
+
+// The whole sample (cruise, braking, a stop, pulling away) with windowed bundle adjustment: the
+// per-frame rotation stays as good as the pairwise geometry's, the stop does not move, and the
+// end position is no worse.
+TEST(GeometricRefinement, BundleAdjustmentKeepsRotationAndStopsStill) {
+  GeometricRefinementOptions ba;
+  ba.ba_window = 7;
+  const SampleRun pair = RunOnSample(0, 36, false, 0.3);
+  const SampleRun win = RunOnSample(0, 36, false, 0.3, ba);
+  EXPECT_EQ(pair.ba_windows, 0);
+  EXPECT_GT(win.ba_windows, 5);
+  int adjusted = 0;
+  for (const GeometricFrameInfo& fi : win.info) adjusted += fi.bundle_adjusted;
+  const auto end_error = [](const SampleRun& r) {
+    const Pose3 a = r.result.track.world_from_cam.back(), b = r.gt.back();
+    return (a.translation() - b.translation()).norm();
+  };
+  std::printf("median per-frame rotation error: pairwise %.4f deg, windowed BA %.4f deg (%d frames adjusted, %d "
+              "windows); end position error %.3f vs %.3f m\n",
+              Median(pair.rotation_error_deg), Median(win.rotation_error_deg), adjusted, win.ba_windows,
+              end_error(pair), end_error(win));
+  EXPECT_GT(adjusted, 18);
+  EXPECT_LT(Median(win.rotation_error_deg), 0.05);
+  EXPECT_LT(Median(win.rotation_error_deg), 1.2 * Median(pair.rotation_error_deg) + 0.005);
+  EXPECT_LT(end_error(win), end_error(pair) + 0.05);
+  // Over the stop (speed 0 on consecutive frames) the camera stays where it stopped.
+  int stopped = 0;
+  const auto& w = win.result.track.world_from_cam;
+  for (size_t i = 1; i < w.size(); ++i) {
+    if (!win.result.track.frames[i].is_static) continue;
+    ++stopped;
+    EXPECT_LT((w[i].translation() - w[i - 1].translation()).norm(), 0.01) << "frame " << i;
+  }
+  EXPECT_GE(stopped, 3);
+  for (const Pose3& p : w) EXPECT_LT((p.linear().transpose() * p.linear() - Eigen::Matrix3d::Identity()).norm(), 1e-9);
 }
 
 OdometryFrame Still(const cv::Mat& image, double t, double speed) {

@@ -110,9 +110,12 @@ TEST(Odometry, WithoutAnyCueTheFallbackRatioIsUsed) {
   EXPECT_EQ(odo->Finish()->scale_source, "fallback_ratio");
 }
 
+// The speed over an interval is the mean of its two ends: 10 -> 0 moves 0.5 m in 0.1 s (frame 3
+// still moves), 0 -> 0 does not (frames 4-6 are the stop), 0 -> 10 moves 0.5 m again.
 TEST(Odometry, AStopIsStaticStiffAndStill) {
   auto odo = Make();
   const std::vector<double> speeds = {10, 10, 10, 0, 0, 0, 0, 10, 10};
+  auto stopped = [&](int i) { return i > 0 && speeds[i] < 0.3 && speeds[i - 1] < 0.3; };
   int skip_queries = 0;
   for (int i = 0; i < static_cast<int>(speeds.size()); ++i) {
     // At a stop the network still predicts motion; the known speed says static.
@@ -121,30 +124,32 @@ TEST(Odometry, AStopIsStaticStiffAndStill) {
       return TwoSteps(0.5)();
     });
     ASSERT_TRUE(r.ok());
-    EXPECT_EQ(r->is_static, speeds[i] < 0.3 && i > 0) << "frame " << i;
+    EXPECT_EQ(r->is_static, stopped(i)) << "frame " << i;
     if (r->is_static) {
       EXPECT_EQ(r->scale_source, FrameScaleSource::kCameraHeight) << "no speed scale at a stop";
     }
   }
   for (const PoseGraphEdge& e : odo->track().edges) {
-    const bool stop_edge = e.b - e.a == 1 && speeds[e.b] < 0.3;
-    if (stop_edge) {
+    if (e.b - e.a == 1 && stopped(e.b)) {
       EXPECT_DOUBLE_EQ(e.sigma_translation_m, 0.002);
       EXPECT_TRUE(e.a_from_b.isApprox(Pose3::Identity()));
     }
+    if (e.b - e.a == 1 && (e.b == 3 || e.b == 7)) {
+      EXPECT_NEAR(e.a_from_b.translation().norm(), 0.5, 1e-9) << "half of 10 m/s over 0.1 s";
+    }
     if (e.b - e.a == 2) {  // skip edges only between moving frames
-      EXPECT_GE(speeds[e.b], 0.3);
-      EXPECT_GE(speeds[e.b - 1], 0.3);
+      EXPECT_FALSE(stopped(e.b));
+      EXPECT_FALSE(stopped(e.b - 1));
     }
   }
-  // Skip edges for frames 2 (moving pair 1-2) and 8 (pair 7-8), not across the stop.
-  EXPECT_EQ(skip_queries, 2);
+  // Skip edges for frames 2, 3 (moving pairs 1-2, 2-3) and 8 (pair 7-8), not across the stop.
+  EXPECT_EQ(skip_queries, 3);
   Result<OdometryResult> res = odo->Finish();
   ASSERT_TRUE(res.ok());
-  EXPECT_EQ(res->static_frames(), 4);
+  EXPECT_EQ(res->static_frames(), 3);
   const auto& w = res->track.world_from_cam;
-  EXPECT_LT((w[6].translation() - w[2].translation()).norm(), 0.01) << "the stop must stay still";
-  EXPECT_NEAR(w.back().translation().z(), 4.0, 1e-3);  // 4 moving steps of 1 m
+  EXPECT_LT((w[6].translation() - w[3].translation()).norm(), 0.01) << "the stop must stay still";
+  EXPECT_NEAR(w.back().translation().z(), 4.0, 1e-3);  // 1 + 1 + 0.5 + 0.5 + 1 m
 }
 
 TEST(Odometry, SpeedLogWithGapsFallsBackToCameraHeight) {

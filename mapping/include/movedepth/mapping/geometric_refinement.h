@@ -14,7 +14,19 @@
 //      below min_parallax_px or too few essential-matrix inliers (slow driving, pure rotation)
 //      take the rotation from a pure-rotation fit of the tracks and the direction from the
 //      network (kGeometryRotation), or the network pose when that fit does not explain them.
-//   5. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma)
+//   5. Tracks live on for the bundle adjustment: corners are detected afresh on every frame (KLT
+//      positions carried over many frames drift), and a corner within 1 px of where an inlier
+//      track of the previous pair arrived continues that track (a track ends at a static,
+//      low-texture or failed pair).
+//   6. With ba_window >= 3, Refine runs a sliding-window bundle adjustment (Ceres) over the
+//      chained poses: in each window of ba_window frames the first pose is fixed, tracks seen at
+//      least ba_min_track_length times are triangulated and adjusted with the poses (Huber
+//      reprojection error), consecutive camera centres keep the odometry's metric step (a prior
+//      with sigma ba_step_sigma), frames the tracks do not determine (network, rotation-only) keep
+//      their pose-network edge as a prior, and a stop shares its predecessor's pose. A window with
+//      too few points, an unusable solve, an RMS above ba_max_rms_px or a step turned by more than
+//      ba_max_correction_deg is discarded (the pairwise poses stay), noted per frame.
+//   7. Refine rewrites the consecutive edges with the geometric poses (a tighter rotation sigma)
 //      and re-chains world_from_cam. ReplacesPose tells the odometry not to make the network's
 //      skip edges over geometric frames (they would pull the geometry back towards the network's
 //      rotation), so the pose network is not run for them either.
@@ -45,6 +57,15 @@ struct GeometricRefinementOptions {
   double max_direction_gap_deg = 45; // geometric vs network translation direction, above: rejected
   double sigma_rotation_rad = 0.0005;  // rotation sigma of a geometric edge in the pose graph
   double image_scale = 1.0;          // frames are resized by this before tracking (speed)
+  // Windowed bundle adjustment (0 = off, else >= 3 frames): see the header comment, step 6.
+  int ba_window = 0;
+  int ba_stride = 2;                 // a window ends every ba_stride frames (and at the last frame)
+  int ba_min_track_length = 3;       // observations of a track inside the window to use it
+  double ba_huber_px = 1.0;          // robust loss scale of the reprojection error
+  double ba_step_sigma = 0.02;       // sigma of the step-length prior, fraction of the step (+5 mm)
+  int ba_max_iterations = 10;
+  double ba_max_correction_deg = 2.0;  // a window that turns a step by more is rejected
+  double ba_max_rms_px = 2.0;          // a window whose final reprojection RMS is above is rejected
 
   Status Validate(const std::string& context = "geometry") const;
 };
@@ -58,6 +79,8 @@ const char* PoseSourceName(PoseSource source);  // "network" | "geometry" | "geo
 struct GeometricFrameInfo {
   PoseSource source = PoseSource::kNetwork;
   int tracks = 0, inliers = 0;
+  bool bundle_adjusted = false;  // the pose came out of an accepted bundle-adjustment window
+  std::string bundle_adjustment_note;  // why the last window ending here was not used
   double median_flow_px = 0;
   std::string reason;  // why the network pose was kept ("" where geometry was used)
 };
@@ -75,6 +98,8 @@ class GeometricRefinement : public OdometryRefinement {
 
   const std::vector<GeometricFrameInfo>& frames() const;
   double tracking_seconds() const;  // total time spent in Observe
+  double bundle_adjustment_seconds() const;  // total time spent adjusting windows in Refine
+  int bundle_adjustment_windows() const;     // windows solved and accepted
 
  private:
   struct Impl;
