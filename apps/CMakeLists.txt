@@ -1,6 +1,7 @@
 # movedepth_commands: the subcommand bodies (tests call them); movedepth: the thin CLI.
 add_library(movedepth_commands
   src/adapt.cc
+  src/bench.cc
   src/eval_depth.cc
   src/eval_map.cc
   src/eval_traj.cc

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "movedepth/apps/commands.h"
+#include "movedepth/core/allocator.h"
 #include "movedepth/core/console.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
@@ -257,6 +258,18 @@ int Main(int argc, char** argv) {
   ex->add_option("--trajectory-format", exo.trajectory_format, "kitti | tum (default tum)");
   ex->add_flag("--overwrite", exo.overwrite, "Replace existing files");
 
+  movedepth::BenchOptions bench;
+  CLI::App* bn = app.add_subcommand("bench", "Time the network on one frame pair: each stage and end to end");
+  bn->add_option("--profile", bench.profile, "Model profile: lite | paper | official | a profile YAML (random weights)");
+  bn->add_option("--model", bench.model, "Or a checkpoint (its profile and weights)");
+  bn->add_option("--input", bench.input, "Use the first two frames of this input (default: a random texture)");
+  bn->add_option("--iterations", bench.iterations, "Timed frame pairs (default 20)");
+  bn->add_option("--warmup", bench.warmup, "Untimed pairs first (default 3)");
+  bn->add_option("--threads", bench.threads, "CPU threads (0 = all cores)");
+  bn->add_flag("--aten", bench.aten, "ATen's 3-D convolutions instead of oneDNN (the baseline)");
+  bn->add_option("--out", bench.out, "JSON report to write");
+  bn->add_flag("!--no-progress", bench.progress, "Do not print the header line");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -269,6 +282,7 @@ int Main(int argc, char** argv) {
     if (!captured.ok()) std::fprintf(stderr, "movedepth: warning: %s\n", captured.message().c_str());
   }
 
+  if (bn->parsed()) return Report(movedepth::RunBench(bench, std::cout));
   if (r->parsed()) return Report(movedepth::RunReconstruct(rec));
   if (ad->parsed()) return Report(movedepth::RunAdapt(adapt));
   if (i->parsed()) {
@@ -312,6 +326,9 @@ int main(int argc, char** argv) {
   // The error boundary: an exception no command turned into a Status (LibTorch, filesystem,
   // allocation) is reported as one line, never as a crash.
   int rc = 1;
+  // Freed tensors stay in the process (core/allocator.h; MOVEDEPTH_MALLOC=off restores glibc's
+  // defaults): before any large allocation.
+  movedepth::ConfigureAllocator();
   const movedepth::Status s = movedepth::GuardExceptions("movedepth", [&] {
     rc = Main(argc, argv);
     return movedepth::Status::Ok();

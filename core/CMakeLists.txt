@@ -1,6 +1,7 @@
 # movedepth_core: torch-free types, frame sources, file formats and configs.
 add_library(movedepth_core
   src/adapt_options.cc
+  src/allocator.cc
   src/camera.cc
   src/console.cc
   src/config.cc

@@ -15,6 +15,7 @@ struct DepthEstimator::Impl {
   net::MoveDepthModel model{nullptr};
   torch::Device device = torch::kCPU;
   EstimatorOptions options;
+  std::vector<StageTime> stages;
 };
 
 namespace {
@@ -159,6 +160,8 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   MOVEDEPTH_RETURN_IF_ERROR(k.Validate());
   const ModelProfile& p = profile();
   torch::NoGradGuard no_grad;
+  net::StageClock clock;
+  const bool timed = impl_->options.time_stages && impl_->device.is_cpu();
   net::ForwardInputs in;
   in.cur = ToInput(cur, p.width, p.height, impl_->device);
   in.prev = prev ? ToInput(*prev, p.width, p.height, impl_->device) : in.cur;
@@ -169,6 +172,10 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   if (eo.metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*eo.metric_translation_m)});
   if (eo.fixed_half_width && prev) in.fixed_half_width = *eo.fixed_half_width;
   in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
+  if (timed) {
+    clock.Mark("input");
+    in.clock = &clock;
+  }
   const net::ForwardOutputs o = impl_->model->Forward(in);
 
   DepthEstimate e;
@@ -181,7 +188,14 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   e.velocity = o.velocity[0].item<double>();
   e.range_half_width = o.half_width[0].item<double>();
   e.static_fallback = prev == nullptr;
+  if (timed) {
+    clock.Mark("output");
+    impl_->stages.clear();
+    for (const auto& [stage, ms] : clock.ms) impl_->stages.push_back({stage, ms});
+  }
   return e;
 }
+
+const std::vector<StageTime>& DepthEstimator::last_stage_times() const { return impl_->stages; }
 
 }  // namespace movedepth

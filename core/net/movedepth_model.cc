@@ -181,7 +181,8 @@ std::pair<torch::Tensor, torch::Tensor> MoveDepthModelImpl::MvsEncode(const torc
 MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context,
                                           const torch::Tensor& feat_prev, const torch::Tensor& hyp,
                                           const torch::Tensor& K_quarter, const torch::Tensor& invK_quarter,
-                                          const torch::Tensor& prev_from_cur, bool fast_inference, bool full) {
+                                          const torch::Tensor& prev_from_cur, bool fast_inference, bool full,
+                                          StageClock* clock) {
   const ModelProfile& p = profile_;
   MvsOutputs o;
   torch::Tensor cost = CostVolume(feat_cur, feat_prev, hyp, K_quarter, invK_quarter, prev_from_cur, p.num_groups,
@@ -192,10 +193,13 @@ MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const t
     cost = (weight * cost + 0) / (weight + 1e-8);
   }
   o.cost = cost;
+  if (clock) clock->Mark("cost_volume");
   o.prob = torch::softmax(reg3d->forward(cost.permute({0, 2, 1, 3, 4}), fast_inference), 1);
   o.depth_quarter = LocalMaxDepth(o.prob, hyp, p.legacy_reversed_bins);
+  if (clock) clock->Mark("unet3d");
   if (!full) return o;
   o.depth = up->forward(o.depth_quarter, context);
+  if (clock) clock->Mark("upsample");
   o.entropy = Entropy(o.prob);
   o.uncertainty = mask_cnn->forward(o.entropy);
   const int64_t hh = o.depth.size(-2), ww = o.depth.size(-1);
@@ -209,8 +213,10 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
   const ModelProfile& p = profile_;
   ForwardOutputs o;
   o.disp = MonoForward(in.cur);
+  if (in.clock) in.clock->Mark("mono");
   torch::Tensor pose6;
   const torch::Tensor prev_from_cur = PoseForward(in.prev, in.cur, true, &pose6);
+  if (in.clock) in.clock->Mark("pose");
   o.axisangle = pose6.index({Slice(), Slice(0, 3)});
   o.translation = pose6.index({Slice(), Slice(3, 6)});
   const int64_t b = in.cur.size(0);
@@ -230,8 +236,9 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
   }
   const auto [feat_cur, context] = MvsEncode(in.cur);
   const torch::Tensor feat_prev = MvsEncode(in.prev).first;
+  if (in.clock) in.clock->Mark("mvs_features");
   MvsOutputs m = MvsForward(feat_cur, context, feat_prev, o.hypotheses, in.K_quarter, in.invK_quarter, o.prev_from_cur,
-                            in.fast_inference);
+                            in.fast_inference, true, in.clock);
   o.cost = m.cost;
   o.cost_mean_g = m.cost_mean_g;
   o.prob = m.prob;
@@ -242,6 +249,7 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
   o.uncertainty_full = m.uncertainty_full;
   o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth);
   o.depth_fuse = (1 - o.uncertainty_full) * o.depth_mvs.unsqueeze(1) + o.uncertainty_full * o.depth_mono;
+  if (in.clock) in.clock->Mark("uncertainty_fusion");
   return o;
 }
 

@@ -2,6 +2,11 @@
 // intermediate tensor returned (parity tests compare them stage by stage).
 #pragma once
 
+#include <chrono>
+#include <string>
+#include <utility>
+#include <vector>
+
 #include <torch/torch.h>
 
 #include <optional>
@@ -32,6 +37,19 @@ struct ForwardOutputs {
   torch::Tensor depth_fuse;              // B x 1 x H x W
 };
 
+// Optional wall-clock split of one forward into its stages (milliseconds, in order). CPU ops run
+// synchronously, so the marks are exact there; on CUDA they would need a synchronize and are not
+// meaningful (the estimator only takes them on the CPU).
+struct StageClock {
+  std::vector<std::pair<std::string, double>> ms;
+  std::chrono::steady_clock::time_point last = std::chrono::steady_clock::now();
+  void Mark(const char* stage) {
+    const auto now = std::chrono::steady_clock::now();
+    ms.emplace_back(stage, std::chrono::duration<double, std::milli>(now - last).count());
+    last = now;
+  }
+};
+
 struct ForwardInputs {
   torch::Tensor cur, prev;       // B x 3 x H x W, RGB in [0, 1]
   torch::Tensor K_quarter;       // B x 4 x 4 intrinsics at H/4 x W/4
@@ -43,6 +61,7 @@ struct ForwardInputs {
   // A fixed range half-width instead of velocity guidance (warm-up, ablation).
   std::optional<double> fixed_half_width;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
+  StageClock* clock = nullptr;  // optional stage timing (not owned)
 };
 
 // The multi-view branch on encoded features (MvsEncode): cost volume around the hypotheses,
@@ -83,7 +102,7 @@ class MoveDepthModelImpl : public torch::nn::Module {
   MvsOutputs MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context, const torch::Tensor& feat_prev,
                         const torch::Tensor& hypotheses, const torch::Tensor& K_quarter,
                         const torch::Tensor& invK_quarter, const torch::Tensor& prev_from_cur, bool fast_inference,
-                        bool full = true);
+                        bool full = true, StageClock* clock = nullptr);
   const ModelProfile& profile() const { return profile_; }
   // Metres per network unit (adaptation to a video whose speed is known sets the model's own).
   void set_velocity_ratio(double metres_per_unit) { profile_.velocity_ratio = metres_per_unit; }

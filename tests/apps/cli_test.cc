@@ -73,7 +73,7 @@ TEST(Cli, HelpListsSubcommands) {
   TempDir tmp;
   CliRun r = Movedepth("--help", tmp);
   EXPECT_EQ(r.code, 0);
-  for (const char* sub : {"reconstruct", "info", "groundtruth", "synth", "render", "export", "eval-traj"}) {
+  for (const char* sub : {"reconstruct", "info", "groundtruth", "synth", "render", "export", "eval-traj", "bench"}) {
     EXPECT_NE(r.out.find(sub), std::string::npos) << sub;
     CliRun h = Movedepth(std::string(sub) + " --help", tmp);
     EXPECT_EQ(h.code, 0) << sub;
@@ -82,6 +82,48 @@ TEST(Cli, HelpListsSubcommands) {
     EXPECT_NE(h.out.find(flag), std::string::npos) << sub;
   }
   EXPECT_NE(Movedepth("", tmp).code, 0);  // a subcommand is required
+}
+
+// movedepth bench: every stage timed, the stages add up to the end-to-end time, the allocator
+// mode is reported (MOVEDEPTH_MALLOC=off keeps glibc's defaults), bad flags are one clear line.
+TEST(Cli, BenchTimesEveryStage) {
+  TempDir tmp;
+  const std::string model = TinyModel(tmp);
+  const CliRun r = Movedepth("bench --model " + model + " --iterations 3 --warmup 1 --threads 1 --out " +
+                                 (tmp / "bench.json"), tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("end to end: median"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("[bench] profile tiny"), std::string::npos) << r.err;
+  std::ifstream in(tmp / "bench.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  double sum = 0;
+  for (const char* stage : {"input", "mono", "pose", "mvs_features", "cost_volume", "unet3d", "upsample",
+                            "uncertainty_fusion", "output"}) {
+    ASSERT_TRUE(j["stages_ms"].contains(stage)) << stage;
+    EXPECT_GE(j["stages_ms"][stage]["mean"].get<double>(), 0.0) << stage;
+    sum += j["stages_ms"][stage]["mean"].get<double>();
+    EXPECT_NE(r.out.find(stage), std::string::npos) << stage;
+  }
+  const double total = j["end_to_end_ms"]["mean"].get<double>();
+  EXPECT_GT(total, 0.0);
+  EXPECT_NEAR(sum, total, 0.2 * total + 0.5);
+  EXPECT_EQ(j["iterations"], 3);
+  const std::string mode = j["allocator"];
+  EXPECT_TRUE(mode == "retain" || mode == "unsupported") << mode;  // sanitizers bring their own malloc
+  {
+    const std::string cmd = "MOVEDEPTH_MALLOC=off " + std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
+                            " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "off.json") +
+                            " >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+    std::ifstream f(tmp / "off.json");
+    EXPECT_EQ(nlohmann::json::parse(f)["allocator"], "off");
+  }
+  for (const std::string& bad : {std::string("bench --profile lite --iterations 0"),
+                                 "bench --profile lite --model " + model, std::string("bench --profile huge")}) {
+    const CliRun b = Movedepth(bad, tmp);
+    EXPECT_EQ(b.code, 1) << bad;
+    EXPECT_NE(b.err.find("movedepth: error:"), std::string::npos) << bad << ": " << b.err;
+  }
 }
 
 TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {

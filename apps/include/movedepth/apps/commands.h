@@ -90,6 +90,20 @@ struct EvalCommandOptions {
 // Evaluates depth (Eigen protocol) and writes the JSON report to `out`; prints the table.
 Status RunEval(const EvalCommandOptions& options);
 
+struct BenchOptions {
+  std::string profile;  // built-in name (lite | paper | official) or a profile YAML; "" = lite
+  std::string model;    // or a checkpoint (its profile and weights)
+  std::string input;    // optional: the first two frames of this input instead of a random texture
+  std::string out;      // optional JSON report, written atomically
+  int iterations = 20, warmup = 3;
+  int threads = 0;      // 0 = all cores
+  bool aten = false;    // ATen's 3-D convolution instead of oneDNN (the baseline)
+  bool progress = true;
+};
+// Times Estimate on one frame pair: each stage's median / p90 and the end-to-end spread,
+// pairs per second, minor page faults per pair and the peak RSS (a table on `out`).
+Status RunBench(const BenchOptions& options, std::ostream& out);
+
 struct ExportModelOptions {
   std::string in, out;  // a training or inference checkpoint -> an inference checkpoint
   bool half = true;     // float16 weights (half the size; BatchNorm statistics stay float32)

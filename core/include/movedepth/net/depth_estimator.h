@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "movedepth/core/camera.h"
 #include "movedepth/core/model_profile.h"
@@ -30,8 +31,17 @@ struct DepthEstimate {
   bool static_fallback = false;   // no previous frame: zero pose, all bins at the prior
 };
 
+// Wall time of one stage of the last Estimate, milliseconds: "input" (resize, to tensors), "mono",
+// "pose", "mvs_features", "cost_volume", "unet3d", "upsample", "uncertainty_fusion", "output"
+// (back to images at the input size).
+struct StageTime {
+  std::string stage;
+  double ms = 0;
+};
+
 struct EstimatorOptions {
   int threads = 0;          // CPU threads (0 = all cores)
+  bool time_stages = false;  // record last_stage_times() (CPU only; a few clock reads per frame)
   bool fast = true;         // oneDNN path for the 3-D UNet at batch 1
   std::string device = "cpu";  // "cpu" or "cuda" (where LibTorch has CUDA)
 };
@@ -78,6 +88,9 @@ class DepthEstimator {
 
   const ModelProfile& profile() const;
   int64_t num_parameters() const;
+  // The stages of the last successful Estimate (empty unless EstimatorOptions.time_stages and
+  // the device is the CPU).
+  const std::vector<StageTime>& last_stage_times() const;
 
   struct Impl;
 
