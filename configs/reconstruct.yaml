@@ -49,10 +49,10 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   max_direction_gap_deg: 45.0
   sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
   image_scale: 1.0      # frames resized by this before tracking
-  # Sliding-window bundle adjustment over the tracks (0 = off). Off by default: on the KITTI drive
-  # it measured no better than the pairwise geometry (t_err 1.12 % vs 0.95 %, r_err 0.388 vs
-  # 0.390 deg/100 m; README "Trajectory").
-  ba_window: 0
+  # Sliding-window bundle adjustment over the tracks (0 = off). On turning drives it halves the
+  # heading and trajectory errors (90-degree corner: heading error 6.0 -> 2.0 deg); on the nearly
+  # straight KITTI drive it is slightly worse than the pairwise geometry (t_err 1.12 % vs 0.95 %).
+  ba_window: 7
   ba_stride: 2          # a window ends every ba_stride frames
   ba_min_track_length: 3
   ba_huber_px: 1.0

@@ -28,4 +28,6 @@ world:
   plain_wall_fraction: 0.12       # textureless facades
   repetitive_wall_fraction: 0.12  # periodic facades
   min_curve_radius_m: 35
+  curve_min_deg: 20               # each curve turns by a uniform angle in [min, max]
+  curve_max_deg: 75
   junction_probability: 0.5

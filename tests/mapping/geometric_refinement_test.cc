@@ -122,9 +122,10 @@ TEST(GeometricRefinement, AMovingCarDoesNotPullThePose) {
 // per-frame rotation stays as good as the pairwise geometry's, the stop does not move, and the
 // end position is no worse.
 TEST(GeometricRefinement, BundleAdjustmentKeepsRotationAndStopsStill) {
-  GeometricRefinementOptions ba;
+  GeometricRefinementOptions pairwise, ba;
+  pairwise.ba_window = 0;
   ba.ba_window = 7;
-  const SampleRun pair = RunOnSample(0, 36, false, 0.3);
+  const SampleRun pair = RunOnSample(0, 36, false, 0.3, pairwise);
   const SampleRun win = RunOnSample(0, 36, false, 0.3, ba);
   EXPECT_EQ(pair.ba_windows, 0);
   EXPECT_GT(win.ba_windows, 5);

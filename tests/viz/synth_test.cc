@@ -155,6 +155,8 @@ TEST(Synth, BadConfigsNameTheKey) {
       {"world:\n  moving_cars: -1\n", "'world.moving_cars' = -1"},
       {"speed_profile:\n  - {speed_mps: 0, ramp_s: 0, hold_s: 0}\n", "zero total duration"},
       {"lane_changes:\n  - {at_m: 5}\n", "'lane_changes[0].to_offset_m' is required"},
+      {"world:\n  curve_min_deg: 80\n  curve_max_deg: 60\n", "'world.curve_min_deg/curve_max_deg'"},
+      {"world:\n  traffic_min_gap_m: 0\n", "'world.traffic_min_gap_m' = 0"},
   };
   for (const Case& c : cases) {
     WriteText(dir / "s.yaml", c.yaml);

@@ -20,6 +20,9 @@ Status ValidateSynthConfig(const SynthConfig& c, const std::string& where) {
     total += p.ramp_s + p.hold_s;
   }
   if (!(total > 0)) return bad("speed_profile", "has zero total duration");
+  if (!(c.curve_min_deg >= 0 && c.curve_min_deg <= c.curve_max_deg && c.curve_max_deg <= 180)) {
+    return bad("world.curve_min_deg/curve_max_deg", "must satisfy 0 <= min <= max <= 180");
+  }
   for (size_t i = 0; i < c.lane_changes.size(); ++i) {
     if (!(c.lane_changes[i].length_m > 0)) {
       return bad("lane_changes[" + std::to_string(i) + "].length_m", "must be > 0");
@@ -73,6 +76,8 @@ Result<SynthConfig> LoadSynthConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("plain_wall_fraction", &c.plain_wall_fraction, 0, 1));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("repetitive_wall_fraction", &c.repetitive_wall_fraction, 0, 1));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("min_curve_radius_m", &c.min_curve_radius_m, 15, 10000));
+  MOVEDEPTH_RETURN_IF_ERROR(w.Double("curve_min_deg", &c.curve_min_deg, 0, 180));
+  MOVEDEPTH_RETURN_IF_ERROR(w.Double("curve_max_deg", &c.curve_max_deg, 0, 180));
   MOVEDEPTH_RETURN_IF_ERROR(w.Double("junction_probability", &c.junction_probability, 0, 1));
   MOVEDEPTH_RETURN_IF_ERROR(w.CheckNoUnknownKeys());
   MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());

@@ -84,7 +84,7 @@ Centreline MakeRoad(cv::RNG& rng, const SynthConfig& c, double length, std::vect
       advance(len, 0.0);
     } else {
       const double radius = c.min_curve_radius_m * rng.uniform(1.0, 3.0);
-      const double angle = rng.uniform(20.0, 75.0) * M_PI / 180 * (rng.uniform(0, 2) ? 1 : -1);
+      const double angle = rng.uniform(c.curve_min_deg, c.curve_max_deg) * M_PI / 180 * (rng.uniform(0, 2) ? 1 : -1);
       advance(std::abs(angle) * radius, (angle > 0 ? 1 : -1) / radius);
     }
     straight = !straight;

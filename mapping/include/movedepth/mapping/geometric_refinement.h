@@ -58,7 +58,8 @@ struct GeometricRefinementOptions {
   double sigma_rotation_rad = 0.0005;  // rotation sigma of a geometric edge in the pose graph
   double image_scale = 1.0;          // frames are resized by this before tracking (speed)
   // Windowed bundle adjustment (0 = off, else >= 3 frames): see the header comment, step 6.
-  int ba_window = 0;
+  // On by default: on turning drives it halved the heading and trajectory errors (README).
+  int ba_window = 7;
   int ba_stride = 2;                 // a window ends every ba_stride frames (and at the last frame)
   int ba_min_track_length = 3;       // observations of a track inside the window to use it
   double ba_huber_px = 1.0;          // robust loss scale of the reprojection error

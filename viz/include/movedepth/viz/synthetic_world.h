@@ -62,6 +62,8 @@ struct SynthConfig {
   double plain_wall_fraction = 0.12;       // textureless facades (a hard case)
   double repetitive_wall_fraction = 0.12;  // periodic facades (a hard case)
   double min_curve_radius_m = 35.0;
+  double curve_min_deg = 20.0;  // each curve turns by a uniform angle in [min, max], either way
+  double curve_max_deg = 75.0;
   double junction_probability = 0.5;       // per straight segment
 };
 
