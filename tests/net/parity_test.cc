@@ -2,6 +2,16 @@
 // ../shared/fixtures/movedepth_parity, reproduced by the `official` profile (skipped where the
 // fixture folder is absent).
 #include <gtest/gtest.h>
+#if defined(__SANITIZE_ADDRESS__)
+#define MOVEDEPTH_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define MOVEDEPTH_TEST_ASAN 1
+#endif
+#endif
+#ifdef MOVEDEPTH_TEST_ASAN
+#include <sanitizer/lsan_interface.h>
+#endif
 
 #include <fstream>
 #include <map>
@@ -110,6 +120,18 @@ TEST(Parity, ImporterLoadsTheGenuinePthFiles) {
 
 // Found by tests/fuzz (pth): a corrupt record inside the zip made PyTorchStreamReader::getRecord
 // throw out of ReadStateDictPth. Every single-byte corruption is now a result, never a throw.
+// LibTorch 1.13's PyTorchStreamReader throws from its constructor on a corrupt zip after miniz has
+// allocated its state, which then leaks (~1 kB a file; not ours, see tests/fuzz/lsan_fuzz.supp).
+// Under LeakSanitizer only the reads of corrupt files below are exempt from leak reports.
+#ifdef MOVEDEPTH_TEST_ASAN
+struct IgnoreLeaksHere {
+  IgnoreLeaksHere() { __lsan_disable(); }
+  ~IgnoreLeaksHere() { __lsan_enable(); }
+};
+#else
+struct IgnoreLeaksHere {};
+#endif
+
 TEST(Parity, CorruptPthIsAnErrorNotACrash) {
   REQUIRE_FIXTURE();
   std::ifstream in(FixtureDir() + "/mask_cnn.pth", std::ios::binary);
@@ -121,7 +143,10 @@ TEST(Parity, CorruptPthIsAnErrorNotACrash) {
     std::string bad = bytes;
     bad[at] = static_cast<char>(bad[at] ^ 0x5A);
     testing::WriteText(dir / "bad.pth", bad);
-    Result<net::NamedTensors> r = net::ReadStateDictPth(dir / "bad.pth");
+    Result<net::NamedTensors> r = [&] {
+      const IgnoreLeaksHere torch_reader_leak;
+      return net::ReadStateDictPth(dir / "bad.pth");
+    }();
     if (!r.ok()) {
       ++errors;
       EXPECT_NE(r.status().message().find("bad.pth"), std::string::npos) << r.status().message();
