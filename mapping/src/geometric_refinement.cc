@@ -179,26 +179,56 @@ struct GeometricRefinement::Impl {
     std::vector<uchar> keep;
   };
 
-  // Corners on `gray`, bucketed, away from `existing` points.
-  std::vector<cv::Point2f> Detect(const cv::Mat& gray, const std::vector<cv::Point2f>& existing) const {
+  std::vector<cv::Point2f> Detect(const cv::Mat& gray) const {
     std::vector<cv::Point2f> all;
     const int per = std::max(1, o.max_features / (o.grid_cols * o.grid_rows));
-    cv::Mat mask = prev_mask.empty() ? cv::Mat(gray.size(), CV_8U, cv::Scalar(255)) : prev_mask.clone();
-    const int radius = std::max(1, static_cast<int>(std::lround(o.min_corner_distance_px)));
-    for (const cv::Point2f& p : existing) cv::circle(mask, p, radius, cv::Scalar(0), -1);
     for (int r = 0; r < o.grid_rows; ++r) {
       for (int c = 0; c < o.grid_cols; ++c) {
         const cv::Rect cell(c * gray.cols / o.grid_cols, r * gray.rows / o.grid_rows, gray.cols / o.grid_cols,
                             gray.rows / o.grid_rows);
-        int have = 0;
-        for (const cv::Point2f& p : existing) have += cell.contains(cv::Point(static_cast<int>(p.x), static_cast<int>(p.y)));
-        if (have >= per) continue;
         std::vector<cv::Point2f> pts;
-        cv::goodFeaturesToTrack(gray(cell), pts, per - have, o.corner_quality, o.min_corner_distance_px, mask(cell));
+        if (prev_mask.empty()) {
+          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px);
+        } else {
+          cv::goodFeaturesToTrack(gray(cell), pts, per, o.corner_quality, o.min_corner_distance_px, prev_mask(cell));
+        }
         for (const auto& p : pts) all.emplace_back(p.x + cell.x, p.y + cell.y);
       }
     }
     return all;
+  }
+
+  // Ids for fresh corners: a corner within 1 px of where a live track arrived continues it (each
+  // track at most once); the others start new tracks.
+  std::vector<int> LinkToTracks(const std::vector<cv::Point2f>& corners) {
+    const float link2 = 1.0f;  // (1 px)^2
+    const int cell = 4;
+    std::unordered_multimap<long long, int> grid;
+    auto key = [](int gx, int gy) { return static_cast<long long>(gx) * 1000003LL + gy; };
+    for (size_t j = 0; j < carried.size(); ++j) {
+      grid.emplace(key(static_cast<int>(carried[j].x) / cell, static_cast<int>(carried[j].y) / cell), static_cast<int>(j));
+    }
+    std::vector<char> taken(carried.size(), 0);
+    std::vector<int> ids(corners.size(), -1);
+    for (size_t i = 0; i < corners.size(); ++i) {
+      const cv::Point2f& c = corners[i];
+      const int gx = static_cast<int>(c.x) / cell, gy = static_cast<int>(c.y) / cell;
+      int best = -1;
+      float best_d = link2;
+      for (int dx = -1; dx <= 1; ++dx) {
+        for (int dy = -1; dy <= 1; ++dy) {
+          auto range = grid.equal_range(key(gx + dx, gy + dy));
+          for (auto it = range.first; it != range.second; ++it) {
+            const cv::Point2f d = carried[it->second] - c;
+            const float d2 = d.x * d.x + d.y * d.y;
+            if (!taken[it->second] && d2 <= best_d) best_d = d2, best = it->second;
+          }
+        }
+      }
+      if (best >= 0) taken[best] = 1;
+      ids[i] = best >= 0 ? carried_ids[best] : next_id++;
+    }
+    return ids;
   }
 
   // Tracks prev -> cur with the forward-backward check; keeps the matched pairs (and their ids).
@@ -322,40 +352,8 @@ struct GeometricRefinement::Impl {
     // Fresh corners every pair (re-anchoring: KLT positions carried over many frames drift, and
     // the pairwise geometry is measurably worse on them); a corner within link_px of where a live
     // track arrived continues that track.
-    pt->p0 = Detect(prev_gray, {});
-    pt->ids.assign(pt->p0.size(), -1);
-    {
-      const float link2 = 1.0f;  // (1 px)^2
-      const int cell = 4;
-      std::unordered_multimap<long long, int> grid;
-      auto key = [&](int gx, int gy) { return static_cast<long long>(gx) * 1000003LL + gy; };
-      for (size_t j = 0; j < carried.size(); ++j) {
-        grid.emplace(key(static_cast<int>(carried[j].x) / cell, static_cast<int>(carried[j].y) / cell), static_cast<int>(j));
-      }
-      std::vector<char> taken(carried.size(), 0);
-      for (size_t i = 0; i < pt->p0.size(); ++i) {
-        const cv::Point2f& c = pt->p0[i];
-        const int gx = static_cast<int>(c.x) / cell, gy = static_cast<int>(c.y) / cell;
-        int best = -1;
-        float best_d = link2;
-        for (int dx = -1; dx <= 1; ++dx) {
-          for (int dy = -1; dy <= 1; ++dy) {
-            auto range = grid.equal_range(key(gx + dx, gy + dy));
-            for (auto it = range.first; it != range.second; ++it) {
-              const cv::Point2f d = carried[it->second] - c;
-              const float d2 = d.x * d.x + d.y * d.y;
-              if (!taken[it->second] && d2 <= best_d) best_d = d2, best = it->second;
-            }
-          }
-        }
-        if (best >= 0) {
-          taken[best] = 1;
-          pt->ids[i] = carried_ids[best];
-        } else {
-          pt->ids[i] = next_id++;
-        }
-      }
-    }
+    pt->p0 = Detect(prev_gray);
+    pt->ids = LinkToTracks(pt->p0);
     if (!pt->p0.empty()) Track(cur, pt);
     const std::vector<cv::Point2f>& p0 = pt->p0;
     const std::vector<cv::Point2f>& p1 = pt->p1;
