@@ -50,6 +50,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
+  MOVEDEPTH_RETURN_IF_ERROR(f.String("precision", &c.precision, {"float32", "float64"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("out_dir", &c.out_dir, {}));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("checkpoint_every", &c.checkpoint_every, 1, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("log_every", &c.log_every, 1, 100000000));
@@ -92,6 +93,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
   e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
+  e << YAML::Key << "precision" << YAML::Value << c.precision;
   e << YAML::Key << "out_dir" << YAML::Value << c.out_dir;
   e << YAML::Key << "init_weights" << YAML::Value << c.init_weights;
   e << YAML::Key << "checkpoint_every" << YAML::Value << c.checkpoint_every;

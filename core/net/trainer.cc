@@ -153,6 +153,7 @@ Result<ModelState> InitModel(const TrainConfig& c, const ModelProfile& p, bool r
   } else {
     if (!c.init_weights.empty()) MOVEDEPTH_RETURN_IF_ERROR(net::training::InitWeightsFrom(c.init_weights, *model));
     model->to(dev);
+    if (c.precision == "float64") model->to(torch::kDouble);
     make_opt();
   }
   ModelState st;
@@ -174,6 +175,8 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   if (!prof.ok()) return prof.status().WithContext("profile '" + c.profile + "'");
   ModelProfile p = *prof;
   ConfigureTorchThreads(c.threads);
+  const bool float64 = c.precision == "float64";
+  if (float64 && resume) return InvalidArgument("precision float64 is a fresh-run verification mode: --resume is not supported");
   torch::Device dev = torch::kCPU;
   if (c.device == "cuda") {
     if (!torch::cuda::is_available()) return InvalidArgument("device cuda asked for but LibTorch has no CUDA device");
@@ -201,6 +204,15 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
                     (dist->active() ? " (rank " + std::to_string(dist->rank()) + "; --resume needs out_dir on storage every rank reads)" : ""));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(ModelState state, InitModel(c, p, resume, ckpt, dev));
+  // Tensors the forward and losses create (grids, ranges, constants) follow the default dtype
+  // (the model is initialised in float32 first, so float64 starts from the same weights).
+  struct DefaultDtypeScope {
+    caffe2::TypeMeta saved = torch::get_default_dtype();
+    explicit DefaultDtypeScope(bool f64) {
+      if (f64) torch::set_default_dtype(caffe2::TypeMeta::Make<double>());
+    }
+    ~DefaultDtypeScope() { torch::set_default_dtype(saved); }
+  } default_dtype(float64);
   net::MoveDepthModel model = state.model;
   MOVEDEPTH_RETURN_IF_ERROR(dist->Broadcast(*model));
   std::unique_ptr<torch::optim::Optimizer> opt = std::move(state.opt);
@@ -242,7 +254,14 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   // The next batch is built on a background thread while this step runs (a pure function of step).
   auto make = [&](int64_t s) {
     UseConfiguredTorchThreads();  // once per thread: a fresh (OpenMP) thread would otherwise use every core
-    return net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p), dist->rank(), dist->world());
+    Batch b = net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p), dist->rank(), dist->world());
+    if (float64) {
+      for (torch::Tensor* t : {&b.raw[0], &b.raw[1], &b.raw[2], &b.aug[0], &b.aug[1], &b.aug[2], &b.K, &b.invK, &b.Kq,
+                               &b.invKq, &b.step_m}) {
+        *t = t->to(torch::kDouble);
+      }
+    }
+    return b;
   };
   const net::training::SumOverRanks sum_over_ranks = [&](double v) -> double {
     if (!dist->active()) return v;

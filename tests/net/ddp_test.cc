@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <thread>
 
@@ -65,24 +66,48 @@ struct DdpSetup {
   }
 };
 
-// {max over tensors of |a - b| / |b|, |a - b| / |b| over all parameters} (Frobenius norms).
-std::pair<double, double> RelativeDifferences(const std::string& a, const std::string& b) {
-  auto ma = net::LoadCheckpoint(a);
-  auto mb = net::LoadCheckpoint(b);
-  EXPECT_TRUE(ma.ok()) << ma.status().message();
-  EXPECT_TRUE(mb.ok()) << mb.status().message();
-  if (!ma.ok() || !mb.ok()) return {INFINITY, INFINITY};
-  auto pb = (*mb)->named_parameters(true);
-  double worst = 0, dd = 0, nn = 0;
-  for (const auto& kv : (*ma)->named_parameters(true)) {
-    const torch::Tensor& x = kv.value();
-    const torch::Tensor& y = pb[kv.key()];
+// The parameters of a checkpoint as stored (float64 runs keep float64), by name, in float64.
+std::map<std::string, torch::Tensor> StoredParameters(const std::string& path) {
+  std::map<std::string, torch::Tensor> out;
+  auto m = net::LoadCheckpoint(path);  // verified, and the parameter names
+  EXPECT_TRUE(m.ok()) << m.status().message();
+  if (!m.ok()) return out;
+  torch::serialize::InputArchive a;
+  a.load_from(path);
+  for (const auto& kv : (*m)->named_parameters(true)) {
+    torch::Tensor t;
+    a.read("model/" + kv.key(), t);
+    out[kv.key()] = t;
+  }
+  return out;
+}
+
+struct WeightDifference {
+  double global = INFINITY;  // |a - b| / |b| over all parameters (Frobenius norms)
+  double worst = INFINITY;   // the largest per-tensor |a - b| / |b|
+  std::string worst_name;    // ... which tensor, and its norm (near-zero tensors make large ratios)
+  torch::ScalarType stored = torch::kFloat;  // how `a` stores its weights
+};
+
+WeightDifference Compare(const std::string& a, const std::string& b) {
+  const auto pa = StoredParameters(a), pb = StoredParameters(b);
+  WeightDifference r;
+  if (pa.empty() || pa.size() != pb.size()) return r;
+  r.worst = 0;
+  r.stored = pa.begin()->second.scalar_type();
+  double dd = 0, nn = 0;
+  for (const auto& [name, xa] : pa) {
+    const torch::Tensor x = xa.to(torch::kDouble), y = pb.at(name).to(torch::kDouble);
     const double ny = y.norm().item<double>(), d = (x - y).norm().item<double>();
-    worst = std::max(worst, d / std::max(ny, 1e-12));
+    if (d / std::max(ny, 1e-300) > r.worst) {
+      r.worst = d / std::max(ny, 1e-300);
+      r.worst_name = name + " (norm " + std::to_string(ny) + ")";
+    }
     dd += d * d;
     nn += ny * ny;
   }
-  return {worst, std::sqrt(dd / std::max(nn, 1e-30))};
+  r.global = std::sqrt(dd / std::max(nn, 1e-300));
+  return r;
 }
 
 std::string Fingerprint(const std::string& log) {
@@ -91,32 +116,54 @@ std::string Fingerprint(const std::string& log) {
   return std::regex_search(log, m, re) ? m[1].str() : "";
 }
 
-// Plain SGD here: Adam's first steps are nearly sign(gradient), so rounding noise on near-zero
-// gradients flips whole updates (one process with 1 vs 2 threads differs by 9e-6 of the weights
-// after one Adam step); SGD shows whether the averaged gradient is the combined batch's.
+// 2 ranks x batch 1 against 1 process x batch 2, 3 plain SGD steps (Adam's first steps are nearly
+// sign(gradient), so it would turn rounding noise on near-zero gradients into whole updates).
+// In float64 the two are the same computation up to float64 rounding: that is the equivalence.
+// In float32 they differ by rounding (sums in another order: batch 1 vs 2 kernels, the gradient
+// average), which these few steps amplify by orders of magnitude (batch norm over tiny feature
+// maps), as much as the same process with 2 threads instead of 1 differs from itself.
 TEST(Ddp, TwoRanksEqualOneProcessWithTheCombinedBatch) {
   DdpSetup s;
-  const std::string sgd = "optimizer: sgd\nlearning_rate: 0.05\n";
-  const std::string ref = s.dir / "ref";
-  const std::string one = std::string(MOVEDEPTH_BINARY) + " train --no-progress --config " +
-                          s.Config("ref", 2, 3, 3, sgd) + " --out " + ref + " >" + ref + ".log 2>&1";
-  ASSERT_EQ(std::system(one.c_str()), 0) << Slurp(ref + ".log");
-  const std::string ddp = s.dir / "ddp";
-  const auto [rc0, rc1] = s.TwoRanks(s.Config("ddp", 1, 3, 3, sgd), ddp);
-  ASSERT_EQ(rc0, 0) << Slurp(ddp + ".r0.log");
-  ASSERT_EQ(rc1, 0) << Slurp(ddp + ".r1.log");
-  // Both ranks report the same weights; only rank 0 wrote files.
-  const std::string f0 = Fingerprint(Slurp(ddp + ".r0.log")), f1 = Fingerprint(Slurp(ddp + ".r1.log"));
-  ASSERT_FALSE(f0.empty()) << Slurp(ddp + ".r0.log");
-  EXPECT_EQ(f0, f1);
-  const auto [worst, global] = RelativeDifferences(ddp + "/last.ckpt", ref + "/last.ckpt");
-  std::printf("2 ranks x batch 1 vs 1 process x batch 2, 3 SGD steps: weights differ by %.3g (all), %.3g (worst tensor)\n",
-              global, worst);
-  // Measured: 5.7e-6 of all weights (the same run with 2 threads instead of 1 differs by 1.7e-7;
-  // without synchronised batch norm the ranks would not even agree with each other).
-  EXPECT_LE(global, 1e-4);
-  // The 2-rank log's losses are the global batch's (rank 0 logs the mean over ranks).
-  EXPECT_TRUE(std::filesystem::exists(ddp + "/train_log.csv"));
+  auto one_process = [&](const std::string& name, const std::string& extra, int threads) {
+    const std::string out = s.dir / name;
+    const std::string cmd = std::string(MOVEDEPTH_BINARY) + " train --no-progress --threads " + std::to_string(threads) +
+                            " --config " + s.Config(name, 2, 3, 3, extra) + " --out " + out + " >" + out + ".log 2>&1";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << Slurp(out + ".log");
+    return out;
+  };
+  auto two_ranks = [&](const std::string& name, const std::string& extra) {
+    const std::string out = s.dir / name;
+    const auto [rc0, rc1] = s.TwoRanks(s.Config(name, 1, 3, 3, extra), out);
+    EXPECT_EQ(rc0, 0) << Slurp(out + ".r0.log");
+    EXPECT_EQ(rc1, 0) << Slurp(out + ".r1.log");
+    // Both ranks report the same weights; only rank 0 wrote files.
+    const std::string f0 = Fingerprint(Slurp(out + ".r0.log")), f1 = Fingerprint(Slurp(out + ".r1.log"));
+    EXPECT_FALSE(f0.empty()) << Slurp(out + ".r0.log");
+    EXPECT_EQ(f0, f1);
+    EXPECT_TRUE(std::filesystem::exists(out + "/train_log.csv"));
+    return out;
+  };
+  const std::string sgd = "optimizer: sgd\nlearning_rate: 0.05\n", f64 = sgd + "precision: float64\n";
+  const std::string ref64 = one_process("ref64", f64, 1), ddp64 = two_ranks("ddp64", f64);
+  const std::string ref32 = one_process("ref32", sgd, 1), ddp32 = two_ranks("ddp32", sgd);
+  const std::string ref32t2 = one_process("ref32t2", sgd, 2);
+  const WeightDifference d64 = Compare(ddp64 + "/last.ckpt", ref64 + "/last.ckpt");
+  const WeightDifference d32 = Compare(ddp32 + "/last.ckpt", ref32 + "/last.ckpt");
+  const WeightDifference floor32 = Compare(ref32t2 + "/last.ckpt", ref32 + "/last.ckpt");
+  const WeightDifference f32_vs_64 = Compare(ref32 + "/last.ckpt", ref64 + "/last.ckpt");
+  std::printf("2 ranks x batch 1 vs 1 process x batch 2, 3 SGD steps, weights differ by (all; worst tensor):\n"
+              "  float64: %.3g; %.3g %s\n  float32: %.3g; %.3g %s\n"
+              "  float32, 1 process, 2 threads vs 1: %.3g; %.3g %s\n  float32 vs float64, 1 process: %.3g\n",
+              d64.global, d64.worst, d64.worst_name.c_str(), d32.global, d32.worst, d32.worst_name.c_str(),
+              floor32.global, floor32.worst, floor32.worst_name.c_str(), f32_vs_64.global);
+  EXPECT_EQ(d64.stored, torch::kDouble);  // the float64 runs kept float64 weights
+  EXPECT_GT(f32_vs_64.global, 0.0);       // ... computed in float64, not float32 cast up
+  EXPECT_LT(f32_vs_64.global, 1e-3);      // ... from the same initial weights
+  EXPECT_LE(d64.global, 1e-6);
+  EXPECT_LE(d64.worst, 1e-6);
+  // float32: rounding only; measured 8e-8 .. 1.5e-4 over seeds 1, 2, 3, 5 (the thread-count
+  // difference 5e-8 .. 1.3e-5 on the same seeds).
+  EXPECT_LE(d32.global, 1e-3);
 }
 
 TEST(Ddp, ResumedTwoRankRunEqualsUninterrupted) {
@@ -132,9 +179,10 @@ TEST(Ddp, ResumedTwoRankRunEqualsUninterrupted) {
   rc = s.TwoRanks(cfg, part, "--resume");
   ASSERT_EQ(rc.first, 0) << Slurp(part + ".r0.log");
   ASSERT_EQ(rc.second, 0) << Slurp(part + ".r1.log");
-  const auto [worst, global] = RelativeDifferences(part + "/last.ckpt", full + "/last.ckpt");
-  std::printf("resumed vs uninterrupted 2-rank run, 4 Adam steps: weights differ by %.3g (worst tensor %.3g)\n", global, worst);
-  EXPECT_LE(worst, 1e-6);
+  const WeightDifference d = Compare(part + "/last.ckpt", full + "/last.ckpt");
+  std::printf("resumed vs uninterrupted 2-rank run, 4 Adam steps: weights differ by %.3g (worst tensor %.3g)\n", d.global,
+              d.worst);
+  EXPECT_LE(d.worst, 1e-6);
   EXPECT_EQ(Fingerprint(Slurp(part + ".r0.log")), Fingerprint(Slurp(full + ".r0.log")));
 }
 

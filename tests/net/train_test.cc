@@ -212,6 +212,16 @@ TEST(Train, BadInputsAreClearErrors) {
   auto cfg = LoadTrainConfig(t.dir / "t.yaml");
   ASSERT_FALSE(cfg.ok());
   EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
+  // An unknown precision names the key; float64 does not resume.
+  WriteText(t.dir / "p.yaml", "sequences: [a]\nprecision: float16\n");
+  auto prec = LoadTrainConfig(t.dir / "p.yaml");
+  ASSERT_FALSE(prec.ok());
+  EXPECT_NE(prec.status().message().find("precision"), std::string::npos) << prec.status().message();
+  TrainConfig fc = t.config;
+  fc.precision = "float64";
+  auto f64 = RunTraining(fc, true, 0, false);
+  ASSERT_FALSE(f64.ok());
+  EXPECT_NE(f64.status().message().find("--resume is not supported"), std::string::npos) << f64.status().message();
 }
 
 }  // namespace

@@ -36,6 +36,12 @@ struct TrainConfig {
   uint64_t seed = 1;
   int threads = 2;
   std::string device = "cpu";
+  // Arithmetic of the weights, activations and losses: float32 (training) or float64, a
+  // verification mode (several times slower) in which a run's result no longer depends on the
+  // order of floating-point sums, so two ways of computing one step (e.g. 2 ranks x batch 1 vs 1
+  // process x batch 2) can be compared far below float32 rounding. float64 runs start fresh
+  // (no --resume) and write float64 checkpoints.
+  std::string precision = "float32";
   // Loading: sequences are decoded into the frame cache by `loader_threads` threads, and with
   // `prefetch` the next batch is assembled (augmented) on a background thread while the current
   // step runs. A batch depends only on (seed, step), so neither changes the result.
