@@ -63,8 +63,10 @@ void SetVelocityError(HeldOutRaw& r, double reference_mpu) {
 }
 
 HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Sequence>& seqs,
-                           const std::vector<SampleRef>& held_out, const TrainConfig& c) {
+                           const std::vector<SampleRef>& held_out, const TrainConfig& train_c) {
   torch::NoGradGuard ng;
+  TrainConfig c = train_c;
+  c.mono_loss_scales = 4;  // one yardstick, whatever the training steps use
   model.eval();
   const ModelProfile& p = model.profile();
   HeldOutRaw r;
@@ -199,6 +201,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.seed = static_cast<uint64_t>(o.seed);
   c.threads = o.threads;
   c.velocity_weight = 0.0;
+  c.mono_loss_scales = o.mono_scales;
 
   torch::manual_seed(o.seed);
   model->train();
@@ -212,6 +215,10 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     rep.velocity_supervised = false;
     rep.notes.push_back("no triplet with a known speed above 0.05 m per frame: velocity supervision off");
   }
+  // bfloat16 convolutions only where the CPU computes them natively (elsewhere oneDNN emulates
+  // them, slower than float32).
+  const bool bf16 = o.bf16 && __builtin_cpu_supports("avx512bf16");
+  if (o.bf16 && !bf16) rep.notes.push_back("adapt.bf16: this CPU has no AVX512-BF16; the steps ran in float32");
   // The velocity term starts after velocity_start x steps of photometric adaptation, at the scale
   // the model has then: held at the base model's scale, depth and pose whose units disagree would
   // have to be fixed by moving the depth alone (measured on KITTI: mono AbsRel 0.26 instead of 0.16).
@@ -250,6 +257,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
     const Batch batch = next.valid() ? next.get() : make(step);
     if (step + 1 < o.steps) next = std::async(std::launch::async, make, step + 1);
+    model->set_bf16_autocast(bf16);
     const Losses L = net::training::TrainingLosses(*model, batch, loss_c, step);
     const double loss = L.total.item<double>();
     if (!std::isfinite(loss)) {
@@ -259,6 +267,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
     opt.zero_grad();
     L.total.backward();
+    model->set_bf16_autocast(false);  // held-out checks and inference in float32
     opt.step();
     ++step;
     out_of_time = o.max_minutes > 0 && Seconds(t_train) >= 60.0 * o.max_minutes;
@@ -291,6 +300,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     if (out_of_time) break;
   }
   if (next.valid()) next.wait();
+  model->set_bf16_autocast(false);
   rep.steps = static_cast<int>(step);
   rep.train_seconds = Seconds(t_train);
   if (out_of_time && step < o.steps) {

@@ -1,5 +1,7 @@
 #include "movedepth_model.h"
 
+#include <ATen/autocast_mode.h>
+
 #include <map>
 #include <set>
 #include <sstream>
@@ -132,6 +134,37 @@ torch::Tensor Entropy(const torch::Tensor& prob) {
   return -(prob * torch::log(prob.clamp(1e-9, 1.0))).sum(1, true);
 }
 
+namespace {
+// CPU autocast to bfloat16 while alive (when `on`); nests (restores what it found).
+class Bf16Autocast {
+ public:
+  explicit Bf16Autocast(bool on) : on_(on) {
+    if (!on_) return;
+    was_enabled_ = at::autocast::is_cpu_enabled();
+    was_dtype_ = at::autocast::get_autocast_cpu_dtype();
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    at::autocast::set_cpu_enabled(true);
+    at::autocast::increment_nesting();
+  }
+  ~Bf16Autocast() {
+    if (!on_) return;
+    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+    at::autocast::set_cpu_enabled(was_enabled_);
+    at::autocast::set_autocast_cpu_dtype(was_dtype_);
+  }
+  Bf16Autocast(const Bf16Autocast&) = delete;
+  Bf16Autocast& operator=(const Bf16Autocast&) = delete;
+
+ private:
+  bool on_;
+  bool was_enabled_ = false;
+  at::ScalarType was_dtype_ = at::kBFloat16;
+};
+
+// Back from autocast's bfloat16 to float32; float32 and float64 (train precision) pass unchanged.
+torch::Tensor Float(const torch::Tensor& t) { return t.scalar_type() == torch::kBFloat16 ? t.to(torch::kFloat) : t; }
+}  // namespace
+
 MoveDepthModelImpl::MoveDepthModelImpl(const ModelProfile& p) : profile_(p) {
   mono_encoder = register_module("mono_encoder", ResnetEncoder(p.resnet_layers, 1, p.encoder_width));
   mono_depth = register_module("mono_depth", DepthDecoder(mono_encoder->encoder->num_ch_enc, p.decoder_width));
@@ -145,13 +178,25 @@ MoveDepthModelImpl::MoveDepthModelImpl(const ModelProfile& p) : profile_(p) {
 
 torch::Tensor MoveDepthModelImpl::PoseForward(const torch::Tensor& a, const torch::Tensor& b, bool invert,
                                               torch::Tensor* pose6_out) {
-  const torch::Tensor pose6 = pose->forward(pose_encoder->forward(torch::cat({a, b}, 1))[4]);
+  torch::Tensor pose6;
+  {
+    Bf16Autocast autocast(bf16_autocast_);
+    pose6 = pose->forward(pose_encoder->forward(torch::cat({a, b}, 1))[4]);
+  }
+  pose6 = Float(pose6);
   if (pose6_out) *pose6_out = pose6;
   return TransformationFromParameters(pose6.index({Slice(), Slice(0, 3)}), pose6.index({Slice(), Slice(3, 6)}), invert);
 }
 
 std::vector<torch::Tensor> MoveDepthModelImpl::MonoForward(const torch::Tensor& img) {
-  return mono_depth->forward(mono_encoder->forward(img));
+  if (!bf16_autocast_) return mono_depth->forward(mono_encoder->forward(img));
+  std::vector<torch::Tensor> disp;
+  {
+    Bf16Autocast autocast(true);
+    disp = mono_depth->forward(mono_encoder->forward(img));
+  }
+  for (torch::Tensor& d : disp) d = Float(d);
+  return disp;
 }
 
 torch::Tensor MoveDepthModelImpl::VelocityFromPose(const torch::Tensor& prev_from_cur) const {
@@ -174,8 +219,9 @@ torch::Tensor MoveDepthModelImpl::Hypotheses(const torch::Tensor& prior, const t
 }
 
 std::pair<torch::Tensor, torch::Tensor> MoveDepthModelImpl::MvsEncode(const torch::Tensor& img) {
+  Bf16Autocast autocast(bf16_autocast_);
   auto [feat, context] = mvs_encoder->forward(img);
-  return {feat, context};
+  return {Float(feat), Float(context)};
 }
 
 MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context,
@@ -194,7 +240,11 @@ MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const t
   }
   o.cost = cost;
   if (clock) clock->Mark("cost_volume");
-  o.prob = torch::softmax(reg3d->forward(cost.permute({0, 2, 1, 3, 4}), fast_inference), 1);
+  {
+    Bf16Autocast autocast(bf16_autocast_);
+    o.prob = reg3d->forward(cost.permute({0, 2, 1, 3, 4}), fast_inference);
+  }
+  o.prob = torch::softmax(Float(o.prob), 1);
   o.depth_quarter = LocalMaxDepth(o.prob, hyp, p.legacy_reversed_bins);
   if (clock) clock->Mark("unet3d");
   if (!full) return o;

@@ -106,6 +106,11 @@ class MoveDepthModelImpl : public torch::nn::Module {
   const ModelProfile& profile() const { return profile_; }
   // Metres per network unit (adaptation to a video whose speed is known sets the model's own).
   void set_velocity_ratio(double metres_per_unit) { profile_.velocity_ratio = metres_per_unit; }
+  // bfloat16 autocast (CPU) for the convolution stacks only: mono encoder/decoder, pose
+  // encoder/decoder, MVS features, the 3-D UNet. Their outputs come back as float32, so the
+  // geometry (poses, warps, hypotheses, cost volume, fusion) and the losses stay float32.
+  void set_bf16_autocast(bool on) { bf16_autocast_ = on; }
+  bool bf16_autocast() const { return bf16_autocast_; }
 
   ResnetEncoder mono_encoder{nullptr}, pose_encoder{nullptr};
   DepthDecoder mono_depth{nullptr};
@@ -117,6 +122,7 @@ class MoveDepthModelImpl : public torch::nn::Module {
 
  private:
   ModelProfile profile_;
+  bool bf16_autocast_ = false;
 };
 TORCH_MODULE(MoveDepthModel);
 

@@ -46,6 +46,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("smoothness_weight", &c.smoothness_weight, 0, 10));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mask_loss", &c.mask_loss));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("mono_loss_scales", &c.mono_loss_scales, 1, 4));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
@@ -89,6 +90,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "smoothness_weight" << YAML::Value << c.smoothness_weight;
   e << YAML::Key << "mask_loss" << YAML::Value << c.mask_loss;
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
+  e << YAML::Key << "mono_loss_scales" << YAML::Value << c.mono_loss_scales;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;

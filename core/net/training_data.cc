@@ -243,7 +243,8 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
       torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
-  for (int s = 0; s < 4; ++s) {
+  const int scales = std::clamp(c.mono_loss_scales, 1, 4);
+  for (int s = 0; s < scales; ++s) {
     const torch::Tensor up = F::interpolate(
         disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
@@ -262,7 +263,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     const torch::Tensor ls = net::Smoothness(disp[s], img_s);
     L.mono = L.mono + lr + c.smoothness_weight * ls / std::pow(2.0, s);
   }
-  L.mono = L.mono / 4;
+  L.mono = L.mono / scales;
 
   const torch::Tensor& hyp = fw.hypotheses;
   const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();

@@ -1,6 +1,9 @@
 // MOVEDepth inference throughput per frame pair (CPU, threads as given), at each profile's
 // input size. The 3-D UNet runs through oneDNN (fast) or ATen's kernels (baseline).
 #include <benchmark/benchmark.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
+
+#include <cstdlib>
 
 #include <opencv2/imgproc.hpp>
 
@@ -44,8 +47,10 @@ BENCHMARK_CAPTURE(BM_Estimate, paper_fast, "paper", true)->Arg(2)->Unit(benchmar
 BENCHMARK_CAPTURE(BM_Estimate, official_aten, "official", false)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // One adaptation / training step at batch 4 on the sample drive (its frames cached at the
-// profile's size): batch assembly, the forward, the losses, the backward pass and Adam.
-void BM_TrainStep(benchmark::State& state, const char* profile) {
+// profile's size): batch assembly, the forward, the losses, the backward pass and Adam; bf16: the
+// convolutions under bfloat16 autocast (MoveDepthModelImpl::set_bf16_autocast); mono1: the
+// monocular loss at full resolution only (TrainConfig::mono_loss_scales 1).
+void BM_TrainStep(benchmark::State& state, const char* profile, bool bf16, bool batch_only, int mono_scales) {
   namespace tr = movedepth::net::training;
   movedepth::ConfigureTorchThreads(static_cast<int>(state.range(0)));
   const movedepth::ModelProfile p = movedepth::BuiltinModelProfile(profile).value();
@@ -63,12 +68,35 @@ void BM_TrainStep(benchmark::State& state, const char* profile) {
   torch::manual_seed(1);
   movedepth::net::MoveDepthModel model(p);
   model->train();
+  model->set_bf16_autocast(bf16);
   torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-4));
   movedepth::TrainConfig c;
   c.batch_size = 4;
+  c.mono_loss_scales = mono_scales;
   int64_t step = 0;
+  if (const char* trace = std::getenv("MOVEDEPTH_TRACE"); trace && !batch_only) {
+    // A chrome://tracing file of 3 steps after 2 warm-up steps (per-op times of forward and backward).
+    for (int i = 0; i < 2; ++i) {
+      const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, movedepth::ProfileIntrinsicsRule(p));
+      tr::TrainingLosses(*model, b, c, step++).total.backward();
+    }
+    opt.zero_grad();
+    torch::autograd::profiler::RecordProfile guard(std::string(trace) + "." + std::to_string(mono_scales) +
+                                                   (bf16 ? ".bf16" : ".fp32"));
+    for (int i = 0; i < 3; ++i) {
+      const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, movedepth::ProfileIntrinsicsRule(p));
+      const tr::Losses L = tr::TrainingLosses(*model, b, c, step++);
+      opt.zero_grad();
+      L.total.backward();
+      opt.step();
+    }
+  }
   for (auto _ : state) {
     const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, movedepth::ProfileIntrinsicsRule(p));
+    if (batch_only) {
+      ++step;
+      continue;
+    }
     const tr::Losses L = tr::TrainingLosses(*model, b, c, step++);
     opt.zero_grad();
     L.total.backward();
@@ -93,7 +121,12 @@ void BM_Photometric(benchmark::State& state, bool fused) {
   }
 }
 
-BENCHMARK_CAPTURE(BM_TrainStep, lite, "lite")->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+BENCHMARK_CAPTURE(BM_TrainStep, lite, "lite", false, false, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+BENCHMARK_CAPTURE(BM_TrainStep, lite_mono1, "lite", false, false, 1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+BENCHMARK_CAPTURE(BM_TrainStep, lite_bf16_mono1, "lite", true, false, 1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+BENCHMARK_CAPTURE(BM_TrainStep, lite_bf16, "lite", true, false, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
+// The batch assembly alone (sampling, flips, colour jitter, intrinsics), which training overlaps with the step.
+BENCHMARK_CAPTURE(BM_TrainStep, lite_batch_only, "lite", false, true, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Photometric, fused, true)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Photometric, aten, false)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 

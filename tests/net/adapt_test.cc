@@ -92,6 +92,10 @@ TEST(Adapt, VelocitySupervisionTeachesTheDistanceTravelled) {
   AdaptOptions o = TinyOptions();
   o.velocity_weight = 1.0;
   o.velocity_start = 0.0;
+  // The spec's 4-scale monocular loss: on this fresh tiny model the 1-scale default teaches the
+  // distance more slowly (measured: 0.21 -> 0.20 -> 0.24 m after 10/20/30 steps, 0.08 m at 60); on
+  // KITTI 0013 with the shipped model both settings take the held-out error 0.52 -> 0.02 m.
+  o.mono_scales = 4;
   o.validate_every = o.steps;  // one check, at the end
   auto src = t.Source();
   auto a = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("with"), false);
@@ -195,6 +199,9 @@ TEST(Adapt, InputsThatCannotTeachAreSkipped) {
 }
 
 // The shipped model on the sample drive: a few steps lower the held-out loss.
+// The spec's 4-scale loss in float32, and the fast settings (the monocular loss at full
+// resolution only, the default, with bfloat16 convolutions): both lower the held-out loss
+// (measured in float32 with all four scales).
 TEST(Adapt, ShippedModelOnTheSampleLowersHeldOutLoss) {
   const std::string root = MOVEDEPTH_SOURCE_DIR;
   TempDir dir;
@@ -202,17 +209,25 @@ TEST(Adapt, ShippedModelOnTheSampleLowersHeldOutLoss) {
   so.path = root + "/data_samples/sample_drive/synth_sync";
   auto src = OpenFrameSource(so);
   ASSERT_TRUE(src.ok()) << src.status().message();
-  AdaptOptions o;
-  o.steps = 8;
-  o.validate_every = 4;
-  const AdaptFiles files{dir / "m.ckpt", dir / "log.csv", dir / "curve.png"};
-  auto r = AdaptModel(root + "/data_samples/model_lite.ckpt", **src, 0, (*src)->NumFrames(), {}, o, files, false);
-  ASSERT_TRUE(r.ok()) << r.status().message();
-  ASSERT_TRUE(r->skipped_reason.empty()) << r->skipped_reason;
-  EXPECT_TRUE(r->adapted) << r->rollback_reason;
-  EXPECT_LT(r->after.photometric, r->before.photometric);
-  EXPECT_GT(r->best_step, 0);
-  EXPECT_TRUE(net::LoadCheckpoint(files.checkpoint).ok());
+  for (const bool fast : {false, true}) {
+    SCOPED_TRACE(fast ? "bf16, mono_scales 1" : "float32, mono_scales 4");
+    AdaptOptions o;
+    o.steps = 8;
+    o.validate_every = 4;
+    o.bf16 = fast;
+    o.mono_scales = fast ? 1 : 4;
+    const std::string name = fast ? "fast" : "spec";
+    const AdaptFiles files{dir / (name + ".ckpt"), dir / (name + "_log.csv"), dir / (name + "_curve.png")};
+    auto r = AdaptModel(root + "/data_samples/model_lite.ckpt", **src, 0, (*src)->NumFrames(), {}, o, files, false);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ASSERT_TRUE(r->skipped_reason.empty()) << r->skipped_reason;
+    EXPECT_TRUE(r->adapted) << r->rollback_reason;
+    std::printf("%s: held-out loss %.4f -> %.4f (kept step %d)\n", name.c_str(), r->before.photometric,
+                r->after.photometric, r->best_step);
+    EXPECT_LT(r->after.photometric, r->before.photometric);
+    EXPECT_GT(r->best_step, 0);
+    EXPECT_TRUE(net::LoadCheckpoint(files.checkpoint).ok());
+  }
 }
 
 }  // namespace

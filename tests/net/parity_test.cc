@@ -129,7 +129,9 @@ struct IgnoreLeaksHere {
   ~IgnoreLeaksHere() { __lsan_enable(); }
 };
 #else
-struct IgnoreLeaksHere {};
+struct IgnoreLeaksHere {
+  IgnoreLeaksHere() {}  // user-provided: a guard variable, not an unused one
+};
 #endif
 
 TEST(Parity, CorruptPthIsAnErrorNotACrash) {

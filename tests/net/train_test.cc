@@ -217,6 +217,10 @@ TEST(Train, BadInputsAreClearErrors) {
   auto prec = LoadTrainConfig(t.dir / "p.yaml");
   ASSERT_FALSE(prec.ok());
   EXPECT_NE(prec.status().message().find("precision"), std::string::npos) << prec.status().message();
+  WriteText(t.dir / "s.yaml", "sequences: [a]\nmono_loss_scales: 5\n");
+  auto scales = LoadTrainConfig(t.dir / "s.yaml");
+  ASSERT_FALSE(scales.ok());
+  EXPECT_NE(scales.status().message().find("mono_loss_scales"), std::string::npos) << scales.status().message();
   TrainConfig fc = t.config;
   fc.precision = "float64";
   auto f64 = RunTraining(fc, true, 0, false);

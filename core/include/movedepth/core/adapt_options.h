@@ -22,6 +22,13 @@ struct AdaptOptions {
   // The velocity term starts after this fraction of the steps, at the metres per unit the model
   // has reached by then (0 = from the start, at the base model's scale).
   double velocity_start = 0.25;
+  // bfloat16 autocast for the convolution stacks during the training steps (the geometry, losses
+  // and the held-out checks stay float32); for CPUs with AVX512-BF16 or AMX.
+  bool bf16 = false;
+  // Decoder scales in the monocular loss (training uses 4, as Monodepth2). 1 = full resolution
+  // only: measured on KITTI 0013 both faster (0.66 vs 0.87 s a step) and more accurate (metric
+  // AbsRel 0.146 vs 0.155) when fine-tuning the trained model on one video.
+  int mono_scales = 1;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between

@@ -56,6 +56,7 @@ struct TrainConfig {
   double smoothness_weight = 1e-3;
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
+  int mono_loss_scales = 4;      // decoder scales in L_mono (spec: 4, Monodepth2); 1 = full resolution only
   int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
   // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
