@@ -189,10 +189,9 @@ torch::Tensor MoveDepthModelImpl::PoseForward(const torch::Tensor& a, const torc
 }
 
 std::vector<torch::Tensor> MoveDepthModelImpl::MonoForward(const torch::Tensor& img) {
-  if (!bf16_autocast_) return mono_depth->forward(mono_encoder->forward(img));
   std::vector<torch::Tensor> disp;
   {
-    Bf16Autocast autocast(true);
+    Bf16Autocast autocast(bf16_autocast_);
     disp = mono_depth->forward(mono_encoder->forward(img));
   }
   for (torch::Tensor& d : disp) d = Float(d);

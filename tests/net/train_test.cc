@@ -212,15 +212,13 @@ TEST(Train, BadInputsAreClearErrors) {
   auto cfg = LoadTrainConfig(t.dir / "t.yaml");
   ASSERT_FALSE(cfg.ok());
   EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
-  // An unknown precision names the key; float64 does not resume.
-  WriteText(t.dir / "p.yaml", "sequences: [a]\nprecision: float16\n");
-  auto prec = LoadTrainConfig(t.dir / "p.yaml");
-  ASSERT_FALSE(prec.ok());
-  EXPECT_NE(prec.status().message().find("precision"), std::string::npos) << prec.status().message();
-  WriteText(t.dir / "s.yaml", "sequences: [a]\nmono_loss_scales: 5\n");
-  auto scales = LoadTrainConfig(t.dir / "s.yaml");
-  ASSERT_FALSE(scales.ok());
-  EXPECT_NE(scales.status().message().find("mono_loss_scales"), std::string::npos) << scales.status().message();
+  // Out-of-range keys are named; float64 does not resume.
+  for (const std::string key : {"precision: float16", "mono_loss_scales: 5"}) {
+    WriteText(t.dir / "k.yaml", "sequences: [a]\n" + key + "\n");
+    auto bad = LoadTrainConfig(t.dir / "k.yaml");
+    ASSERT_FALSE(bad.ok()) << key;
+    EXPECT_NE(bad.status().message().find(key.substr(0, key.find(':'))), std::string::npos) << bad.status().message();
+  }
   TrainConfig fc = t.config;
   fc.precision = "float64";
   auto f64 = RunTraining(fc, true, 0, false);
