@@ -2,7 +2,10 @@
 
 #include <minizip/unzip.h>
 
+#include <algorithm>
+#include <cstring>
 #include <sstream>
+#include <string_view>
 #include <vector>
 
 #include "movedepth/core/file_util.h"
@@ -36,18 +39,67 @@ Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool h
   return WriteFileAtomically(path, bytes.str());
 }
 
-Status VerifyArchiveIntegrity(const std::string& path) {
-  unzFile z = unzOpen64(path.c_str());
-  if (!z) return ParseError(path + ": not a movedepth checkpoint (not a zip archive, or its directory is damaged)");
+namespace {
+
+// minizip reads through these callbacks from a buffer in memory: the file is read once, and the
+// bytes checked are the bytes loaded (minizip's stdio functions seek and read a few bytes at a
+// time, ~11 ms for a small checkpoint).
+struct MemoryStream {
+  const std::string_view* bytes;
+  uint64_t pos = 0;
+};
+
+voidpf MemOpen(voidpf opaque, const void*, int mode) {
+  if ((mode & ZLIB_FILEFUNC_MODE_READWRITEFILTER) != ZLIB_FILEFUNC_MODE_READ) return nullptr;
+  return new MemoryStream{static_cast<const std::string_view*>(opaque)};
+}
+uLong MemRead(voidpf, voidpf stream, void* buf, uLong size) {
+  auto* m = static_cast<MemoryStream*>(stream);
+  const uint64_t left = m->pos < m->bytes->size() ? m->bytes->size() - m->pos : 0;
+  const uLong n = static_cast<uLong>(std::min<uint64_t>(size, left));
+  std::memcpy(buf, m->bytes->data() + m->pos, n);
+  m->pos += n;
+  return n;
+}
+uLong MemWrite(voidpf, voidpf, const void*, uLong) { return 0; }
+ZPOS64_T MemTell(voidpf, voidpf stream) { return static_cast<MemoryStream*>(stream)->pos; }
+long MemSeek(voidpf, voidpf stream, ZPOS64_T offset, int origin) {
+  auto* m = static_cast<MemoryStream*>(stream);
+  const uint64_t size = m->bytes->size();
+  uint64_t base = 0;
+  switch (origin) {
+    case ZLIB_FILEFUNC_SEEK_SET: base = 0; break;
+    case ZLIB_FILEFUNC_SEEK_CUR: base = m->pos; break;
+    case ZLIB_FILEFUNC_SEEK_END: base = size; break;
+    default: return -1;
+  }
+  // minizip passes backward offsets from the end as unsigned wrap-arounds; past either end fails.
+  const uint64_t to = base + offset;
+  if (to > size) return -1;
+  m->pos = to;
+  return 0;
+}
+int MemClose(voidpf, voidpf stream) {
+  delete static_cast<MemoryStream*>(stream);
+  return 0;
+}
+int MemError(voidpf, voidpf) { return 0; }
+
+}  // namespace
+
+Status VerifyArchiveBytes(std::string_view bytes, const std::string& name) {
+  zlib_filefunc64_def io{MemOpen, MemRead, MemWrite, MemTell, MemSeek, MemClose, MemError, &bytes};
+  unzFile z = unzOpen2_64(name.c_str(), &io);
+  if (!z) return ParseError(name + ": not a movedepth checkpoint (not a zip archive, or its directory is damaged)");
   std::vector<char> buf(1 << 16);
   Status status = Status::Ok();
   int r = unzGoToFirstFile(z);
   for (; r == UNZ_OK; r = unzGoToNextFile(z)) {
-    char name[512] = {0};
+    char entry[512] = {0};
     unz_file_info64 info;
-    if (unzGetCurrentFileInfo64(z, &info, name, sizeof(name), nullptr, 0, nullptr, 0) != UNZ_OK ||
+    if (unzGetCurrentFileInfo64(z, &info, entry, sizeof(entry), nullptr, 0, nullptr, 0) != UNZ_OK ||
         unzOpenCurrentFile(z) != UNZ_OK) {
-      status = ParseError(path + ": an entry of the archive cannot be read: the file is corrupt");
+      status = ParseError(name + ": an entry of the archive cannot be read: the file is corrupt");
       break;
     }
     int n = 0;
@@ -55,24 +107,35 @@ Status VerifyArchiveIntegrity(const std::string& path) {
     }
     const int closed = unzCloseCurrentFile(z);
     if (n < 0 || closed != UNZ_OK) {
-      status = ParseError(path + ": entry '" + name + "' " +
+      status = ParseError(name + ": entry '" + entry + "' " +
                           (closed == UNZ_CRCERROR ? "fails its CRC check" : "cannot be read") +
                           ": the file is corrupt (copy or export it again)");
       break;
     }
   }
-  if (status.ok() && r != UNZ_END_OF_LIST_OF_FILE) status = ParseError(path + ": the archive's directory is damaged");
+  if (status.ok() && r != UNZ_END_OF_LIST_OF_FILE) status = ParseError(name + ": the archive's directory is damaged");
   unzClose(z);
   return status;
+}
+
+Status VerifyArchiveIntegrity(const std::string& path) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(path));
+  return VerifyArchiveBytes(bytes, path);
 }
 
 Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile,
                                       const ArchiveReader& extra) {
   if (!FileExists(path)) return NotFound(path + ": checkpoint does not exist");
+  MOVEDEPTH_ASSIGN_OR_RETURN(const std::string bytes, ReadFileBytes(path));
+  return LoadCheckpointBytes(bytes, path, expected_profile, extra);
+}
+
+Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::string& path,
+                                           const std::string& expected_profile, const ArchiveReader& extra) {
+  MOVEDEPTH_RETURN_IF_ERROR(VerifyArchiveBytes(bytes, path));
   torch::serialize::InputArchive archive;
-  MOVEDEPTH_RETURN_IF_ERROR(VerifyArchiveIntegrity(path));
   try {
-    archive.load_from(path);
+    archive.load_from(bytes.data(), bytes.size());
   } catch (const c10::Error& e) {
     return ParseError(path + ": not a movedepth checkpoint (cannot read the archive)");
   }

@@ -7,6 +7,7 @@
 #include <torch/torch.h>
 
 #include <functional>
+#include <string_view>
 
 #include "movedepth/core/status.h"
 #include "movedepth_model.h"
@@ -22,13 +23,18 @@ Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool h
                       const std::string& kind = "inference", const ArchiveWriter& extra = {});
 
 // Every entry of the archive read through and checked against its zip CRC (minizip): flipped
-// bytes anywhere are an error naming the entry.
+// bytes anywhere are an error naming the entry. `bytes` is the whole file, `name` names it in errors.
+Status VerifyArchiveBytes(std::string_view bytes, const std::string& name);
+// The same for a file: it is read whole first.
 Status VerifyArchiveIntegrity(const std::string& path);
 
-// Verifies the archive (VerifyArchiveIntegrity), reads the profile, builds the model and loads the
+// Reads the file once, verifies those bytes (VerifyArchiveBytes), reads the profile, builds the model and loads the
 // weights; a missing, misshapen or non-finite weight is an error naming it. A checkpoint whose profile name is
 // not `expected_profile` (when non-empty) is an error naming both.
 Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile = "",
                                       const ArchiveReader& extra = {});
+// LoadCheckpoint on a file's bytes already in memory (not copied; `path` names them in errors).
+Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::string& path,
+                                           const std::string& expected_profile = "", const ArchiveReader& extra = {});
 
 }  // namespace movedepth::net

@@ -1,5 +1,6 @@
 #include "movedepth/core/file_util.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cctype>
@@ -32,6 +33,28 @@ Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
     return IoError(path + ": cannot rename temporary into place (" + why + ")");
   }
   return Status::Ok();
+}
+
+Result<std::string> ReadFileBytes(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) {
+    const std::string why = std::strerror(errno);
+    if (errno == ENOENT) return NotFound(path + ": file does not exist");
+    return IoError(path + ": cannot open (" + why + ")");
+  }
+  // One allocation of the announced size, then whatever a growing file adds.
+  struct stat st {};
+  std::string bytes;
+  if (::fstat(::fileno(f), &st) == 0 && st.st_size > 0) bytes.resize(static_cast<size_t>(st.st_size));
+  size_t have = std::fread(bytes.data(), 1, bytes.size(), f);
+  bytes.resize(have);
+  char buf[1 << 14];
+  size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) bytes.append(buf, n);
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) return IoError(path + ": read failed");
+  return bytes;
 }
 
 Status WriteImageAtomically(const std::string& path, const cv::Mat& image) {

@@ -28,6 +28,26 @@ TEST(FileUtil, AtomicWriteLeavesNoTemporaryAndReplaces) {
   EXPECT_NE(s.message().find("no/such/folder/x.txt"), std::string::npos) << s.message();
 }
 
+TEST(FileUtil, ReadFileBytesReturnsEveryByteOrNamesTheFile) {
+  TempDir dir;
+  std::string bytes(300000, '\0');
+  for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>((i * 7919) % 251);
+  ASSERT_TRUE(WriteFileAtomically(dir / "b.bin", bytes).ok());
+  Result<std::string> back = ReadFileBytes(dir / "b.bin");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(*back, bytes);
+  ASSERT_TRUE(WriteFileAtomically(dir / "empty", "").ok());
+  ASSERT_TRUE(ReadFileBytes(dir / "empty").ok());
+  EXPECT_TRUE(ReadFileBytes(dir / "empty")->empty());
+  Result<std::string> missing = ReadFileBytes(dir / "none.bin");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("none.bin"), std::string::npos) << missing.status().message();
+  Result<std::string> folder = ReadFileBytes(dir.path());
+  ASSERT_FALSE(folder.ok());
+  EXPECT_NE(folder.status().message().find(dir.path()), std::string::npos) << folder.status().message();
+}
+
 TEST(FileUtil, DepthAndUnitPngsRoundTripAtTheirResolution) {
   TempDir dir;
   cv::Mat d(4, 5, CV_32F, cv::Scalar(12.3456f));

@@ -1,5 +1,5 @@
 // Fuzz target: the movedepth checkpoint loader (zip CRCs, profile, every weight's shape and
-// finiteness), as `reconstruct --model`, `train --resume` and `adapt` use it.
+// finiteness), as `reconstruct --model`, `train --resume` and `adapt` use it after reading the file.
 // Seed: run with MOVEDEPTH_FUZZ_WRITE_SEED=PATH to write a checkpoint of a tiny profile (a few
 // hundred kB: libFuzzer truncates inputs over 1 MB unless -max_len says more) and exit;
 // scripts/fuzz.sh does this and sets -max_len to the seed's size.
@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <string_view>
 
 #include "checkpoint.h"
 #include "fuzz_util.h"
@@ -35,6 +36,9 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  (void)movedepth::net::LoadCheckpoint(movedepth::fuzz::WriteFile("model.ckpt", data, size));
+  // The bytes as LoadCheckpoint holds them after its one read of the file (writing each input to
+  // a file and reading it back cost a third of the time of this 400 kB input).
+  (void)movedepth::net::LoadCheckpointBytes(std::string_view(reinterpret_cast<const char*>(data), size),
+                                            "model.ckpt");
   return 0;
 }

@@ -165,6 +165,18 @@ TEST(Train, CorruptCheckpointsAreRefused) {
   ASSERT_FALSE(resumed.ok());
   EXPECT_NE(resumed.status().message().find("corrupt"), std::string::npos) << resumed.status().message();
   EXPECT_EQ(Slurp(ckpt), bytes);  // not overwritten
+  // A cut copy (its zip directory is gone) and the same bytes handed over in memory.
+  const std::string cut = bytes.substr(0, bytes.size() / 2);
+  { std::ofstream(t.dir / "cut.ckpt", std::ios::binary | std::ios::trunc) << cut; }
+  auto cut_file = net::LoadCheckpoint(t.dir / "cut.ckpt");
+  ASSERT_FALSE(cut_file.ok());
+  EXPECT_NE(cut_file.status().message().find("cut.ckpt: not a movedepth checkpoint"), std::string::npos)
+      << cut_file.status().message();
+  auto cut_bytes = net::LoadCheckpointBytes(cut, "in memory");
+  ASSERT_FALSE(cut_bytes.ok());
+  EXPECT_NE(cut_bytes.status().message().find("in memory: not a movedepth checkpoint"), std::string::npos)
+      << cut_bytes.status().message();
+  EXPECT_FALSE(net::LoadCheckpointBytes(bytes, "flipped").ok());
   // NaN weights in an otherwise intact archive.
   net::MoveDepthModel m(LoadModelProfile(t.dir / "tiny.yaml").value());
   {

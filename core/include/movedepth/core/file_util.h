@@ -14,6 +14,9 @@ namespace movedepth {
 
 Status WriteFileAtomically(const std::string& path, const std::string& bytes);
 
+// The whole file's bytes; NotFound / IoError naming the file when it is missing or unreadable.
+Result<std::string> ReadFileBytes(const std::string& path);
+
 // Encodes by the extension of `path` (.png, .jpg, ...) and writes atomically.
 Status WriteImageAtomically(const std::string& path, const cv::Mat& image);
 
