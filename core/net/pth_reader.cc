@@ -117,13 +117,33 @@ class Unpickler {
       std::vector<int64_t> sz, sd;
       for (const Ptr& e : *size) sz.push_back(std::get<int64_t>(e->v));
       for (const Ptr& e : *stride) sd.push_back(std::get<int64_t>(e->v));
+      if (sz.size() != sd.size() || sz.size() > 16) return Err("_rebuild_tensor_v2 with a malformed shape");
       const std::string record = "data/" + st->key;
       if (!zip_.hasRecord(record)) return Err("missing tensor record " + record);
       auto [data, bytes] = zip_.getRecord(record);
       const size_t elem = c10::elementSize(st->dtype);
-      torch::Tensor flat = torch::empty({static_cast<int64_t>(bytes / elem)}, torch::TensorOptions().dtype(st->dtype));
-      std::memcpy(flat.data_ptr(), data.get(), bytes);
-      return Make(flat.as_strided(sz, sd, *off).clone());
+      const int64_t numel = static_cast<int64_t>(bytes / elem);
+      // The view must lie inside the record: offset + sum((size - 1) * stride) < numel, all
+      // non-negative, computed without overflow.
+      bool empty = false;
+      int64_t last = *off;
+      for (size_t i = 0; i < sz.size(); ++i) {
+        if (sz[i] < 0 || sd[i] < 0) return Err("_rebuild_tensor_v2 with a negative size or stride");
+        empty = empty || sz[i] == 0;
+      }
+      if (*off < 0) return Err("_rebuild_tensor_v2 with a negative offset");
+      for (size_t i = 0; i < sz.size() && !empty; ++i) {
+        int64_t reach = 0;
+        if (__builtin_mul_overflow(sz[i] - 1, sd[i], &reach) || __builtin_add_overflow(last, reach, &last)) {
+          return Err("_rebuild_tensor_v2 shape overflows");
+        }
+      }
+      if (!empty && last >= numel) {
+        return Err("tensor " + record + " reaches element " + std::to_string(last) + " of " + std::to_string(numel));
+      }
+      torch::Tensor flat = torch::empty({numel}, torch::TensorOptions().dtype(st->dtype));
+      if (numel > 0) std::memcpy(flat.data_ptr(), data.get(), static_cast<size_t>(numel) * elem);
+      return Make(flat.as_strided(sz, sd, empty ? 0 : *off).clone());
     }
     return Err("unsupported callable " + g->name);
   }
