@@ -95,8 +95,9 @@ std::vector<Eigen::Vector3f> LidarCovered(const std::vector<Eigen::Vector3f>& pt
   return out;
 }
 
-nlohmann::json AccuracyJson(const MapAccuracy& a) {
-  nlohmann::json j = {{"map_points", a.map_points}, {"reference_points", a.reference_points},
+// `input_points`: the set's size before MapAccuracy thinned it to `map_points`.
+nlohmann::json AccuracyJson(const MapAccuracy& a, size_t input_points) {
+  nlohmann::json j = {{"map_points_in_set", input_points}, {"map_points", a.map_points}, {"reference_points", a.reference_points},
                       {"median_m", a.median_m}, {"mean_m", a.mean_m}};
   for (size_t i = 0; i < a.thresholds_m.size(); ++i) {
     const std::string t = Fmt("%.2f", a.thresholds_m[i]);
@@ -154,22 +155,33 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
       {"max_depth_m", o.max_depth_m},
       {"reference", "velodyne points in front of the camera, inside the image, up to max_depth_m, moved to the "
                     "world (first reconstructed camera) by the OXTS poses, one per voxel (their mean)"},
-      {"no_alignment", AccuracyJson(none)},
-      {"se3_aligned", AccuracyJson(al)},
-      {"lidar_covered_no_alignment", AccuracyJson(none_cov)},
-      {"lidar_covered_se3_aligned", AccuracyJson(al_cov)},
+      {"no_alignment", AccuracyJson(none, pts.size())},
+      {"se3_aligned", AccuracyJson(al, aligned.size())},
+      {"lidar_covered_no_alignment", AccuracyJson(none_cov, pts_cov.size())},
+      {"lidar_covered_se3_aligned", AccuracyJson(al_cov, aligned_cov.size())},
       {"lidar_covered", "only map points some scan could have measured: seen by its camera within max_depth_m and "
                         "inside the velodyne's vertical field of view (+2.0 .. -24.9 deg) from its position"},
       {"alignment", "se3_aligned: the map moved by the SE(3) alignment of the trajectory to the OXTS poses"},
+      {"map_points", "map_points_in_set: the set's points; map_points: those used (every k-th when the set "
+                     "has more than 2,000,000, each set on its own)"},
       {"units", "metres; precision = fraction of map points within the threshold of a LiDAR point; completeness "
                 "= fraction of LiDAR points within the threshold of a map point"}};
-  out << "map vs LiDAR: " << scans << " scans, " << ref.size() << " reference points, " << none.map_points
-      << " map points used\n";
-  for (const auto& [name, a] : {std::pair<const char*, const MapAccuracy&>{"no alignment", none},
-                                {"SE(3)-aligned", al},
-                                {"LiDAR-covered map points, no alignment", none_cov},
-                                {"LiDAR-covered map points, SE(3)-aligned", al_cov}}) {
-    out << "  " << name << " (" << a.map_points << " map points)" << Fmt(": median %.3f m, mean %.3f m", a.median_m, a.mean_m);
+  out << "map vs LiDAR: " << scans << " scans, " << ref.size() << " reference points, " << pts.size()
+      << " map points\n";
+  // Each set is thinned to at most MapAccuracyOptions::max_map_points on its own, so a subset can
+  // use more points than the whole map did: both counts are printed.
+  struct Row {
+    const char* name;
+    const MapAccuracy& a;
+    size_t input_points;
+  };
+  for (const Row& r : {Row{"no alignment", none, pts.size()}, Row{"SE(3)-aligned", al, aligned.size()},
+                       Row{"LiDAR-covered map points, no alignment", none_cov, pts_cov.size()},
+                       Row{"LiDAR-covered map points, SE(3)-aligned", al_cov, aligned_cov.size()}}) {
+    const MapAccuracy& a = r.a;
+    out << "  " << r.name << " (" << r.input_points << " map points";
+    if (a.map_points != r.input_points) out << ", every " << Fmt("%.0f", double(r.input_points) / a.map_points) << "th used: " << a.map_points;
+    out << ")" << Fmt(": median %.3f m, mean %.3f m", a.median_m, a.mean_m);
     for (size_t i = 0; i < a.thresholds_m.size(); ++i) {
       out << Fmt(", within %.1f m: precision %.1f %%, completeness %.1f %%", a.thresholds_m[i], 100 * a.precision[i],
                  100 * a.completeness[i]);

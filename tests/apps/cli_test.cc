@@ -11,6 +11,8 @@
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
+#include "movedepth/core/kitti.h"
+#include "movedepth/core/sources.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
 #include "test_util.h"
@@ -629,6 +631,79 @@ TEST(Cli, GroundTruthExportOnRealDrive) {
   ASSERT_FALSE(d.empty());
   EXPECT_EQ(d.type(), CV_16U);
   EXPECT_GT(cv::countNonZero(d), 15000);
+}
+
+
+// eval-map end to end on the real drive: a "map" made of the drive's own LiDAR points (placed by
+// the OXTS poses, the trajectory the OXTS one) lies on the reference; the same map moved 1 m down
+// does not, and the SE(3) alignment cannot undo it (the trajectory is already exact).
+TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
+  MOVEDEPTH_REQUIRE_SHARED_DATA();
+  TempDir tmp;
+  auto src = KittiRawSource::Open(testing::KittiDriveDir(), 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const std::vector<int> indices = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10};  // scans 0, 5 and 10 exist
+  const Pose3 cam_from_velo = (*src)->calibration().RectFromVelo(2);
+  const Pose3 world0_from_gt = (*src)->GroundTruthWorldFromCam(indices.front())->inverse();
+  const Intrinsics k = (*src)->intrinsics();
+  std::vector<Pose3> trajectory;
+  std::vector<MapPoint> map;
+  for (int idx : indices) {
+    const Pose3 world_from_cam = world0_from_gt * *(*src)->GroundTruthWorldFromCam(idx);
+    trajectory.push_back(world_from_cam);
+    if (idx % 10) continue;  // scans 0 and 10 make the map; 0, 5 and 10 are the reference
+    auto scan = ReadVelodyneScan((*src)->VelodynePath(idx));
+    ASSERT_TRUE(scan.ok()) << scan.status().message();
+    for (const Eigen::Vector4f& p : *scan) {
+      const Eigen::Vector3d x = cam_from_velo * p.head<3>().cast<double>();
+      if (!(x.z() > 1) || x.z() > 30) continue;
+      const Eigen::Vector2d uv = k.Project(x);
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() > k.width - 1 || uv.y() > k.height - 1) continue;
+      MapPoint m;
+      m.position = (world_from_cam * x).cast<float>();
+      map.push_back(m);
+    }
+  }
+  ASSERT_GT(map.size(), 20000u);
+  auto write_run = [&](const std::string& dir, const Eigen::Vector3f& shift) {
+    std::filesystem::create_directories(dir);
+    std::vector<MapPoint> moved = map;
+    for (MapPoint& m : moved) m.position += shift;
+    ASSERT_TRUE(WritePly(dir + "/map.ply", moved).ok());
+    ASSERT_TRUE(WriteKittiTrajectory(dir + "/trajectory_kitti.txt", trajectory).ok());
+    const nlohmann::json summary = {
+        {"source_indices", indices},
+        {"fps", 10.0},
+        {"input", {{"path", testing::KittiDriveDir()}, {"kind", "kitti_raw"}, {"camera", 2}}}};
+    WriteText(dir + "/summary.json", summary.dump());
+  };
+  auto score = [&](const std::string& dir) {
+    CliRun r = Movedepth("eval-map " + dir + " --input " + testing::KittiDriveDir() + " --threads 2 --out " + dir +
+                             "/map_eval.json",
+                         tmp);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.out.find("LiDAR-covered map points"), std::string::npos) << r.out;
+    std::ifstream in(dir + "/map_eval.json");
+    return nlohmann::json::parse(in);
+  };
+  write_run(tmp / "exact", Eigen::Vector3f::Zero());
+  write_run(tmp / "moved", Eigen::Vector3f(0.0f, 1.0f, 0.0f));  // 1 m down (camera y), off the road
+  const nlohmann::json exact = score(tmp / "exact"), moved = score(tmp / "moved");
+  EXPECT_EQ(exact["scans"], 3);
+  EXPECT_EQ(exact["no_alignment"]["map_points_in_set"], map.size());
+  // Every map point is a LiDAR point of a scan the reference holds (thinned to 5 cm voxels).
+  EXPECT_LT(exact["no_alignment"]["median_m"].get<double>(), 0.05) << exact.dump(2);
+  EXPECT_GT(exact["no_alignment"]["precision_within_0.20_m"].get<double>(), 0.95);
+  EXPECT_LT(exact["se3_aligned"]["median_m"].get<double>(), 0.05);
+  EXPECT_GT(exact["lidar_covered_no_alignment"]["map_points_in_set"].get<double>(), 0.9 * map.size());
+  EXPECT_LE(exact["lidar_covered_no_alignment"]["map_points_in_set"].get<size_t>(), map.size());
+  // 1 m down: most points (the road's) are far from the surfaces they came from.
+  EXPECT_GT(moved["no_alignment"]["median_m"].get<double>(), 0.3) << moved.dump(2);
+  EXPECT_LT(moved["no_alignment"]["precision_within_0.20_m"].get<double>(), 0.5);
+  EXPECT_GT(moved["se3_aligned"]["median_m"].get<double>(), 0.3);
+  // Completeness: the map covers the reference where it is exact.
+  EXPECT_GT(exact["no_alignment"]["completeness_within_0.50_m"].get<double>(),
+            moved["no_alignment"]["completeness_within_0.20_m"].get<double>());
 }
 
 }  // namespace
