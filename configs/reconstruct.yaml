@@ -49,6 +49,7 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   max_direction_gap_deg: 45.0
   sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
   image_scale: 1.0      # frames resized by this before tracking
+  cost_volume: false    # the multi-view depth again with the geometric pose (the network runs twice)
   # Sliding-window bundle adjustment over the tracks (0 = off). On turning drives it halves the
   # heading and trajectory errors (90-degree corner: heading error 6.0 -> 2.0 deg); on the nearly
   # straight KITTI drive it is slightly worse than the pairwise geometry (t_err 1.12 % vs 0.95 %).

@@ -155,6 +155,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"map_outliers_removed", map.summary.outliers_removed},
       {"pose_graph", pg},
       {"geometry", config.geometry ? nlohmann::json{{"frames_from_geometry", fe.geometry_frames},
+                                                    {"cost_volumes_with_geometric_pose", fe.geometric_cost_volumes},
                                                     {"seconds", fe.geometry_seconds},
                                                     {"ms_per_frame", n > 0 ? 1000.0 * fe.geometry_seconds / n : 0.0}}
                                    : nlohmann::json(nullptr)},

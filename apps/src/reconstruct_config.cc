@@ -62,6 +62,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
 
   GeometricRefinementOptions& g = c->geometry_options;
   t->AddBool("geometry.enabled", &c->geometry, "feature tracks + essential matrix replace PoseNet's rotation and direction");
+  t->AddBool("geometry.cost_volume", &c->geometry_cost_volume,
+             "the cost volume warps with the geometric pose where the geometry posed a frame (network runs twice)");
   t->AddInt("geometry.max_features", &g.max_features, 8, 100000, "corners per frame");
   t->AddInt("geometry.grid_cols", &g.grid_cols, 1, 64, "bucketing grid");
   t->AddInt("geometry.grid_rows", &g.grid_rows, 1, 64);

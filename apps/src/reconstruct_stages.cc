@@ -201,6 +201,17 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     Result<OdometryFrameRecord> rec = odometry->AddFrame(obs, skip);
     if (!rec.ok()) return rec.status().WithContext("frame " + std::to_string(i));
     const int n = odometry->num_frames() - 1;
+    if (geometry && config.geometry_cost_volume && prev) {
+      if (std::optional<Pose3> g = geometry->PairwisePose(n)) {
+        // The geometric rotation and direction at PoseNet's step length (network units).
+        g->translation() *= r->cam_prev_from_cam_cur.translation().norm();
+        eopt.cost_volume_prev_from_cur = *g;
+        Result<DepthEstimate> again = in.estimator->Estimate(&prev->image, f.image, k, eopt);
+        if (!again.ok()) return again.status().WithContext("frame " + std::to_string(i) + " (geometric cost volume)");
+        r = std::move(again);
+        ++fe.geometric_cost_volumes;
+      }
+    }
     MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
     MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
     fe.source_indices.push_back(i);
@@ -224,6 +235,9 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     fe.geometry_frames = used;
     log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
              1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
+    if (config.geometry_cost_volume) {
+      log.info("geometry: {} multi-view depths computed again with the geometric pose", fe.geometric_cost_volumes);
+    }
     if (config.geometry_options.ba_window > 0) {
       int adjusted = 0;
       for (const GeometricFrameInfo& g : geometry->frames()) adjusted += g.bundle_adjusted;

@@ -53,6 +53,7 @@ struct FrontEndResult {
   nlohmann::json skipped = nlohmann::json::array();  // {index, error} of skipped bad frames
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
+  int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
 };
 
 struct MapOutcome {

@@ -171,6 +171,11 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   in.invK_quarter = torch::inverse(kq).to(impl_->device);
   if (eo.metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*eo.metric_translation_m)});
   if (eo.fixed_half_width && prev) in.fixed_half_width = *eo.fixed_half_width;
+  if (eo.cost_volume_prev_from_cur && prev) {
+    const Eigen::Matrix4f m = eo.cost_volume_prev_from_cur->matrix().cast<float>();
+    Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rm = m;
+    in.prev_from_cur_override = torch::from_blob(rm.data(), {1, 4, 4}, torch::kFloat).clone().to(impl_->device);
+  }
   in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
   if (timed) {
     clock.Mark("input");
@@ -184,7 +189,7 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   e.depth_mvs = ResizeDepth(ToMat(o.depth_mvs), size);
   e.depth_fused = ResizeDepth(ToMat(o.depth_fuse), size);
   cv::resize(ToMat(o.uncertainty_full), e.uncertainty, size, 0, 0, cv::INTER_LINEAR);
-  e.cam_prev_from_cam_cur = ToPose(o.prev_from_cur[0]);
+  e.cam_prev_from_cam_cur = ToPose(in.prev_from_cur_override ? o.pose_net_prev_from_cur[0] : o.prev_from_cur[0]);
   e.velocity = o.velocity[0].item<double>();
   e.range_half_width = o.half_width[0].item<double>();
   e.static_fallback = prev == nullptr;

@@ -271,8 +271,10 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
   const int64_t b = in.cur.size(0);
   {
     torch::NoGradGuard no_grad;
-    o.prev_from_cur = in.static_camera ? torch::eye(4, in.cur.options()).unsqueeze(0).repeat({b, 1, 1})
-                                       : prev_from_cur.detach();
+    o.pose_net_prev_from_cur = prev_from_cur.detach();
+    o.prev_from_cur = in.static_camera              ? torch::eye(4, in.cur.options()).unsqueeze(0).repeat({b, 1, 1})
+                      : in.prev_from_cur_override ? in.prev_from_cur_override->to(in.cur.options())
+                                                  : prev_from_cur.detach();
     if (p.velocity_rule == VelocityRule::kPaper && in.static_camera) {
       o.velocity = torch::zeros({b}, in.cur.options());
     } else if (p.velocity_rule == VelocityRule::kPaper && in.metric_translation_m) {

@@ -20,7 +20,8 @@ namespace movedepth::net {
 struct ForwardOutputs {
   std::vector<torch::Tensor> disp;  // sigma_0..sigma_3
   torch::Tensor axisangle, translation;  // B x 3 each (slot 0, already x 0.01)
-  torch::Tensor prev_from_cur;           // T_{0->-1}: B x 4 x 4
+  torch::Tensor prev_from_cur;           // T_{0->-1}: B x 4 x 4, the pose the cost volume warped with
+  torch::Tensor pose_net_prev_from_cur;  // PoseNet's (differs with static_camera or an override)
   torch::Tensor velocity;                // B: what drives the range (t_z or metric v per frame)
   torch::Tensor half_width;              // B: s
   torch::Tensor prior;                   // D0: B x 1 x H' x W'
@@ -60,6 +61,10 @@ struct ForwardInputs {
   bool static_camera = false;
   // A fixed range half-width instead of velocity guidance (warm-up, ablation).
   std::optional<double> fixed_half_width;
+  // B x 4 x 4 prev_from_cur (network units) the cost volume warps with instead of PoseNet's (the
+  // geometric pose of the odometry); PoseNet still runs for the outputs' pose. Ignored with
+  // static_camera.
+  std::optional<torch::Tensor> prev_from_cur_override;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
   StageClock* clock = nullptr;  // optional stage timing (not owned)
 };

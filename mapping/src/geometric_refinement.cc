@@ -517,6 +517,11 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   return Status::Ok();
 }
 
+std::optional<Pose3> GeometricRefinement::PairwisePose(int frame) const {
+  if (!ReplacesPose(frame)) return std::nullopt;
+  return impl_->geo_prev_from_cur[frame];
+}
+
 bool GeometricRefinement::ReplacesPose(int frame) const {
   const std::vector<GeometricFrameInfo>& info = impl_->info;
   return frame > 0 && frame < static_cast<int>(info.size()) &&

@@ -384,6 +384,34 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
   EXPECT_EQ(s["frames_skipped"].size(), 1u);
 }
 
+// geometry.cost_volume: the frames the geometry posed get their multi-view depth again with the
+// geometric pose, counted in summary.json; without it none do.
+TEST(Cli, GeometricPoseCanDriveTheCostVolume) {
+  TempDir tmp;
+  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  // The shipped model: a random one's poses are too far from the tracks' for the geometry to take over.
+  const std::string common = "reconstruct --no-progress --max-frames 10 --input " + sample + " --model " +
+                             std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt" +
+                             " --set render.depth_video=false --set render.flythrough=false";
+  CliRun on = Movedepth(common + " --set geometry.cost_volume=true --out " + (tmp / "on"), tmp);
+  ASSERT_EQ(on.code, 0) << on.err;
+  CliRun off = Movedepth(common + " --out " + (tmp / "off"), tmp);
+  ASSERT_EQ(off.code, 0) << off.err;
+  auto geometry = [&](const std::string& dir) {
+    std::ifstream in(dir + "/summary.json");
+    return nlohmann::json::parse(in)["geometry"];
+  };
+  const nlohmann::json g_on = geometry(tmp / "on"), g_off = geometry(tmp / "off");
+  EXPECT_GE(g_on["frames_from_geometry"].get<int>(), 3) << g_on.dump();
+  EXPECT_GE(g_on["cost_volumes_with_geometric_pose"].get<int>(), g_on["frames_from_geometry"].get<int>());
+  EXPECT_LE(g_on["cost_volumes_with_geometric_pose"].get<int>(), 9);
+  EXPECT_EQ(g_off["cost_volumes_with_geometric_pose"].get<int>(), 0);
+  // The depth of a geometric frame differs (its cost volume warped with another pose).
+  auto d_on = ReadDepthPng(tmp / "on/depth/000009.png"), d_off = ReadDepthPng(tmp / "off/depth/000009.png");
+  ASSERT_TRUE(d_on.ok() && d_off.ok());
+  EXPECT_GT(cv::norm(*d_on, *d_off, cv::NORM_L1), 0.0);
+}
+
 // The README's main job on the committed sample (the stages this build has).
 TEST(Cli, ReconstructsTheSample) {
   TempDir tmp;

@@ -31,6 +31,12 @@ std::unique_ptr<DepthEstimator> Lite(uint64_t seed = 3) {
   return std::move(e).value();
 }
 
+std::unique_ptr<DepthEstimator> Load(const std::string& path) {
+  auto e = DepthEstimator::Load(path, {2});
+  EXPECT_TRUE(e.ok()) << e.status().message();
+  return std::move(e).value();
+}
+
 TEST(Estimator, AnyInputSizeGivesOutputsAtThatSize) {
   auto est = Lite();
   for (const cv::Size size : {cv::Size(640, 192), cv::Size(517, 173)}) {
@@ -66,6 +72,39 @@ TEST(Estimator, FirstFrameFallsBackToTheMonocularPrior) {
   EXPECT_EQ(r->range_half_width, 0.0);
   EXPECT_EQ(r->velocity, 0.0);
   EXPECT_TRUE(AllFinitePositive(r->depth_mvs));
+}
+
+// reconstruct's geometry.cost_volume: the cost volume can warp with a pose given from outside.
+// PoseNet's own pose given back changes nothing; another pose changes the multi-view depth but
+// neither the monocular depth nor the pose reported (PoseNet's).
+TEST(Estimator, CostVolumePoseOverride) {
+  auto est = Load(std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt");
+  const cv::Mat prev = cv::imread(Sample(3)), cur = cv::imread(Sample(4));
+  ASSERT_FALSE(cur.empty());
+  const Intrinsics k = SampleK(cur.cols, cur.rows);
+  auto base = est->Estimate(&prev, cur, k);
+  ASSERT_TRUE(base.ok()) << base.status().message();
+  EstimateOptions same;
+  same.cost_volume_prev_from_cur = base->cam_prev_from_cam_cur;
+  auto again = est->Estimate(&prev, cur, k, same);
+  ASSERT_TRUE(again.ok()) << again.status().message();
+  EXPECT_LT(cv::norm(again->depth_mvs, base->depth_mvs, cv::NORM_INF), 1e-3 * cv::norm(base->depth_mvs, cv::NORM_INF));
+  EstimateOptions turned;
+  Pose3 other = base->cam_prev_from_cam_cur;
+  other.linear() = Eigen::AngleAxisd(5.0 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix() * other.linear();
+  turned.cost_volume_prev_from_cur = other;
+  auto moved = est->Estimate(&prev, cur, k, turned);
+  ASSERT_TRUE(moved.ok()) << moved.status().message();
+  // It reaches the cost volume. How little it moves the depth is the multi-view branch's own
+  // weakness (issue: it mostly returns its monocular prior): 0.73 % mean change for 5 degrees.
+  EXPECT_GT(cv::norm(moved->depth_mvs, base->depth_mvs, cv::NORM_L1) / cv::norm(base->depth_mvs, cv::NORM_L1), 0.002);
+  EXPECT_EQ(cv::norm(moved->depth_mono, base->depth_mono, cv::NORM_INF), 0.0);
+  EXPECT_TRUE(moved->cam_prev_from_cam_cur.isApprox(base->cam_prev_from_cam_cur, 1e-6));
+  // The first frame has no pair: the override is ignored, the static fall-back stays.
+  auto first = est->Estimate(nullptr, cur, k, turned);
+  ASSERT_TRUE(first.ok());
+  EXPECT_TRUE(first->static_fallback);
+  EXPECT_TRUE(first->cam_prev_from_cam_cur.isApprox(Pose3::Identity()));
 }
 
 TEST(Estimator, CheckpointRoundTripAndMismatchErrors) {

@@ -50,6 +50,10 @@ struct ReconstructConfig {
   OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
   bool geometry = true;       // feature tracks + two-view geometry refine the network's poses
   GeometricRefinementOptions geometry_options;
+  // The multi-view depth of a frame the geometry posed is computed again with the geometric
+  // rotation and direction (at PoseNet's translation length) in its cost volume; the network runs
+  // twice for those frames. Off by default (measured in the README).
+  bool geometry_cost_volume = false;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   RenderConfig render;
   int threads = 2;            // CPU threads for every compute stage

@@ -52,6 +52,10 @@ struct EstimateOptions {
   std::optional<double> metric_translation_m;
   // Ablation / warm-up: a fixed range half-width s instead of velocity guidance.
   std::optional<double> fixed_half_width;
+  // The pose the cost volume warps with instead of PoseNet's: cam_prev_from_cam_cur in network
+  // units (a geometric rotation and direction at PoseNet's translation length, as reconstruct's
+  // geometry.cost_volume does). DepthEstimate::cam_prev_from_cam_cur stays PoseNet's.
+  std::optional<Pose3> cost_volume_prev_from_cur;
 };
 
 class DepthEstimator {

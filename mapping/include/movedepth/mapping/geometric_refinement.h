@@ -35,6 +35,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -98,6 +99,11 @@ class GeometricRefinement : public OdometryRefinement {
   bool ReplacesPose(int frame) const override;
 
   const std::vector<GeometricFrameInfo>& frames() const;
+  // Where ReplacesPose(frame): the pair (frame - 1, frame)'s geometric cam_prev_from_cam_cur,
+  // rotation from the tracks and a unit translation (the essential matrix's direction, or the
+  // network's for kGeometryRotation); std::nullopt otherwise. Set by Observe(frame), before any
+  // bundle adjustment.
+  std::optional<Pose3> PairwisePose(int frame) const;
   double tracking_seconds() const;  // total time spent in Observe
   double bundle_adjustment_seconds() const;  // total time spent adjusting windows in Refine
   int bundle_adjustment_windows() const;     // windows solved and accepted
