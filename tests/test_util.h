@@ -2,6 +2,16 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#if defined(__SANITIZE_ADDRESS__)
+#define MOVEDEPTH_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define MOVEDEPTH_TEST_ASAN 1
+#endif
+#endif
+#ifdef MOVEDEPTH_TEST_ASAN
+#include <sanitizer/lsan_interface.h>
+#endif
 #include <unistd.h>
 
 #include <cstdlib>
@@ -55,5 +65,19 @@ inline std::string KittiDriveDir() {
   if (::movedepth::testing::SharedDataDir().empty())                                           \
   GTEST_SKIP() << "real KITTI data not found at " MOVEDEPTH_SHARED_DATA_DIR                    \
                   " (set MOVEDEPTH_SHARED_DATA); skipping real-data test"
+
+// Under LeakSanitizer, leaks inside the guard's scope are not reported: LibTorch 1.13 leaks ~1 kB
+// when its zip reader or unpickler throws on a corrupt file (not ours; tests/fuzz/lsan_fuzz.supp).
+// Only the reads of corrupt files in tests are wrapped.
+#ifdef MOVEDEPTH_TEST_ASAN
+struct IgnoreLeaksHere {
+  IgnoreLeaksHere() { __lsan_disable(); }
+  ~IgnoreLeaksHere() { __lsan_enable(); }
+};
+#else
+struct IgnoreLeaksHere {
+  IgnoreLeaksHere() {}  // user-provided: a guard variable, not an unused one
+};
+#endif
 
 }  // namespace movedepth::testing

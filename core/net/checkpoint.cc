@@ -130,13 +130,17 @@ Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string
   return LoadCheckpointBytes(bytes, path, expected_profile, extra);
 }
 
-Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::string& path,
-                                           const std::string& expected_profile, const ArchiveReader& extra) {
+namespace {
+
+Result<MoveDepthModel> LoadCheckpointBytesUnguarded(std::string_view bytes, const std::string& path,
+                                                    const std::string& expected_profile, const ArchiveReader& extra) {
   MOVEDEPTH_RETURN_IF_ERROR(VerifyArchiveBytes(bytes, path));
   torch::serialize::InputArchive archive;
   try {
     archive.load_from(bytes.data(), bytes.size());
-  } catch (const c10::Error& e) {
+  } catch (const std::exception& e) {
+    // c10::Error, and torch::jit::ErrorReport (not a c10::Error: found by tests/fuzz, a record
+    // naming a type the archive does not define) escaped as an uncaught exception.
     return ParseError(path + ": not a movedepth checkpoint (cannot read the archive)");
   }
   c10::IValue format, version, profile_yaml;
@@ -179,6 +183,18 @@ Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::st
   for (auto& kv : model->named_buffers(true)) MOVEDEPTH_RETURN_IF_ERROR(load(kv.key(), kv.value(), true));
   if (extra) MOVEDEPTH_RETURN_IF_ERROR(extra(archive));
   return model;
+}
+
+}  // namespace
+
+Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::string& path,
+                                           const std::string& expected_profile, const ArchiveReader& extra) {
+  // LibTorch reports a malformed archive by throwing, not always c10::Error; nothing escapes.
+  try {
+    return LoadCheckpointBytesUnguarded(bytes, path, expected_profile, extra);
+  } catch (const std::exception& e) {
+    return ParseError(path + ": not a movedepth checkpoint (" + e.what() + ")");
+  }
 }
 
 }  // namespace movedepth::net

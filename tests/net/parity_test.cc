@@ -2,16 +2,6 @@
 // ../shared/fixtures/movedepth_parity, reproduced by the `official` profile (skipped where the
 // fixture folder is absent).
 #include <gtest/gtest.h>
-#if defined(__SANITIZE_ADDRESS__)
-#define MOVEDEPTH_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define MOVEDEPTH_TEST_ASAN 1
-#endif
-#endif
-#ifdef MOVEDEPTH_TEST_ASAN
-#include <sanitizer/lsan_interface.h>
-#endif
 
 #include <fstream>
 #include <map>
@@ -123,16 +113,7 @@ TEST(Parity, ImporterLoadsTheGenuinePthFiles) {
 // LibTorch 1.13's PyTorchStreamReader throws from its constructor on a corrupt zip after miniz has
 // allocated its state, which then leaks (~1 kB a file; not ours, see tests/fuzz/lsan_fuzz.supp).
 // Under LeakSanitizer only the reads of corrupt files below are exempt from leak reports.
-#ifdef MOVEDEPTH_TEST_ASAN
-struct IgnoreLeaksHere {
-  IgnoreLeaksHere() { __lsan_disable(); }
-  ~IgnoreLeaksHere() { __lsan_enable(); }
-};
-#else
-struct IgnoreLeaksHere {
-  IgnoreLeaksHere() {}  // user-provided: a guard variable, not an unused one
-};
-#endif
+using testing::IgnoreLeaksHere;  // tests/test_util.h
 
 TEST(Parity, CorruptPthIsAnErrorNotACrash) {
   REQUIRE_FIXTURE();

@@ -177,6 +177,16 @@ TEST(Train, CorruptCheckpointsAreRefused) {
   EXPECT_NE(cut_bytes.status().message().find("in memory: not a movedepth checkpoint"), std::string::npos)
       << cut_bytes.status().message();
   EXPECT_FALSE(net::LoadCheckpointBytes(bytes, "flipped").ok());
+  // Found by tests/fuzz (checkpoint): an intact zip whose pickle names a type the archive does
+  // not define; LibTorch threw torch::jit::ErrorReport (not a c10::Error) and it escaped.
+  const std::string found = std::string(MOVEDEPTH_SOURCE_DIR) + "/tests/fuzz/regressions/checkpoint/unknown_type.ckpt";
+  auto unknown = [&] {
+    const testing::IgnoreLeaksHere torch_reader_leak;
+    return net::LoadCheckpoint(found);
+  }();
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find("unknown_type.ckpt: not a movedepth checkpoint"), std::string::npos)
+      << unknown.status().message();
   // NaN weights in an otherwise intact archive.
   net::MoveDepthModel m(LoadModelProfile(t.dir / "tiny.yaml").value());
   {
