@@ -118,11 +118,6 @@ Status VerifyArchiveBytes(std::string_view bytes, const std::string& name) {
   return status;
 }
 
-Status VerifyArchiveIntegrity(const std::string& path) {
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(path));
-  return VerifyArchiveBytes(bytes, path);
-}
-
 Result<MoveDepthModel> LoadCheckpoint(const std::string& path, const std::string& expected_profile,
                                       const ArchiveReader& extra) {
   if (!FileExists(path)) return NotFound(path + ": checkpoint does not exist");
@@ -190,11 +185,7 @@ Result<MoveDepthModel> LoadCheckpointBytesUnguarded(std::string_view bytes, cons
 Result<MoveDepthModel> LoadCheckpointBytes(std::string_view bytes, const std::string& path,
                                            const std::string& expected_profile, const ArchiveReader& extra) {
   // LibTorch reports a malformed archive by throwing, not always c10::Error; nothing escapes.
-  try {
-    return LoadCheckpointBytesUnguarded(bytes, path, expected_profile, extra);
-  } catch (const std::exception& e) {
-    return ParseError(path + ": not a movedepth checkpoint (" + e.what() + ")");
-  }
+  return GuardExceptions(path, [&] { return LoadCheckpointBytesUnguarded(bytes, path, expected_profile, extra); });
 }
 
 }  // namespace movedepth::net

@@ -25,8 +25,6 @@ Status SaveCheckpoint(const std::string& path, MoveDepthModelImpl& model, bool h
 // Every entry of the archive read through and checked against its zip CRC (minizip): flipped
 // bytes anywhere are an error naming the entry. `bytes` is the whole file, `name` names it in errors.
 Status VerifyArchiveBytes(std::string_view bytes, const std::string& name);
-// The same for a file: it is read whole first.
-Status VerifyArchiveIntegrity(const std::string& path);
 
 // Reads the file once, verifies those bytes (VerifyArchiveBytes), reads the profile, builds the model and loads the
 // weights; a missing, misshapen or non-finite weight is an error naming it. A checkpoint whose profile name is
