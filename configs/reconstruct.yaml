@@ -11,8 +11,6 @@ scale:
   camera_height_m: 1.65
   static_speed_mps: 0.3
   smoothing_window: 15  # (before the first estimate: the model profile's velocity_ratio m/unit)
-  depth_scale: auto     # the written depth's scale: auto (camera height where it disagrees with the speed scale) | motion | camera_height
-  depth_scale_disagreement: 0.15
   depth_scale: auto     # written depth: auto (camera height where it disagrees with the speed scale) | motion | camera_height
   depth_scale_disagreement: 0.15  # auto: |height scale / motion scale - 1| above this
   speed_csv: ""         # optional speed log: lines "timestamp_s,speed_mps" on the frames' clock

@@ -1,6 +1,7 @@
 #include "movedepth/core/yaml_fields.h"
 
 #include <cmath>
+#include <map>
 #include <sstream>
 
 namespace movedepth {
@@ -111,6 +112,7 @@ Result<std::vector<YamlFields>> YamlFields::List(const std::string& key) {
 
 Status YamlFields::CheckNoUnknownKeys() const {
   if (!node_.IsMap()) return Status::Ok();
+  std::map<std::string, int> first_line;
   for (const auto& kv : node_) {
     // A complex key ("? [a, b]" or a mapping) would throw from as<string>.
     if (!kv.first.IsScalar()) {
@@ -121,6 +123,15 @@ Status YamlFields::CheckNoUnknownKeys() const {
     }
     const std::string key = kv.first.Scalar();
     if (!known_.count(key)) return InvalidArgument(file_ + ": unknown key '" + Path(key) + "'");
+    // yaml-cpp keeps both entries of a repeated key and a lookup sees only one: which value the
+    // user meant is unknowable, so a repeated key is an error naming both lines.
+    const int line = kv.first.Mark().line + 1;
+    const auto [it, inserted] = first_line.emplace(key, line);
+    if (!inserted) {
+      return InvalidArgument(file_ + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": key '" + Path(key) +
+                             "' is given twice" +
+                             (it->second > 0 ? " (first on line " + std::to_string(it->second) + ")" : std::string()));
+    }
   }
   return Status::Ok();
 }

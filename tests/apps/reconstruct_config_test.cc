@@ -48,6 +48,12 @@ TEST(ReconstructConfig, RejectsUnknownNestedKeyAndBadEnum) {
   c = LoadReconstructConfig(dir / "r.yaml");
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("'input' must be a mapping"), std::string::npos);
+  WriteText(dir / "r.yaml", "input:\n  camera: 3\n  camera: 2\n");
+  c = LoadReconstructConfig(dir / "r.yaml");
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("r.yaml:3: key 'input.camera' is given twice (first on line 2)"),
+            std::string::npos)
+      << c.status().message();
 }
 
 TEST(ShippedConfigs, Load) {

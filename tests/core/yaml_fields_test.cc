@@ -145,5 +145,35 @@ TEST(YamlFields, ComplexKeyIsAnError) {
   EXPECT_NE(s.message().find("c.yaml:2: a key is not a plain name"), std::string::npos) << s.message();
 }
 
+// configs/reconstruct.yaml itself carried scale.depth_scale twice (sessions 7-9); yaml-cpp kept
+// both and a lookup read one of them, silently.
+TEST(YamlFields, RepeatedKeyIsAnErrorNamingBothLines) {
+  testing::TempDir dir;
+  testing::WriteText(dir / "d.yaml", "steps: 3\nscale:\n  depth: 1\n  other: 2\n  depth: 5\n");
+  Result<YAML::Node> root = LoadYamlFile(dir / "d.yaml");
+  ASSERT_TRUE(root.ok()) << root.status().message();
+  YamlFields top(*root, dir / "d.yaml");
+  int steps = 0;
+  ASSERT_TRUE(top.Int("steps", &steps, 0, 10).ok());
+  Result<YamlFields> scale = top.Child("scale");
+  ASSERT_TRUE(scale.ok());
+  int depth = 0, other = 0;
+  ASSERT_TRUE(scale->Int("depth", &depth, 0, 10).ok());
+  ASSERT_TRUE(scale->Int("other", &other, 0, 10).ok());
+  EXPECT_TRUE(top.CheckNoUnknownKeys().ok());
+  const Status s = scale->CheckNoUnknownKeys();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("d.yaml:5: key 'scale.depth' is given twice (first on line 3)"), std::string::npos)
+      << s.message();
+  // A repeated section too.
+  testing::WriteText(dir / "e.yaml", "steps: 3\nsteps: 4\n");
+  root = LoadYamlFile(dir / "e.yaml");
+  ASSERT_TRUE(root.ok());
+  YamlFields e(*root, dir / "e.yaml");
+  ASSERT_TRUE(e.Int("steps", &steps, 0, 10).ok());
+  EXPECT_NE(e.CheckNoUnknownKeys().message().find("e.yaml:2: key 'steps' is given twice (first on line 1)"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace movedepth

@@ -33,7 +33,8 @@ class YamlFields {
   // Declares a key read by other means (so it is not reported as unknown).
   void MarkKnown(const std::string& key) { known_.insert(key); }
 
-  // Fails on the first key of this mapping that no accessor asked for.
+  // Fails on the first key of this mapping that no accessor asked for, or that is given twice
+  // (the message names the file, the key and both lines).
   Status CheckNoUnknownKeys() const;
 
   std::string Path(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
