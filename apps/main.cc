@@ -132,6 +132,8 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   e->add_option("--crop", ev.crop, "auto | garg | none");
   e->add_flag("!--no-median-scaling", ev.median_scaling, "Report without per-image median scaling");
   e->add_option("--stride", ev.stride, "Evaluate every n-th frame (dense GT)");
+  e->add_option("--source-gap", ev.source_gap,
+                "Multi-view source frame t-N instead of t-1 (reports PoseNet's translation per frame)");
   e->add_flag("--known-speed", ev.known_speed,
               "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
               "instead of PoseNet's translation x the profile's velocity_ratio");

@@ -75,6 +75,9 @@ Status RunEval(const EvalCommandOptions& o) {
 #ifdef MOVEDEPTH_HAVE_TORCH
   if (o.stride < 1) return InvalidArgument("--stride must be >= 1, got " + std::to_string(o.stride));
   if (o.threads < 1 || o.threads > 1024) return InvalidArgument("--threads must be in [1, 1024], got " + std::to_string(o.threads));
+  if (o.source_gap < 1 || o.source_gap > 1000) {
+    return InvalidArgument("--source-gap must be in [1, 1000], got " + std::to_string(o.source_gap));
+  }
   EvalOptions e;
   e.model = o.model;
   e.input = o.input;
@@ -84,6 +87,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.crop = o.crop;
   e.median_scaling = o.median_scaling;
   e.stride = o.stride;
+  e.source_gap = o.source_gap;
   e.known_speed = o.known_speed;
   e.threads = o.threads;
   e.progress = o.progress;

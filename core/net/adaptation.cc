@@ -202,6 +202,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.threads = o.threads;
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
+  c.max_frame_gap = o.max_frame_gap;
 
   torch::manual_seed(o.seed);
   model->train();

@@ -98,11 +98,13 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   nlohmann::json no_gt = nlohmann::json::array();  // frames not scored, with the reason
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
+  Stats translation;           // PoseNet's |t| (network units) over frames with a source
   for (int i : frames) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
     std::optional<Frame> prev;
+    const int gap = std::min(std::max(1, o.source_gap), i);
     if (i > 0) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame p, src->Read(i - 1));
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame p, src->Read(i - gap));
       prev = p;
     }
     cv::Mat gt_depth, moving_mask;
@@ -142,7 +144,13 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     if (speed[i] >= 0) groups.push_back(speed[i] < 1.0 ? "slow_static" : "cruising");
     if (moving[i] > 0) groups.push_back("moving_frames");
     nlohmann::json fj = {{"index", i}, {"frame", src->FrameNumber(i)}, {"speed_mps", speed[i]},
-                         {"velocity", guided.velocity}, {"half_width", guided.range_half_width}};
+                         {"velocity", guided.velocity}, {"half_width", guided.range_half_width},
+                         {"source_gap", prev ? gap : 0}};
+    if (prev) {
+      const double t = guided.cam_prev_from_cam_cur.translation().norm();
+      fj["pose_translation"] = t;
+      translation.Add(t);
+    }
     for (int m = 0; m < 4; ++m) {
       double ratio = 1.0;
       const DepthMetrics dm = ImageDepthMetrics(gt_depth, *preds[m], mask, o.median_scaling, o.min_depth, o.max_depth, &ratio);
@@ -189,6 +197,8 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"velocity_from", o.known_speed ? "known speed x dt where the frame has one, else PoseNet x velocity_ratio"
                                       : "PoseNet x velocity_ratio"},
       {"known_speed_frames", known_speed_frames},
+      {"source_gap", o.source_gap},
+      {"pose_translation", translation.Json()},
       {"frames", frames.size()},
       {"results", results},
       {"median_scaling_ratios", ratio_json},
@@ -200,6 +210,12 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   for (const auto& [key, m] : report.metrics) {
     std::snprintf(line, sizeof(line), "%-24s %.4f  %.4f  %6.3f  %.4f  %.3f  %.3f  %.3f  %d\n", key.c_str(), m.abs_rel,
                   m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3, m.count);
+    t += line;
+  }
+  if (!translation.ratios.empty()) {
+    const nlohmann::json tj = translation.Json();
+    std::snprintf(line, sizeof(line), "PoseNet |t| (network units), source frame t-%d: median %.4f (min %.4f, max %.4f)\n",
+                  std::max(1, o.source_gap), tj["median"].get<double>(), tj["min"].get<double>(), tj["max"].get<double>());
     t += line;
   }
   if (!no_gt.empty()) {

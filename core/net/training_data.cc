@@ -142,16 +142,25 @@ struct BatchLists {
   std::vector<torch::Tensor> raw[3], aug[3], ks, kqs, steps;
 };
 
-void AddSample(BatchLists& l, const Sequence& q, int index, bool flip, const Jitter& shared, std::mt19937_64* rng,
-               const TrainConfig* c, IntrinsicsRule rule) {
+// Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
+// is unknown.
+double MetresBetween(const Sequence& q, int a, int b) {
+  double m = q.step_m.empty() ? std::numeric_limits<double>::quiet_NaN() : 0.0;
+  for (int i = a + 1; i <= b && !q.step_m.empty(); ++i) m += q.step_m[i];
+  return m;
+}
+
+void AddSample(BatchLists& l, const Sequence& q, int index, int gap, bool flip, const Jitter& shared,
+               std::mt19937_64* rng, const TrainConfig* c, IntrinsicsRule rule) {
+  const int frames[3] = {index - gap, index, index + gap};
   const Intrinsics k = flip ? FlippedIntrinsics(q.k, rule) : q.k;
   for (int f = 0; f < 3; ++f) {
     // Flip into a new image: the cached frame must stay as it is.
     cv::Mat img;
     if (flip) {
-      cv::flip(q.rgb[index - 1 + f], img, 1);
+      cv::flip(q.rgb[frames[f]], img, 1);
     } else {
-      img = q.rgb[index - 1 + f];
+      img = q.rgb[frames[f]];
     }
     const Jitter j = (!c || c->shared_color_jitter) ? shared : DrawJitter(*rng, c->color_jitter_prob);
     l.raw[f].push_back(ToTensor(img));
@@ -159,9 +168,8 @@ void AddSample(BatchLists& l, const Sequence& q, int index, bool flip, const Jit
   }
   l.ks.push_back(net::K4x4(k));
   l.kqs.push_back(net::K4x4(ResizedIntrinsics(k, k.width / 4, k.height / 4, rule)));
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  const double m1 = q.step_m.empty() ? nan : q.step_m[index];
-  const double p1 = q.step_m.empty() ? nan : q.step_m[index + 1];
+  const double m1 = MetresBetween(q, frames[0], frames[1]);
+  const double p1 = MetresBetween(q, frames[1], frames[2]);
   l.steps.push_back(torch::tensor({static_cast<float>(m1), static_cast<float>(p1)}));
 }
 
@@ -205,7 +213,12 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
     std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
     const bool flip = u(rng) < c.flip_prob;
     const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
-    AddSample(l, seqs[s.seq], s.index, flip, shared, &rng, &c, rule);
+    int gap = 1;
+    if (c.max_frame_gap > 1) {  // drawn only then: a gap-1 run draws exactly what it always did
+      const int room = std::min(s.index, static_cast<int>(seqs[s.seq].rgb.size()) - 1 - s.index);
+      gap = std::min(std::uniform_int_distribution<int>(1, c.max_frame_gap)(rng), std::max(1, room));
+    }
+    AddSample(l, seqs[s.seq], s.index, gap, flip, shared, &rng, &c, rule);
   }
   Batch b = Finish(l, dev);
   b.first_sample = static_cast<int64_t>(rank) * c.batch_size;
@@ -216,7 +229,9 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
 Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>& samples, torch::Device dev,
                  IntrinsicsRule rule) {
   BatchLists l;
-  for (const SampleRef& s : samples) AddSample(l, seqs[s.seq], s.index, false, Jitter{}, nullptr, nullptr, rule);
+  for (const SampleRef& s : samples) {
+    AddSample(l, seqs[s.seq], s.index, std::max(1, s.gap), false, Jitter{}, nullptr, nullptr, rule);
+  }
   return Finish(l, dev);
 }
 

@@ -83,6 +83,7 @@ struct EvalCommandOptions {
   bool median_scaling = true;
   bool known_speed = false;  // velocity guidance from the input's speed x dt
   int stride = 1;
+  int source_gap = 1;  // the multi-view source of frame t is t - source_gap
   int threads = 2;
   bool progress = true;
   std::string command_line;

@@ -27,6 +27,10 @@ struct EvalOptions {
   // Velocity guidance from the frames' known speed x dt (metres per frame, as reconstruct does
   // where the input has a speed) instead of velocity_ratio x |t| of PoseNet (paper rule only).
   bool known_speed = false;
+  // The multi-view source of frame t is frame t - source_gap (nearer at the drive's start). The
+  // report gives PoseNet's translation per frame: comparing gaps shows whether it follows the
+  // baseline.
+  int source_gap = 1;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON

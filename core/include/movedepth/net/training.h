@@ -57,7 +57,12 @@ struct TrainConfig {
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
   int mono_loss_scales = 4;      // decoder scales in L_mono (spec: 4, Monodepth2); 1 = full resolution only
-  int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
+  int velocity_warmup_steps = 0;
+  // Frame gap of a sample (not in the spec, which trains on (t-1, t, t+1)): each sample's gap g is
+  // drawn uniformly from 1..max_frame_gap (limited by the sequence's ends) and the triplet is
+  // (t-g, t, t+g), its speed-supervised metres summed over the g steps. Teaches PoseNet that the
+  // translation grows with the baseline, and gives the cost volume more parallax. 1 = the spec.
+  int max_frame_gap = 1;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
   // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
   // With it on, known speeds also set the cost volume's velocity, as inference does.
