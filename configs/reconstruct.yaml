@@ -69,7 +69,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   velocity_start: 0.25  # ... from this fraction of the steps on, s = the model's metres per unit then
   bf16: false           # bfloat16 autocast of the convolutions in the training steps (CPUs with AVX512-BF16)
   mono_scales: 1        # decoder scales in the monocular loss (training: 4; 1 = full resolution only)
-  max_frame_gap: 1      # training triplets (t-g, t, t+g), g drawn from 1..this (1 = consecutive frames only)
+  max_frame_gap: 1      # the cost volume's source in training: t-g, g drawn from 1..this (1 = t-1, the spec)
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

@@ -257,8 +257,8 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     Batch b = net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p), dist->rank(), dist->world());
     if (float64) {
       for (torch::Tensor* t : {&b.raw[0], &b.raw[1], &b.raw[2], &b.aug[0], &b.aug[1], &b.aug[2], &b.K, &b.invK, &b.Kq,
-                               &b.invKq, &b.step_m}) {
-        *t = t->to(torch::kDouble);
+                               &b.invKq, &b.step_m, &b.source_aug, &b.source_m}) {
+        if (t->defined()) *t = t->to(torch::kDouble);
       }
     }
     return b;

@@ -18,17 +18,18 @@ using torch::indexing::Slice;
 
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tensor frames[3], const torch::Tensor& Kq,
                                        const torch::Tensor& invKq, bool velocity_warmup,
-                                       const torch::Tensor& metric_velocity) {
+                                       const torch::Tensor& metric_velocity, const torch::Tensor& source) {
   const ModelProfile& p = m.profile();
   TrainingForwardOutputs o;
   // Poses: T_{0->-1} (inverted) and T_{0->+1}.
   o.t_m1 = m.PoseForward(frames[0], frames[1], true);
   o.t_p1 = m.PoseForward(frames[1], frames[2], false);
+  o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
   o.disp = m.MonoForward(frames[1]);
   {
     // MVS branch: detached prior and pose.
     torch::NoGradGuard ng;
-    torch::Tensor v = m.VelocityFromPose(o.t_m1.detach());
+    torch::Tensor v = m.VelocityFromPose(o.t_source.detach());
     if (metric_velocity.defined() && p.velocity_rule == VelocityRule::kPaper) {
       const torch::Tensor known = metric_velocity.to(v.options());
       v = torch::where(torch::isnan(known), v, known);
@@ -37,8 +38,8 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
         m.Hypotheses(m.Prior(o.disp[2]), v, velocity_warmup ? std::optional<double>(p.depth_bin_fac) : std::nullopt);
   }
   std::tie(o.feat_cur, o.context) = m.MvsEncode(frames[1]);
-  o.feat_prev = m.MvsEncode(frames[0]).first;
-  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_m1.detach(), false);
+  o.feat_prev = m.MvsEncode(source.defined() ? source : frames[0]).first;
+  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_source.detach(), false);
   o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth).detach();
   o.depth_fuse = o.mvs.uncertainty_full * o.depth_mono + (1 - o.mvs.uncertainty_full) * o.mvs.depth.unsqueeze(1).detach();
   return o;
@@ -139,7 +140,8 @@ torch::Tensor ToTensor(const cv::Mat& rgb) {
 
 // One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
 struct BatchLists {
-  std::vector<torch::Tensor> raw[3], aug[3], ks, kqs, steps;
+  std::vector<torch::Tensor> raw[4], aug[4], ks, kqs, steps;  // [3]: the cost volume's source
+  std::vector<float> source_m;
 };
 
 // Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
@@ -150,11 +152,13 @@ double MetresBetween(const Sequence& q, int a, int b) {
   return m;
 }
 
-void AddSample(BatchLists& l, const Sequence& q, int index, int gap, bool flip, const Jitter& shared,
+// The triplet (index-1, index, index+1) and, with source_gap > 0, the cost volume's source frame
+// index - source_gap (flipped and jittered like the triplet).
+void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool flip, const Jitter& shared,
                std::mt19937_64* rng, const TrainConfig* c, IntrinsicsRule rule) {
-  const int frames[3] = {index - gap, index, index + gap};
+  const int frames[4] = {index - 1, index, index + 1, index - source_gap};
   const Intrinsics k = flip ? FlippedIntrinsics(q.k, rule) : q.k;
-  for (int f = 0; f < 3; ++f) {
+  for (int f = 0; f < (source_gap > 0 ? 4 : 3); ++f) {
     // Flip into a new image: the cached frame must stay as it is.
     cv::Mat img;
     if (flip) {
@@ -171,6 +175,7 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int gap, bool flip, 
   const double m1 = MetresBetween(q, frames[0], frames[1]);
   const double p1 = MetresBetween(q, frames[1], frames[2]);
   l.steps.push_back(torch::tensor({static_cast<float>(m1), static_cast<float>(p1)}));
+  if (source_gap > 0) l.source_m.push_back(static_cast<float>(MetresBetween(q, frames[3], frames[1])));
 }
 
 Batch Finish(BatchLists& l, torch::Device dev) {
@@ -178,6 +183,10 @@ Batch Finish(BatchLists& l, torch::Device dev) {
   for (int f = 0; f < 3; ++f) {
     b.raw[f] = torch::stack(l.raw[f]).to(dev);
     b.aug[f] = torch::stack(l.aug[f]).to(dev);
+  }
+  if (!l.aug[3].empty()) {
+    b.source_aug = torch::stack(l.aug[3]).to(dev);
+    b.source_m = torch::tensor(l.source_m).to(dev);
   }
   b.K = torch::stack(l.ks).to(dev);
   b.invK = torch::inverse(b.K);
@@ -213,12 +222,11 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
     std::mt19937_64 rng(Mix(Mix(c.seed, step), i));
     const bool flip = u(rng) < c.flip_prob;
     const Jitter shared = DrawJitter(rng, c.color_jitter_prob);
-    int gap = 1;
+    int source_gap = 0;  // 0: the source is frame -1, as in the spec
     if (c.max_frame_gap > 1) {  // drawn only then: a gap-1 run draws exactly what it always did
-      const int room = std::min(s.index, static_cast<int>(seqs[s.seq].rgb.size()) - 1 - s.index);
-      gap = std::min(std::uniform_int_distribution<int>(1, c.max_frame_gap)(rng), std::max(1, room));
+      source_gap = std::uniform_int_distribution<int>(1, std::min(c.max_frame_gap, s.index))(rng);
     }
-    AddSample(l, seqs[s.seq], s.index, gap, flip, shared, &rng, &c, rule);
+    AddSample(l, seqs[s.seq], s.index, source_gap, flip, shared, &rng, &c, rule);
   }
   Batch b = Finish(l, dev);
   b.first_sample = static_cast<int64_t>(rank) * c.batch_size;
@@ -230,7 +238,7 @@ Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>
                  IntrinsicsRule rule) {
   BatchLists l;
   for (const SampleRef& s : samples) {
-    AddSample(l, seqs[s.seq], s.index, std::max(1, s.gap), false, Jitter{}, nullptr, nullptr, rule);
+    AddSample(l, seqs[s.seq], s.index, 0, false, Jitter{}, nullptr, nullptr, rule);
   }
   return Finish(l, dev);
 }
@@ -241,8 +249,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
   Losses L;
   const bool supervise_velocity = c.velocity_weight > 0 && b.step_m.defined();
+  const bool has_source = b.source_aug.defined();
   L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
-                                   supervise_velocity ? b.step_m.select(1, 0) : torch::Tensor());
+                                   !supervise_velocity ? torch::Tensor() : has_source ? b.source_m : b.step_m.select(1, 0),
+                                   has_source ? b.source_aug : torch::Tensor());
   const net::TrainingForwardOutputs& fw = L.forward;
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
@@ -299,12 +309,16 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   L.velocity = torch::zeros({}, L.total.options());
   if (supervise_velocity) {
     // |t| is the same for a transform and its inverse: both pairs compare directly with the metres.
-    const torch::Tensor norms = torch::stack({t_m1.index({Slice(), Slice(0, 3), 3}).norm(2, {1}),
-                                              t_p1.index({Slice(), Slice(0, 3), 3}).norm(2, {1})}, 1);
-    const torch::Tensor known = ~torch::isnan(b.step_m);
+    // With a cost-volume source at another gap its pose is supervised too (a third column).
+    std::vector<torch::Tensor> cols = {t_m1.index({Slice(), Slice(0, 3), 3}).norm(2, {1}),
+                                       t_p1.index({Slice(), Slice(0, 3), 3}).norm(2, {1})};
+    if (has_source) cols.push_back(fw.t_source.index({Slice(), Slice(0, 3), 3}).norm(2, {1}));
+    const torch::Tensor norms = torch::stack(cols, 1);
+    const torch::Tensor metres = has_source ? torch::cat({b.step_m, b.source_m.unsqueeze(1)}, 1) : b.step_m;
+    const torch::Tensor known = ~torch::isnan(metres);
     const double n_known = global_count(known.sum().item<double>());  // every rank takes part
     if (known.any().item<bool>()) {
-      const torch::Tensor err = (p.velocity_ratio * norms - torch::nan_to_num(b.step_m, 0.0)).abs();
+      const torch::Tensor err = (p.velocity_ratio * norms - torch::nan_to_num(metres, 0.0)).abs();
       L.velocity = err.masked_select(known).sum() * ranks / n_known;
       L.total = L.total + c.velocity_weight * L.velocity;
     }
@@ -318,7 +332,8 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     torch::Tensor keep = torch::ones({1, 1, h, w}, b.aug[1].options());
     keep.index_put_({Slice(), Slice(), Slice(y0, y0 + mh), Slice(x0, x0 + mw)}, 0);
     const torch::Tensor dq_aug =
-        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, hyp, b.Kq, b.invKq, t_m1d, false, false)
+        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, hyp, b.Kq, b.invKq,
+                     fw.t_source.detach(), false, false)
             .depth_quarter;
     const torch::Tensor sel = F::interpolate(keep, F::InterpolateFuncOptions().size(std::vector<int64_t>{h / 4, w / 4})
                                                        .mode(torch::kBilinear).align_corners(true)).squeeze(1) > 0;

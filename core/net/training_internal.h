@@ -33,7 +33,6 @@ struct Sequence {
 
 struct SampleRef {
   int seq, index;  // centre frame; index-1 and index+1 exist
-  int gap = 1;     // PlainBatch's triplet (index-gap, index, index+gap); MakeBatch draws its own
 };
 
 // The speed (m/s) at a timestamp, nullopt where unknown; empty = the frames' own speed.
@@ -47,7 +46,10 @@ Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const M
 struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
   torch::Tensor K, invK, Kq, invKq;
-  torch::Tensor step_m;  // B x 2: metres travelled between frames (-g, 0) and (0, +g); NaN = unknown
+  torch::Tensor step_m;  // B x 2: metres travelled between frames (-1, 0) and (0, +1); NaN = unknown
+  // With TrainConfig::max_frame_gap > 1: the cost volume's source frame t-g per sample (g drawn
+  // from 1..max_frame_gap) and the metres from it to frame 0 (NaN = unknown); else undefined.
+  torch::Tensor source_aug, source_m;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
   int64_t first_sample = 0, global_batch = 0;

@@ -63,6 +63,25 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     ++checked;
   }
   EXPECT_EQ(checked, 5);
+  // --source-gap 3: frame t's source is t-3, so the known-speed velocity covers three frame
+  // intervals, and PoseNet's translation is reported per frame.
+  o.source_gap = 3;
+  auto g = EvaluateDepth(o);
+  ASSERT_TRUE(g.ok()) << g.status().message();
+  const nlohmann::json jg = nlohmann::json::parse(g->json);
+  EXPECT_EQ(jg["source_gap"], 3);
+  EXPECT_TRUE(jg["pose_translation"].contains("median"));
+  checked = 0;
+  for (const auto& f : jg["per_frame"]) {
+    if (f["frame"].get<int>() == 0) continue;
+    EXPECT_EQ(f["source_gap"], 3);
+    EXPECT_GT(f["pose_translation"].get<double>(), 0.0);
+    const double mps = f["speed_mps"].get<double>();
+    EXPECT_NEAR(f["velocity"].get<double>(), 0.3 * mps, 0.02 * 0.3 * mps + 1e-6) << f.dump();  // 0.3 s, not 0.1
+    ++checked;
+  }
+  EXPECT_EQ(checked, 5);
+  EXPECT_NE(g->table.find("source frame t-3"), std::string::npos);
 }
 
 TEST_F(EvalTest, RealKittiThroughASplit) {

@@ -5,11 +5,13 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <set>
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/net/training.h"
 #include "movedepth/viz/synthetic_world.h"
 #include "checkpoint.h"
+#include "training_internal.h"
 #include "test_util.h"
 #include "tiny_training_data.h"
 
@@ -198,6 +200,59 @@ TEST(Train, CorruptCheckpointsAreRefused) {
   ASSERT_FALSE(nan.ok());
   EXPECT_NE(nan.status().message().find("non-finite"), std::string::npos) << nan.status().message();
   EXPECT_NE(nan.status().message().find(m->named_parameters().keys()[3]), std::string::npos) << nan.status().message();
+}
+
+// max_frame_gap > 1: each sample's cost-volume source is frame t-g with g in 1..max_frame_gap
+// (never before the first frame), its metres the sum of the g steps; the triplet stays t-1, t, t+1;
+// and a training run with the gaps and velocity supervision takes finite steps.
+TEST(Train, CostVolumeSourceAtVariedGaps) {
+  net::training::Sequence q;
+  q.k = Intrinsics{20, 20, 15.5, 7.5, 32, 16};
+  const int n = 10;
+  for (int i = 0; i < n; ++i) {
+    q.rgb.emplace_back(16, 32, CV_8UC3, cv::Scalar::all(20 * i));  // frame i is grey 20 i
+    q.step_m.push_back(i == 0 ? std::nan("") : 1.0 + 0.1 * i);
+  }
+  std::vector<net::training::SampleRef> samples;
+  for (int i = 1; i + 1 < n; ++i) samples.push_back({0, i});
+  TrainConfig c;
+  c.batch_size = static_cast<int>(samples.size());
+  c.flip_prob = 0;
+  c.color_jitter_prob = 0;
+  auto frame_of = [](const torch::Tensor& img) { return static_cast<int>(std::lround(img.mean().item<double>() * 255 / 20)); };
+  const net::training::Batch plain =
+      net::training::MakeBatch({q}, samples, c, 0, torch::kCPU, IntrinsicsRule::kPixelCentre);
+  EXPECT_FALSE(plain.source_aug.defined());  // gap 1: the spec's source, frame t-1
+  c.max_frame_gap = 4;
+  std::set<int> gaps;
+  for (int step = 0; step < 6; ++step) {
+    const net::training::Batch b = net::training::MakeBatch({q}, samples, c, step, torch::kCPU, IntrinsicsRule::kPixelCentre);
+    ASSERT_TRUE(b.source_aug.defined());
+    for (int64_t k = 0; k < b.raw[1].size(0); ++k) {
+      const int t = frame_of(b.raw[1][k]);
+      EXPECT_EQ(frame_of(b.raw[0][k]), t - 1);
+      EXPECT_EQ(frame_of(b.raw[2][k]), t + 1);
+      const int src = frame_of(b.source_aug[k]);
+      const int g = t - src;
+      ASSERT_GE(g, 1);
+      ASSERT_LE(g, std::min(4, t));
+      gaps.insert(g);
+      double metres = 0;
+      for (int i = src + 1; i <= t; ++i) metres += q.step_m[i];
+      EXPECT_NEAR(b.source_m[k].item<double>(), metres, 1e-5);
+      EXPECT_NEAR(b.step_m[k][0].item<double>(), q.step_m[t], 1e-5);
+    }
+  }
+  EXPECT_EQ(gaps, (std::set<int>{1, 2, 3, 4}));
+
+  Tiny tiny;
+  tiny.config.max_frame_gap = 3;
+  tiny.config.velocity_weight = 0.05;
+  tiny.config.out_dir = tiny.dir / "gaps";
+  auto r = RunTraining(tiny.config, false, 0, false);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->steps_done, 4);
+  EXPECT_TRUE(std::isfinite(r->last_loss));
 }
 
 TEST(Train, BadInputsAreClearErrors) {

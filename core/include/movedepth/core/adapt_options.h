@@ -29,8 +29,9 @@ struct AdaptOptions {
   // only: measured on KITTI 0013 both faster (0.66 vs 0.87 s a step) and more accurate (metric
   // AbsRel 0.146 vs 0.155) when fine-tuning the trained model on one video.
   int mono_scales = 1;
-  // Training triplets (t-g, t, t+g) with g drawn from 1..max_frame_gap (TrainConfig::max_frame_gap):
-  // PoseNet learns that the translation grows with the baseline. The held-out checks stay at g = 1.
+  // The cost volume's source t-g in training, g drawn from 1..max_frame_gap (TrainConfig::
+  // max_frame_gap): PoseNet learns that the translation grows with the baseline. The photometric
+  // losses and the held-out checks keep (t-1, t, t+1).
   int max_frame_gap = 1;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
