@@ -30,8 +30,8 @@ struct AdaptOptions {
   // AbsRel 0.146 vs 0.155) when fine-tuning the trained model on one video.
   int mono_scales = 1;
   // The cost volume's source t-g in training, g drawn from 1..max_frame_gap (TrainConfig::
-  // max_frame_gap): PoseNet learns that the translation grows with the baseline. The photometric
-  // losses and the held-out checks keep (t-1, t, t+1).
+  // max_frame_gap), its pose velocity-supervised; the photometric losses and the held-out checks
+  // keep (t-1, t, t+1). Measured on KITTI 0013 (README): 400 steps leave PoseNet blind to the gap.
   int max_frame_gap = 1;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)

@@ -57,14 +57,15 @@ struct TrainConfig {
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
   int mono_loss_scales = 4;      // decoder scales in L_mono (spec: 4, Monodepth2); 1 = full resolution only
-  int velocity_warmup_steps = 0;
+  int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
   // The cost volume's source frame (not in the spec, which builds it from t-1): with
   // max_frame_gap > 1 each sample's source is t-g, g drawn uniformly from 1..max_frame_gap (limited
   // by the sequence's start); PoseNet gives its pose, the velocity guidance its metres (known
   // speeds summed over the g steps), and with velocity_weight > 0 that pose's |t| is supervised
-  // too. The photometric losses keep the triplet (t-1, t, t+1). Teaches PoseNet that the
-  // translation grows with the baseline and gives the cost volume more parallax. 1 = the spec.
-  int max_frame_gap = 1;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
+  // too. The photometric losses keep the triplet (t-1, t, t+1). Meant to teach PoseNet that the
+  // translation grows with the baseline and to give the cost volume more parallax; 400 adaptation
+  // steps from the shipped model did not teach it (README, session 10). 1 = the spec.
+  int max_frame_gap = 1;
   // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
   // With it on, known speeds also set the cost volume's velocity, as inference does.
