@@ -1,5 +1,7 @@
 #include "movedepth/net/evaluation.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -27,6 +29,37 @@ struct Stats {
     mean /= v.size();
     for (double x : v) sq += (x - mean) * (x - mean);
     return {{"median", v[v.size() / 2]}, {"std", std::sqrt(sq / v.size())}, {"min", v.front()}, {"max", v.back()}};
+  }
+};
+
+// U (the fusion's weight of the monocular depth) over the scored pixels: ten bins over [0, 1].
+struct UHistogram {
+  std::array<double, 10> counts{};
+  double sum = 0, n = 0;
+  void Add(const cv::Mat& u, const cv::Mat& mask) {
+    for (int r = 0; r < u.rows; ++r) {
+      const float* pu = u.ptr<float>(r);
+      const uint8_t* pm = mask.ptr<uint8_t>(r);
+      for (int c = 0; c < u.cols; ++c) {
+        if (!pm[c]) continue;
+        const double v = std::clamp(static_cast<double>(pu[c]), 0.0, 1.0);
+        counts[std::min(9, static_cast<int>(v * 10))] += 1;
+        sum += v;
+        n += 1;
+      }
+    }
+  }
+  double Mean() const { return n > 0 ? sum / n : 0.0; }
+  double FractionAbove(double t) const {
+    double a = 0;
+    for (int b = static_cast<int>(t * 10); b < 10; ++b) a += counts[b];
+    return n > 0 ? a / n : 0.0;
+  }
+  nlohmann::json Json() const {
+    std::vector<double> f;
+    for (double c : counts) f.push_back(n > 0 ? c / n : 0.0);
+    return {{"bins", "[0, 0.1), [0.1, 0.2), ..., [0.9, 1]"}, {"fractions", f}, {"mean", Mean()},
+            {"fraction_above_0.5", FractionAbove(0.5)}, {"pixels", n}};
   }
 };
 
@@ -99,6 +132,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   Stats translation;           // PoseNet's |t| (network units) over frames with a source
+  std::map<std::string, UHistogram> u_hist;  // per group (all, slow_static, ..., moving_pixels)
   for (int i : frames) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
     std::optional<Frame> prev;
@@ -140,6 +174,14 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
     const cv::Mat* preds[4] = {&guided.depth_mono, &fixed_est.depth_mvs, &guided.depth_mvs, &guided.depth_fused};
     const cv::Mat mask = EvalMask(gt_depth, o.min_depth, o.max_depth, garg);
+    if (guided.uncertainty.type() == CV_32F && guided.uncertainty.size() == mask.size()) {
+      for (const char* g : {"all", speed[i] < 0 ? "" : speed[i] < 1.0 ? "slow_static" : "cruising"}) {
+        if (*g) u_hist[g].Add(guided.uncertainty, mask);
+      }
+      if (!moving_mask.empty()) {
+        u_hist["moving_pixels"].Add(guided.uncertainty, EvalMask(gt_depth, o.min_depth, o.max_depth, garg, moving_mask));
+      }
+    }
     std::vector<std::string> groups = {"all"};
     if (speed[i] >= 0) groups.push_back(speed[i] < 1.0 ? "slow_static" : "cruising");
     if (moving[i] > 0) groups.push_back("moving_frames");
@@ -199,6 +241,11 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"known_speed_frames", known_speed_frames},
       {"source_gap", o.source_gap},
       {"pose_translation", translation.Json()},
+      {"uncertainty_histogram", [&] {
+         nlohmann::json u = nlohmann::json::object();
+         for (const auto& [g, h] : u_hist) u[g] = h.Json();
+         return u;
+       }()},
       {"frames", frames.size()},
       {"results", results},
       {"median_scaling_ratios", ratio_json},
@@ -216,6 +263,12 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     const nlohmann::json tj = translation.Json();
     std::snprintf(line, sizeof(line), "PoseNet |t| (network units), source frame t-%d: median %.4f (min %.4f, max %.4f)\n",
                   std::max(1, o.source_gap), tj["median"].get<double>(), tj["min"].get<double>(), tj["max"].get<double>());
+    t += line;
+  }
+  for (const auto& [g, h] : u_hist) {
+    if (h.n == 0) continue;
+    std::snprintf(line, sizeof(line), "U (fusion weight of mono), %-13s mean %.3f, %.1f %% of pixels above 0.5, %.1f %% below 0.1\n",
+                  (g + ":").c_str(), h.Mean(), 100 * h.FractionAbove(0.5), 100 * (1 - h.FractionAbove(0.1)));
     t += line;
   }
   if (!no_gt.empty()) {

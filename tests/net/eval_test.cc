@@ -55,6 +55,18 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
   ASSERT_TRUE(k.ok()) << k.status().message();
   const nlohmann::json jk = nlohmann::json::parse(k->json);
   EXPECT_EQ(jk["known_speed_frames"], 5);
+  // U's histogram per group: ten fractions that sum to 1, for all pixels and the moving cars.
+  for (const char* grp : {"all", "moving_pixels"}) {
+    const nlohmann::json& h = jk["uncertainty_histogram"][grp];
+    ASSERT_EQ(h["fractions"].size(), 10u) << grp;
+    double sum = 0;
+    for (const auto& f : h["fractions"]) sum += f.get<double>();
+    EXPECT_NEAR(sum, 1.0, 1e-9) << grp;
+    EXPECT_GT(h["pixels"].get<double>(), 0) << grp;
+    EXPECT_GE(h["mean"].get<double>(), 0);
+    EXPECT_LE(h["mean"].get<double>(), 1);
+  }
+  EXPECT_NE(k->table.find("U (fusion weight of mono), all:"), std::string::npos) << k->table;
   int checked = 0;
   for (const auto& f : jk["per_frame"]) {
     if (f["frame"].get<int>() == 0) continue;
