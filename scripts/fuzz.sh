@@ -4,6 +4,7 @@
 #   FUZZ_RUNS=N     stop each target after N executions instead of (or before) the time limit
 #   FUZZ_JOBS=N     targets run side by side (default: nproc)
 #   BUILD_DIR=DIR   default build-fuzz
+#   FUZZ_MALLOC_CONTEXT=N  allocation stack depth ASan keeps while fuzzing (default 0; see run_one)
 # Corpora grow in $BUILD_DIR/corpus/<target> (seeded from tests/fuzz/seeds, the repository's real
 # files and ../shared/data where present); crashes land in $BUILD_DIR/findings/<target>. Prints a
 # table of executions, executions per second and findings; exits 1 when any target found one.
@@ -72,8 +73,11 @@ run_one() {
     extra+=(-max_len=65536)
   fi
   # Leak checks after every input make the torch targets ~5x slower: fuzz without them, then
-  # replay the whole corpus once with leak detection on.
-  "$FUZZ_BIN/${t}_fuzz" -max_total_time="$SECONDS_PER_TARGET" -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=1024 \
+  # replay the whole corpus once with leak detection on. While fuzzing, ASan records no allocation
+  # stacks (malloc_context_size=0): with them the YAML targets' stack depot grew with every new
+  # nesting depth until a process reached ~1.3 GB and slowed from ~1,000 to ~25 exec/s. A finding's
+  # input replayed by hand (or in the leak pass, which keeps the default) gives the full stacks.
+  ASAN_OPTIONS="$ASAN_OPTIONS:malloc_context_size=${FUZZ_MALLOC_CONTEXT:-0}" "$FUZZ_BIN/${t}_fuzz" -max_total_time="$SECONDS_PER_TARGET" -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=1024 \
     -detect_leaks=0 -print_final_stats=1 -artifact_prefix="$findings/" "${extra[@]}" \
     "$BUILD_DIR/corpus/$t" >"$BUILD_DIR/logs/$t.log" 2>&1 || return 1
   "$FUZZ_BIN/${t}_fuzz" -runs=0 -detect_leaks=1 -timeout=60 -rss_limit_mb=2560 -artifact_prefix="$findings/" \
