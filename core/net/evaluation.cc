@@ -63,6 +63,52 @@ struct UHistogram {
   }
 };
 
+// PoseNet's relative pose of each scored pair against the ground truth (sources with poses):
+// rotation angles (degrees), translation lengths (metres; PoseNet's x velocity_ratio) and the
+// rotation error angle. Stops are pairs whose true translation is under 5 cm, cruising over 0.5 m.
+struct PoseVsTruth {
+  std::vector<double> rot_truth, rot_est, rot_err, t_truth, t_est, v_stop, v_cruise;
+  void Add(const Pose3& truth, const Pose3& est, double velocity_ratio) {
+    constexpr double kDeg = 180.0 / M_PI;
+    rot_truth.push_back(RotationAngleRad(truth) * kDeg);
+    rot_est.push_back(RotationAngleRad(est) * kDeg);
+    Pose3 diff = Pose3::Identity();
+    diff.linear() = est.linear().transpose() * truth.linear();
+    rot_err.push_back(RotationAngleRad(diff) * kDeg);
+    const double tt = truth.translation().norm(), te = velocity_ratio * est.translation().norm();
+    t_truth.push_back(tt);
+    t_est.push_back(te);
+    if (tt < 0.05) v_stop.push_back(te);
+    if (tt > 0.5) v_cruise.push_back(te);
+  }
+  static double Mean(const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? std::nan("") : s / v.size();
+  }
+  static double Median(std::vector<double> v) {
+    if (v.empty()) return std::nan("");
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  }
+  nlohmann::json Json() const {
+    auto num = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); };
+    return {{"pairs", rot_truth.size()},
+            {"rotation_deg",
+             {{"truth_mean", num(Mean(rot_truth))}, {"posenet_mean", num(Mean(rot_est))},
+              {"posenet_over_truth", num(Mean(rot_est) / Mean(rot_truth))}, {"error_mean", num(Mean(rot_err))},
+              {"error_median", num(Median(rot_err))}, {"error_mean_over_truth_mean", num(Mean(rot_err) / Mean(rot_truth))}}},
+            {"translation_m",
+             {{"truth_mean", num(Mean(t_truth))}, {"posenet_mean", num(Mean(t_est))},
+              {"posenet_over_truth", num(Mean(t_est) / Mean(t_truth))}}},
+            {"stops", {{"pairs", v_stop.size()}, {"posenet_m_mean", num(Mean(v_stop))}}},
+            {"cruising", {{"pairs", v_cruise.size()}, {"posenet_m_mean", num(Mean(v_cruise))}}},
+            {"stop_over_cruising", num(Mean(v_stop) / Mean(v_cruise))},
+            {"note", "PoseNet translation in metres = |t| x the profile's velocity_ratio; stops: true translation < 0.05 m, "
+                     "cruising: > 0.5 m"}};
+  }
+};
+
 nlohmann::json MetricsJson(const DepthMetrics& m) {
   return {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
           {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"images", m.count}};
@@ -132,6 +178,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   Stats translation;           // PoseNet's |t| (network units) over frames with a source
+  PoseVsTruth pose_vs_truth;   // where the source has ground-truth poses
   std::map<std::string, UHistogram> u_hist;  // per group (all, slow_static, ..., moving_pixels)
   for (int i : frames) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
@@ -192,6 +239,14 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       const double t = guided.cam_prev_from_cam_cur.translation().norm();
       fj["pose_translation"] = t;
       translation.Add(t);
+      const std::optional<Pose3> w_from_prev = src->GroundTruthWorldFromCam(i - gap);
+      const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
+      if (w_from_prev && w_from_cur) {
+        const Pose3 truth = w_from_prev->inverse() * *w_from_cur;
+        pose_vs_truth.Add(truth, guided.cam_prev_from_cam_cur, est->profile().velocity_ratio);
+        fj["pose_rotation_deg"] = {{"truth", pose_vs_truth.rot_truth.back()}, {"posenet", pose_vs_truth.rot_est.back()}};
+        fj["pose_translation_m"] = {{"truth", pose_vs_truth.t_truth.back()}, {"posenet", pose_vs_truth.t_est.back()}};
+      }
     }
     for (int m = 0; m < 4; ++m) {
       double ratio = 1.0;
@@ -241,6 +296,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"known_speed_frames", known_speed_frames},
       {"source_gap", o.source_gap},
       {"pose_translation", translation.Json()},
+      {"pose_vs_truth", pose_vs_truth.rot_truth.empty() ? nlohmann::json(nullptr) : pose_vs_truth.Json()},
       {"uncertainty_histogram", [&] {
          nlohmann::json u = nlohmann::json::object();
          for (const auto& [g, h] : u_hist) u[g] = h.Json();
@@ -252,7 +308,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"per_frame", per_frame},
       {"frames_without_ground_truth", no_gt}};
   report.json = j.dump(2) + "\n";
-  char line[256];
+  char line[384];
   std::string t = "                         AbsRel  SqRel   RMSE   RMSElog  d1     d2     d3     images\n";
   for (const auto& [key, m] : report.metrics) {
     std::snprintf(line, sizeof(line), "%-24s %.4f  %.4f  %6.3f  %.4f  %.3f  %.3f  %.3f  %d\n", key.c_str(), m.abs_rel,
@@ -263,6 +319,17 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     const nlohmann::json tj = translation.Json();
     std::snprintf(line, sizeof(line), "PoseNet |t| (network units), source frame t-%d: median %.4f (min %.4f, max %.4f)\n",
                   std::max(1, o.source_gap), tj["median"].get<double>(), tj["min"].get<double>(), tj["max"].get<double>());
+    t += line;
+  }
+  if (!pose_vs_truth.rot_truth.empty()) {
+    const PoseVsTruth& pv = pose_vs_truth;
+    std::snprintf(line, sizeof(line),
+                  "PoseNet vs truth (%zu pairs): rotation %.3f vs %.3f deg (error mean %.3f, median %.3f); "
+                  "translation %.3f vs %.3f m; at stops %.3f m (%zu pairs), cruising %.3f m (%zu)\n",
+                  pv.rot_truth.size(), PoseVsTruth::Mean(pv.rot_est), PoseVsTruth::Mean(pv.rot_truth),
+                  PoseVsTruth::Mean(pv.rot_err), PoseVsTruth::Median(pv.rot_err), PoseVsTruth::Mean(pv.t_est),
+                  PoseVsTruth::Mean(pv.t_truth), PoseVsTruth::Mean(pv.v_stop), pv.v_stop.size(),
+                  PoseVsTruth::Mean(pv.v_cruise), pv.v_cruise.size());
     t += line;
   }
   for (const auto& [g, h] : u_hist) {

@@ -3,10 +3,13 @@
 // are not the point here, the protocol is.
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/depth_metrics.h"
+#include "movedepth/core/synth_layout.h"
 #include "movedepth/net/evaluation.h"
 #include "test_util.h"
 
@@ -75,6 +78,12 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     ++checked;
   }
   EXPECT_EQ(checked, 5);
+  std::map<int, double> distance;  // frame index -> metres driven, from the synthetic drive's metadata
+  {
+    std::ifstream in(synth_layout::MetadataPath(o.input));
+    const nlohmann::json meta = nlohmann::json::parse(in);
+    for (const auto& f : meta.at("per_frame")) distance[f.at("index").get<int>()] = f.at("distance_m").get<double>();
+  }
   // --source-gap 3: frame t's source is t-3, so the known-speed velocity covers three frame
   // intervals, and PoseNet's translation is reported per frame.
   o.source_gap = 3;
@@ -90,10 +99,25 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     EXPECT_GT(f["pose_translation"].get<double>(), 0.0);
     const double mps = f["speed_mps"].get<double>();
     EXPECT_NEAR(f["velocity"].get<double>(), 0.3 * mps, 0.02 * 0.3 * mps + 1e-6) << f.dump();  // 0.3 s, not 0.1
+    // PoseNet against the drive's ground-truth poses, pair (t-3, t): the true translation is the
+    // three intervals' travel, PoseNet's is its |t| in metres.
+    ASSERT_TRUE(f.contains("pose_translation_m")) << f.dump();
+    const int idx = f["index"].get<int>();
+    const double travel = distance.at(idx) - distance.at(idx - 3);
+    EXPECT_NEAR(f["pose_translation_m"]["truth"].get<double>(), travel, 0.05 * travel + 0.01) << f.dump();
+    EXPECT_NEAR(f["pose_translation_m"]["posenet"].get<double>(),
+                f["pose_translation"].get<double>() * BuiltinModelProfile("lite").value().velocity_ratio, 1e-9);
+    EXPECT_GE(f["pose_rotation_deg"]["truth"].get<double>(), 0.0);
     ++checked;
   }
   EXPECT_EQ(checked, 5);
   EXPECT_NE(g->table.find("source frame t-3"), std::string::npos);
+  const nlohmann::json& pv = jg["pose_vs_truth"];
+  ASSERT_TRUE(pv.is_object()) << jg.dump();
+  EXPECT_EQ(pv["pairs"], 5);
+  EXPECT_GT(pv["translation_m"]["truth_mean"].get<double>(), 0.0);
+  EXPECT_TRUE(pv["rotation_deg"].contains("error_median"));
+  EXPECT_NE(g->table.find("PoseNet vs truth (5 pairs)"), std::string::npos) << g->table;
 }
 
 TEST_F(EvalTest, RealKittiThroughASplit) {

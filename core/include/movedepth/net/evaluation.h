@@ -29,7 +29,9 @@ struct EvalOptions {
   bool known_speed = false;
   // The multi-view source of frame t is frame t - source_gap (nearer at the drive's start). The
   // report gives PoseNet's translation per frame: comparing gaps shows whether it follows the
-  // baseline.
+  // baseline. Where the drive has ground-truth poses (OXTS: KITTI raw, synthetic drives) the
+  // report also scores PoseNet's pose of each pair against them (JSON `pose_vs_truth`: rotation
+  // angles and error in degrees, translation in metres via velocity_ratio, stops vs cruising).
   int source_gap = 1;
   int threads = 2;
   bool progress = true;
