@@ -50,6 +50,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("max_frame_gap", &c.max_frame_gap, 1, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_consistency_weight", &c.pose_consistency_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("precision", &c.precision, {"float32", "float64"}));
@@ -95,6 +96,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "max_frame_gap" << YAML::Value << c.max_frame_gap;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
+  e << YAML::Key << "pose_consistency_weight" << YAML::Value << c.pose_consistency_weight;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
   e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
   e << YAML::Key << "precision" << YAML::Value << c.precision;

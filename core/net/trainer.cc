@@ -320,9 +320,13 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
       if (progress) {
         const double el = bar.ElapsedSeconds();
         const double rate = el > 0 ? (step - first) / el : 0;
-        std::fprintf(Console(), "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f)  %.2f it/s  ETA %.0f s\n",
+        char extra[96] = "";
+        if (c.pose_consistency_weight > 0) {
+          std::snprintf(extra, sizeof(extra), " pose consistency %.4f", L.pose_consistency.item<double>());
+        }
+        std::fprintf(Console(), "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f%s)  %.2f it/s  ETA %.0f s\n",
                      static_cast<long long>(step), c.steps, loss, L.mono.item<double>(), L.mvs.item<double>(),
-                     L.fuse.item<double>(), rate, rate > 0 ? (end - step) / rate : 0.0);
+                     L.fuse.item<double>(), extra, rate, rate > 0 ? (end - step) / rate : 0.0);
       }
     }
     if (step % c.checkpoint_every == 0 || step == end) {

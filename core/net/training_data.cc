@@ -22,7 +22,7 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
   const ModelProfile& p = m.profile();
   TrainingForwardOutputs o;
   // Poses: T_{0->-1} (inverted) and T_{0->+1}.
-  o.t_m1 = m.PoseForward(frames[0], frames[1], true);
+  o.t_m1 = m.PoseForward(frames[0], frames[1], true, &o.pose6_m1);
   o.t_p1 = m.PoseForward(frames[1], frames[2], false);
   o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
   o.disp = m.MonoForward(frames[1]);
@@ -322,6 +322,18 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       L.velocity = err.masked_select(known).sum() * ranks / n_known;
       L.total = L.total + c.velocity_weight * L.velocity;
     }
+  }
+  L.pose_consistency = torch::zeros({}, L.total.options());
+  if (c.pose_consistency_weight > 0) {
+    // Raw 6-vectors: (0, 0) must be zero, (0, -1) must be minus (-1, 0) (the inverse of a small
+    // motion); rotation in degrees and translation in metres so both count alike.
+    torch::Tensor rev, still;
+    m.PoseForward(b.aug[1], b.aug[0], false, &rev);
+    m.PoseForward(b.aug[1], b.aug[1], false, &still);
+    const torch::Tensor unit = torch::tensor({180.0 / M_PI, 180.0 / M_PI, 180.0 / M_PI, p.velocity_ratio, p.velocity_ratio,
+                                              p.velocity_ratio}, still.options());
+    L.pose_consistency = ((still * unit).abs().sum(1) + ((rev + fw.pose6_m1) * unit).abs().sum(1)).mean();
+    L.total = L.total + c.pose_consistency_weight * L.pose_consistency;
   }
   L.mask = torch::zeros({}, L.total.options());
   if (c.mask_loss) {

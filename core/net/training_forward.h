@@ -13,6 +13,7 @@ namespace movedepth::net {
 
 struct TrainingForwardOutputs {
   torch::Tensor t_m1, t_p1;         // T_{0->-1} (prev_from_cur) and T_{0->+1}: B x 4 x 4
+  torch::Tensor pose6_m1;           // PoseNet's raw output for (-1, 0): B x 6 (axis-angle, translation)
   torch::Tensor t_source;           // T_{0->source}: the cost volume's pose (t_m1 without a source)
   std::vector<torch::Tensor> disp;  // sigma_0..sigma_3 of frame 0
   torch::Tensor hypotheses;         // B x D x H/4 x W/4 (detached prior and pose)

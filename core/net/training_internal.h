@@ -68,6 +68,7 @@ Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>
 struct Losses {
   torch::Tensor total, mono, mvs, fuse, mask;
   torch::Tensor velocity;  // mean |metric |t| - speed x dt| (m) over pairs with a known speed; 0 if none
+  torch::Tensor pose_consistency;  // static-pair + reversed-pair term (TrainConfig); 0 if off
   net::TrainingForwardOutputs forward;
 };
 

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <set>
 
+#include "movedepth/core/frame_source.h"
+#include "movedepth/core/model_profile.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/net/training.h"
 #include "movedepth/viz/synthetic_world.h"
@@ -253,6 +255,77 @@ TEST(Train, CostVolumeSourceAtVariedGaps) {
   ASSERT_TRUE(r.ok()) << r.status().message();
   EXPECT_EQ(r->steps_done, 4);
   EXPECT_TRUE(std::isfinite(r->last_loss));
+}
+
+// pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +
+// (-1, 0)|, in degrees and metres; it adds weight x term to the loss, and optimising it alone
+// drives it down (PoseNet can learn to read motion from the difference of its images).
+TEST(Train, PoseConsistencyTerm) {
+  namespace tr = net::training;
+  Tiny tiny;
+  const ModelProfile p = LoadModelProfile(tiny.config.profile).value();
+  std::vector<tr::Sequence> seqs;
+  std::vector<tr::SampleRef> samples;
+  for (const std::string& d : tiny.config.sequences) {
+    FrameSourceOptions so;
+    so.path = d;
+    auto src = OpenFrameSource(so);
+    ASSERT_TRUE(src.ok()) << src.status().message();
+    seqs.push_back(tr::DecodeSequence(**src, 0, (*src)->NumFrames(), p).value());
+    for (int i = 1; i + 1 < static_cast<int>(seqs.back().rgb.size()); ++i) {
+      samples.push_back({static_cast<int>(seqs.size()) - 1, i});
+    }
+  }
+  torch::manual_seed(3);
+  net::MoveDepthModel model(p);
+  model->train();
+  TrainConfig c;
+  c.batch_size = 2;
+  c.flip_prob = 0;
+  c.color_jitter_prob = 0;
+  const tr::Batch b = tr::MakeBatch(seqs, samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
+  const tr::Losses off = tr::TrainingLosses(*model, b, c, 0);
+  EXPECT_EQ(off.pose_consistency.item<double>(), 0.0);
+  c.pose_consistency_weight = 2.0;
+  const tr::Losses on = tr::TrainingLosses(*model, b, c, 0);
+  const double term = on.pose_consistency.item<double>();
+  EXPECT_GT(term, 0.0);  // a random PoseNet is not consistent
+  // Batch norm in training mode makes each forward depend only on its own batch: the rest of
+  // the loss is unchanged, so the totals differ by exactly weight x term.
+  EXPECT_NEAR(on.total.item<double>() - off.total.item<double>(), 2.0 * term, 1e-4 * (1 + term));
+  // The static half by hand: PoseNet's raw output for (frame 0, frame 0), in degrees and metres.
+  {
+    torch::NoGradGuard ng;
+    torch::Tensor still, rev, fwd;
+    model->PoseForward(b.aug[1], b.aug[1], false, &still);
+    model->PoseForward(b.aug[1], b.aug[0], false, &rev);
+    model->PoseForward(b.aug[0], b.aug[1], true, &fwd);
+    const double deg = 180.0 / M_PI, r = p.velocity_ratio;
+    double expect = 0;
+    for (int64_t k = 0; k < still.size(0); ++k) {
+      for (int j = 0; j < 6; ++j) {
+        const double u = j < 3 ? deg : r;
+        expect += u * (std::abs(still[k][j].item<double>()) + std::abs(rev[k][j].item<double>() + fwd[k][j].item<double>()));
+      }
+    }
+    EXPECT_NEAR(term, expect / still.size(0), 1e-4 * (1 + term));
+  }
+  // Optimising the term alone (pose network only) lowers it.
+  std::vector<torch::Tensor> pose_params;
+  for (const auto& kv : model->named_parameters()) {
+    if (kv.key().rfind("pose", 0) == 0) pose_params.push_back(kv.value());
+  }
+  ASSERT_FALSE(pose_params.empty());
+  torch::optim::Adam opt(pose_params, torch::optim::AdamOptions(1e-3));
+  double last = term;
+  for (int i = 0; i < 30; ++i) {
+    const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
+    opt.zero_grad();
+    L.pose_consistency.backward();
+    opt.step();
+    last = L.pose_consistency.item<double>();
+  }
+  EXPECT_LT(last, 0.5 * term) << "from " << term;
 }
 
 TEST(Train, BadInputsAreClearErrors) {
