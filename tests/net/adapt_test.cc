@@ -96,6 +96,11 @@ TEST(Adapt, VelocitySupervisionTeachesTheDistanceTravelled) {
   // distance more slowly (measured: 0.21 -> 0.20 -> 0.24 m after 10/20/30 steps, 0.08 m at 60); on
   // KITTI 0013 with the shipped model both settings take the held-out error 0.52 -> 0.02 m.
   o.mono_scales = 4;
+  // 60 steps at lr 3e-4. At 30 steps and lr 1e-3 the run depended on the host's float rounding:
+  // it taught the distance on an AVX-512 host and not on an AVX2 one (AMD EPYC, session 11, with
+  // the same code: logged batches 0.216, 0.117, 0.164 m, held-out 0.267 -> 0.172 m).
+  o.steps = 60;
+  o.learning_rate = 3e-4;
   o.validate_every = o.steps;  // one check, at the end
   auto src = t.Source();
   auto a = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("with"), false);
@@ -111,12 +116,12 @@ TEST(Adapt, VelocitySupervisionTeachesTheDistanceTravelled) {
   for (double e : err) std::printf(" %.4f", e);
   std::printf(" m\n");
   EXPECT_GT(err.front(), 0.1);
-  // Each logged value is one batch of two triplets (noisy): the median of the later ones.
-  std::vector<double> later(err.begin() + 1, err.end());
-  std::nth_element(later.begin(), later.begin() + later.size() / 2, later.end());
-  EXPECT_LT(later[later.size() / 2], 0.7 * err.front());
+  // Each logged value is one batch of two triplets, too noisy to judge by (0.05-0.33 m on one
+  // run): the held-out triplets decide. Their error must halve, and the adaptation must be kept.
   ASSERT_TRUE(a->before.velocity_error_m && a->after.velocity_error_m);
+  std::printf("held-out velocity error: %.4f -> %.4f m\n", *a->before.velocity_error_m, *a->after.velocity_error_m);
   EXPECT_GT(*a->before.velocity_error_m, 0.1);
+  EXPECT_TRUE(a->adapted);
   if (a->adapted) {
     // The held-out triplets agree, and the checkpoint carries its metres per unit (its depth x
     // velocity_ratio is in metres).
