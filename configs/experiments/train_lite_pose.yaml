@@ -1,4 +1,4 @@
-# Issue 14 experiment, second stage: 1,000 steps from the first stage's model (run
+# Issue 14 experiment, second stage: 500 steps from the first stage's model (run
 # train_lite_gaps.yaml first) with the pose-consistency term on (TrainConfig::pose_consistency_weight:
 # the pair (t, t) must give no motion, (t, t-1) the inverse of (t-1, t)). First stage: cost-volume
 # source drawn from t-1..t-4 and PoseNet's translation velocity-supervised by the synthetic speed
@@ -26,7 +26,7 @@ sequences:
   - runs/synth_train/c3101/synth_sync
   - runs/synth_train/c3102/synth_sync
 batch_size: 4
-steps: 1000
+steps: 500
 learning_rate: 1.0e-4
 lr_step: 100000
 lr_gamma: 0.3
@@ -35,7 +35,7 @@ threads: 2
 velocity_warmup_steps: 0      # the shipped model is past the fixed-range warm-up
 max_frame_gap: 4
 velocity_weight: 0.2
-pose_consistency_weight: 0.2   # static pair -> no motion, reversed pair -> the inverse
+pose_consistency_weight: 0.02  # static pair -> no motion, reversed pair -> the inverse (0.2 collapsed)
 mono_loss_scales: 1
 mask_loss: false
 checkpoint_every: 250

@@ -20,13 +20,25 @@ namespace {
 struct Stats {
   std::vector<double> ratios;
   void Add(double r) { ratios.push_back(r); }
+  size_t size() const { return ratios.size(); }
+  // NaN when empty.
+  double Mean() const {
+    double s = 0;
+    for (double x : ratios) s += x;
+    return ratios.empty() ? std::nan("") : s / ratios.size();
+  }
+  double Median() const {
+    if (ratios.empty()) return std::nan("");
+    std::vector<double> v = ratios;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  }
   nlohmann::json Json() const {
     if (ratios.empty()) return nullptr;
     std::vector<double> v = ratios;
     std::sort(v.begin(), v.end());
-    double mean = 0, sq = 0;
-    for (double x : v) mean += x;
-    mean /= v.size();
+    const double mean = Mean();
+    double sq = 0;
     for (double x : v) sq += (x - mean) * (x - mean);
     return {{"median", v[v.size() / 2]}, {"std", std::sqrt(sq / v.size())}, {"min", v.front()}, {"max", v.back()}};
   }
@@ -67,43 +79,33 @@ struct UHistogram {
 // rotation angles (degrees), translation lengths (metres; PoseNet's x velocity_ratio) and the
 // rotation error angle. Stops are pairs whose true translation is under 5 cm, cruising over 0.5 m.
 struct PoseVsTruth {
-  std::vector<double> rot_truth, rot_est, rot_err, t_truth, t_est, v_stop, v_cruise;
+  Stats rot_truth, rot_est, rot_err, t_truth, t_est, v_stop, v_cruise;
   void Add(const Pose3& truth, const Pose3& est, double velocity_ratio) {
     constexpr double kDeg = 180.0 / M_PI;
-    rot_truth.push_back(RotationAngleRad(truth) * kDeg);
-    rot_est.push_back(RotationAngleRad(est) * kDeg);
+    rot_truth.Add(RotationAngleRad(truth) * kDeg);
+    rot_est.Add(RotationAngleRad(est) * kDeg);
     Pose3 diff = Pose3::Identity();
     diff.linear() = est.linear().transpose() * truth.linear();
-    rot_err.push_back(RotationAngleRad(diff) * kDeg);
+    rot_err.Add(RotationAngleRad(diff) * kDeg);
     const double tt = truth.translation().norm(), te = velocity_ratio * est.translation().norm();
-    t_truth.push_back(tt);
-    t_est.push_back(te);
-    if (tt < 0.05) v_stop.push_back(te);
-    if (tt > 0.5) v_cruise.push_back(te);
-  }
-  static double Mean(const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? std::nan("") : s / v.size();
-  }
-  static double Median(std::vector<double> v) {
-    if (v.empty()) return std::nan("");
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
+    t_truth.Add(tt);
+    t_est.Add(te);
+    if (tt < 0.05) v_stop.Add(te);
+    if (tt > 0.5) v_cruise.Add(te);
   }
   nlohmann::json Json() const {
     auto num = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); };
     return {{"pairs", rot_truth.size()},
             {"rotation_deg",
-             {{"truth_mean", num(Mean(rot_truth))}, {"posenet_mean", num(Mean(rot_est))},
-              {"posenet_over_truth", num(Mean(rot_est) / Mean(rot_truth))}, {"error_mean", num(Mean(rot_err))},
-              {"error_median", num(Median(rot_err))}, {"error_mean_over_truth_mean", num(Mean(rot_err) / Mean(rot_truth))}}},
+             {{"truth_mean", num(rot_truth.Mean())}, {"posenet_mean", num(rot_est.Mean())},
+              {"posenet_over_truth", num(rot_est.Mean() / rot_truth.Mean())}, {"error_mean", num(rot_err.Mean())},
+              {"error_median", num(rot_err.Median())}, {"error_mean_over_truth_mean", num(rot_err.Mean() / rot_truth.Mean())}}},
             {"translation_m",
-             {{"truth_mean", num(Mean(t_truth))}, {"posenet_mean", num(Mean(t_est))},
-              {"posenet_over_truth", num(Mean(t_est) / Mean(t_truth))}}},
-            {"stops", {{"pairs", v_stop.size()}, {"posenet_m_mean", num(Mean(v_stop))}}},
-            {"cruising", {{"pairs", v_cruise.size()}, {"posenet_m_mean", num(Mean(v_cruise))}}},
-            {"stop_over_cruising", num(Mean(v_stop) / Mean(v_cruise))},
+             {{"truth_mean", num(t_truth.Mean())}, {"posenet_mean", num(t_est.Mean())},
+              {"posenet_over_truth", num(t_est.Mean() / t_truth.Mean())}}},
+            {"stops", {{"pairs", v_stop.size()}, {"posenet_m_mean", num(v_stop.Mean())}}},
+            {"cruising", {{"pairs", v_cruise.size()}, {"posenet_m_mean", num(v_cruise.Mean())}}},
+            {"stop_over_cruising", num(v_stop.Mean() / v_cruise.Mean())},
             {"note", "PoseNet translation in metres = |t| x the profile's velocity_ratio; stops: true translation < 0.05 m, "
                      "cruising: > 0.5 m"}};
   }
@@ -244,8 +246,10 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       if (w_from_prev && w_from_cur) {
         const Pose3 truth = w_from_prev->inverse() * *w_from_cur;
         pose_vs_truth.Add(truth, guided.cam_prev_from_cam_cur, est->profile().velocity_ratio);
-        fj["pose_rotation_deg"] = {{"truth", pose_vs_truth.rot_truth.back()}, {"posenet", pose_vs_truth.rot_est.back()}};
-        fj["pose_translation_m"] = {{"truth", pose_vs_truth.t_truth.back()}, {"posenet", pose_vs_truth.t_est.back()}};
+        const PoseVsTruth& pv = pose_vs_truth;
+        fj["pose_rotation_deg"] = {{"truth", pv.rot_truth.ratios.back()}, {"posenet", pv.rot_est.ratios.back()},
+                                   {"error", pv.rot_err.ratios.back()}};
+        fj["pose_translation_m"] = {{"truth", pv.t_truth.ratios.back()}, {"posenet", pv.t_est.ratios.back()}};
       }
     }
     for (int m = 0; m < 4; ++m) {
@@ -296,7 +300,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"known_speed_frames", known_speed_frames},
       {"source_gap", o.source_gap},
       {"pose_translation", translation.Json()},
-      {"pose_vs_truth", pose_vs_truth.rot_truth.empty() ? nlohmann::json(nullptr) : pose_vs_truth.Json()},
+      {"pose_vs_truth", pose_vs_truth.rot_truth.size() == 0 ? nlohmann::json(nullptr) : pose_vs_truth.Json()},
       {"uncertainty_histogram", [&] {
          nlohmann::json u = nlohmann::json::object();
          for (const auto& [g, h] : u_hist) u[g] = h.Json();
@@ -321,15 +325,14 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
                   std::max(1, o.source_gap), tj["median"].get<double>(), tj["min"].get<double>(), tj["max"].get<double>());
     t += line;
   }
-  if (!pose_vs_truth.rot_truth.empty()) {
+  if (pose_vs_truth.rot_truth.size() > 0) {
     const PoseVsTruth& pv = pose_vs_truth;
     std::snprintf(line, sizeof(line),
                   "PoseNet vs truth (%zu pairs): rotation %.3f vs %.3f deg (error mean %.3f, median %.3f); "
                   "translation %.3f vs %.3f m; at stops %.3f m (%zu pairs), cruising %.3f m (%zu)\n",
-                  pv.rot_truth.size(), PoseVsTruth::Mean(pv.rot_est), PoseVsTruth::Mean(pv.rot_truth),
-                  PoseVsTruth::Mean(pv.rot_err), PoseVsTruth::Median(pv.rot_err), PoseVsTruth::Mean(pv.t_est),
-                  PoseVsTruth::Mean(pv.t_truth), PoseVsTruth::Mean(pv.v_stop), pv.v_stop.size(),
-                  PoseVsTruth::Mean(pv.v_cruise), pv.v_cruise.size());
+                  pv.rot_truth.size(), pv.rot_est.Mean(), pv.rot_truth.Mean(), pv.rot_err.Mean(), pv.rot_err.Median(),
+                  pv.t_est.Mean(), pv.t_truth.Mean(), pv.v_stop.Mean(), pv.v_stop.size(), pv.v_cruise.Mean(),
+                  pv.v_cruise.size());
     t += line;
   }
   for (const auto& [g, h] : u_hist) {

@@ -107,7 +107,12 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     EXPECT_NEAR(f["pose_translation_m"]["truth"].get<double>(), travel, 0.05 * travel + 0.01) << f.dump();
     EXPECT_NEAR(f["pose_translation_m"]["posenet"].get<double>(),
                 f["pose_translation"].get<double>() * BuiltinModelProfile("lite").value().velocity_ratio, 1e-9);
-    EXPECT_GE(f["pose_rotation_deg"]["truth"].get<double>(), 0.0);
+    // The rotation error is the angle of R_posenet^T R_truth: between |a - b| and a + b of the two
+    // rotations' own angles (a wrong composition, e.g. R_posenet R_truth, breaks the lower bound).
+    const nlohmann::json& rd = f["pose_rotation_deg"];
+    const double a = rd["posenet"].get<double>(), bt = rd["truth"].get<double>(), e = rd["error"].get<double>();
+    EXPECT_GE(e, std::abs(a - bt) - 1e-6) << f.dump();
+    EXPECT_LE(e, a + bt + 1e-6) << f.dump();
     ++checked;
   }
   EXPECT_EQ(checked, 5);

@@ -259,7 +259,7 @@ TEST(Train, CostVolumeSourceAtVariedGaps) {
 
 // pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +
 // (-1, 0)|, in degrees and metres; it adds weight x term to the loss, and optimising it alone
-// drives it down (PoseNet can learn to read motion from the difference of its images).
+// drives it down (zero motion everywhere also does: README session 11).
 TEST(Train, PoseConsistencyTerm) {
   namespace tr = net::training;
   Tiny tiny;
@@ -293,7 +293,7 @@ TEST(Train, PoseConsistencyTerm) {
   // Batch norm in training mode makes each forward depend only on its own batch: the rest of
   // the loss is unchanged, so the totals differ by exactly weight x term.
   EXPECT_NEAR(on.total.item<double>() - off.total.item<double>(), 2.0 * term, 1e-4 * (1 + term));
-  // The static half by hand: PoseNet's raw output for (frame 0, frame 0), in degrees and metres.
+  // The term by hand: PoseNet's raw outputs for (0, 0), (0, -1) and (-1, 0), in degrees and metres.
   {
     torch::NoGradGuard ng;
     torch::Tensor still, rev, fwd;

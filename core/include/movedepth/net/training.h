@@ -72,10 +72,11 @@ struct TrainConfig {
   double velocity_weight = 0.0;
   // Pose consistency (not in the spec): weight of two terms on PoseNet's raw output (axis-angle in
   // degrees, translation in metres via velocity_ratio, L1): the static pair (frame 0, frame 0)
-  // must give no motion, and the reversed pair (0, -1) the negative of (-1, 0). The network then
-  // has to read the motion from the difference of its two images: without these it may predict
-  // the motion a scene usually has (measured on a held-out synthetic stop: 0.73 m for two
-  // identical frames, README session 11). 0 = off (the spec). Costs two more pose passes a step.
+  // must give no motion, and the reversed pair (0, -1) the negative of (-1, 0). Meant to make the
+  // network read the motion from the difference of its two images (without it, 0.73 m for two
+  // identical frames at a held-out synthetic stop). Zero motion satisfies both terms: at 0.2 the
+  // fine-tune collapsed to it, at 0.02 it did not (README session 11). 0 = off (the spec). Costs
+  // two more pose passes a step.
   double pose_consistency_weight = 0.0;
   // Data-parallel runs: batch norm statistics over every rank's batch (true) or each rank's own
   // (false, as the authors train with DDP). true also at world size 1 uses the same arithmetic,
