@@ -51,6 +51,10 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("max_frame_gap", &c.max_frame_gap, 1, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_consistency_weight", &c.pose_consistency_weight, 0.0, 100.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_weight", &c.pose_supervision_weight, 0.0, 100.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("pose_supervision_max_gap", &c.pose_supervision_max_gap, 0, 100));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_rotation_weight", &c.pose_supervision_rotation_weight, 0.0, 1000.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_only", &c.pose_only));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("precision", &c.precision, {"float32", "float64"}));
@@ -60,6 +64,10 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.CheckNoUnknownKeys());
   if (c.sequences.empty() && c.split_file.empty()) {
     return InvalidArgument(path + ": key 'sequences' (or 'split_file') is required: no training data");
+  }
+  if (c.pose_only && c.pose_supervision_weight <= 0) {
+    return InvalidArgument(path + ": key 'pose_only' trains PoseNet on the pose supervision alone; set "
+                                  "'pose_supervision_weight' > 0");
   }
   return c;
 }
@@ -97,6 +105,10 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "max_frame_gap" << YAML::Value << c.max_frame_gap;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "pose_consistency_weight" << YAML::Value << c.pose_consistency_weight;
+  e << YAML::Key << "pose_supervision_weight" << YAML::Value << c.pose_supervision_weight;
+  e << YAML::Key << "pose_supervision_max_gap" << YAML::Value << c.pose_supervision_max_gap;
+  e << YAML::Key << "pose_supervision_rotation_weight" << YAML::Value << c.pose_supervision_rotation_weight;
+  e << YAML::Key << "pose_only" << YAML::Value << c.pose_only;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
   e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
   e << YAML::Key << "precision" << YAML::Value << c.precision;

@@ -1,5 +1,7 @@
 // Self-supervised training loop (spec §0, §3, §4).
+#include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -34,12 +36,12 @@ using net::training::Losses;
 using net::training::SampleRef;
 using net::training::Sequence;
 
-Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p) {
+Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p, bool ground_truth_poses) {
   FrameSourceOptions o;
   o.path = path;
   o.camera = camera;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> src, OpenFrameSource(o));
-  Result<Sequence> s = net::training::DecodeSequence(*src, 0, src->NumFrames(), p);
+  Result<Sequence> s = net::training::DecodeSequence(*src, 0, src->NumFrames(), p, {}, ground_truth_poses);
   if (!s.ok()) return s.status().WithContext(path);
   return s;
 }
@@ -83,7 +85,7 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
   std::vector<std::optional<Result<Sequence>>> loaded(paths.size());
   ParallelFor(paths.size(), c.loader_threads, [&](size_t i) {
     try {
-      loaded[i] = LoadSequence(paths[i], c.camera, p);
+      loaded[i] = LoadSequence(paths[i], c.camera, p, c.pose_supervision_weight > 0);
     } catch (const std::exception& e) {
       loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
     }
@@ -108,6 +110,11 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
     seqs.push_back(std::move(s));
   }
   if (samples.empty()) return InvalidArgument("no training samples");
+  if (c.pose_supervision_weight > 0 &&
+      std::all_of(seqs.begin(), seqs.end(), [](const Sequence& q) { return q.world_from_cam.empty(); })) {
+    return InvalidArgument("pose_supervision_weight needs ground-truth poses (synthetic drives, KITTI raw OXTS); "
+                           "none of the " + std::to_string(seqs.size()) + " training sequences has them");
+  }
   return d;
 
 }
@@ -221,7 +228,7 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
 
   // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.
   const std::string csv_path = c.out_dir + "/train_log.csv";
-  std::string csv = "step,lr,loss,mono,mvs,fuse,mask,velocity_m,seconds\n";
+  std::string csv = "step,lr,loss,mono,mvs,fuse,mask,velocity_m,seconds,pose_rotation_err_deg,pose_translation_err_m\n";
   std::vector<std::pair<int, double>> curve;
   if (resume && FileExists(csv_path)) {
     std::ifstream in(csv_path);
@@ -310,19 +317,23 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     sum.last_loss = loss;
     if (writer && (step % c.log_every == 0 || step == end)) {
       char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f\n", static_cast<long long>(step), lr,
-                    loss, L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.mask.item<double>(),
-                    L.velocity.item<double>(),
-                    std::chrono::duration<double>(Clock::now() - t_start).count());
+      std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f,%.4f,%.4f\n", static_cast<long long>(step),
+                    lr, loss, L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.mask.item<double>(),
+                    L.velocity.item<double>(), std::chrono::duration<double>(Clock::now() - t_start).count(),
+                    L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>());
       csv += row;
       curve.push_back({static_cast<int>(step), loss});
       MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(csv_path, csv));
       if (progress) {
         const double el = bar.ElapsedSeconds();
         const double rate = el > 0 ? (step - first) / el : 0;
-        char extra[96] = "";
+        char extra[160] = "";
         if (c.pose_consistency_weight > 0) {
           std::snprintf(extra, sizeof(extra), " pose consistency %.4f", L.pose_consistency.item<double>());
+        }
+        if (c.pose_supervision_weight > 0) {
+          std::snprintf(extra + std::strlen(extra), sizeof(extra) - std::strlen(extra), " pose err %.3f deg %.3f m",
+                        L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>());
         }
         std::fprintf(Console(), "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f%s)  %.2f it/s  ETA %.0f s\n",
                      static_cast<long long>(step), c.steps, loss, L.mono.item<double>(), L.mvs.item<double>(),

@@ -1,4 +1,5 @@
 // The trainer's data path and losses (spec §0, §3, §4), shared by `train` and adaptation.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -48,7 +49,8 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
 
 namespace training {
 
-Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const ModelProfile& p, const SpeedAt& speed_at) {
+Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const ModelProfile& p, const SpeedAt& speed_at,
+                                bool ground_truth_poses) {
   Sequence s;
   s.path = src.path();
   s.k = NetworkIntrinsics(src.intrinsics(), p);
@@ -63,6 +65,11 @@ Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const Mode
     s.rgb.push_back(rgb);
     s.timestamp_s.push_back(f.timestamp_s);
     s.speed_mps.push_back(speed_at ? speed_at(f.timestamp_s) : f.speed_mps);
+    if (ground_truth_poses) s.world_from_cam.push_back(src.GroundTruthWorldFromCam(i));
+  }
+  if (ground_truth_poses && std::none_of(s.world_from_cam.begin(), s.world_from_cam.end(),
+                                         [](const std::optional<Pose3>& q) { return q.has_value(); })) {
+    s.world_from_cam.clear();
   }
   if (s.rgb.size() < 3) {
     return InvalidArgument("needs at least 3 frames to learn from (has " + std::to_string(s.rgb.size()) + ")");
@@ -82,6 +89,19 @@ uint64_t Mix(uint64_t a, uint64_t b) {
   x ^= x >> 31;
   x *= 0xBF58476D1CE4E5B9ULL;
   return x ^ (x >> 29);
+}
+
+std::array<double, 6> PoseTarget(const Pose3& world_from_a, const Pose3& world_from_b, bool flip) {
+  const Pose3 b_from_a = world_from_b.inverse() * world_from_a;
+  const Eigen::AngleAxisd aa(b_from_a.rotation());
+  Eigen::Vector3d w = aa.angle() * aa.axis();
+  Eigen::Vector3d t = b_from_a.translation();
+  if (flip) {  // mirror x: R -> S R S is the rotation vector -S w (a pseudovector), t -> S t
+    w.y() = -w.y();
+    w.z() = -w.z();
+    t.x() = -t.x();
+  }
+  return {w.x(), w.y(), w.z(), t.x(), t.y(), t.z()};
 }
 
 namespace {
@@ -142,6 +162,7 @@ torch::Tensor ToTensor(const cv::Mat& rgb) {
 struct BatchLists {
   std::vector<torch::Tensor> raw[4], aug[4], ks, kqs, steps;  // [3]: the cost volume's source
   std::vector<float> source_m;
+  std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
 };
 
 // Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
@@ -178,6 +199,27 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
   if (source_gap > 0) l.source_m.push_back(static_cast<float>(MetresBetween(q, frames[3], frames[1])));
 }
 
+// One pose-supervision pair (frames ia, ib of q, flipped and jittered like the sample) and its
+// target; NaN where a ground-truth pose is missing.
+void AddPosePair(BatchLists& l, const Sequence& q, int ia, int ib, bool flip, const Jitter& j) {
+  for (int k = 0; k < 2; ++k) {
+    cv::Mat img;
+    if (flip) {
+      cv::flip(q.rgb[k == 0 ? ia : ib], img, 1);
+    } else {
+      img = q.rgb[k == 0 ? ia : ib];
+    }
+    (k == 0 ? l.pose_a : l.pose_b).push_back(ToTensor(j.on ? ApplyJitter(img, j) : img));
+  }
+  std::array<float, 6> v;
+  v.fill(std::numeric_limits<float>::quiet_NaN());
+  if (!q.world_from_cam.empty() && q.world_from_cam[ia] && q.world_from_cam[ib]) {
+    const std::array<double, 6> t = PoseTarget(*q.world_from_cam[ia], *q.world_from_cam[ib], flip);
+    for (int i = 0; i < 6; ++i) v[i] = static_cast<float>(t[i]);
+  }
+  l.pose_target.push_back(torch::tensor(std::vector<float>(v.begin(), v.end())));
+}
+
 Batch Finish(BatchLists& l, torch::Device dev) {
   Batch b;
   for (int f = 0; f < 3; ++f) {
@@ -193,6 +235,11 @@ Batch Finish(BatchLists& l, torch::Device dev) {
   b.Kq = torch::stack(l.kqs).to(dev);
   b.invKq = torch::inverse(b.Kq);
   b.step_m = torch::stack(l.steps).to(dev);
+  if (!l.pose_a.empty()) {
+    b.pose_a = torch::stack(l.pose_a).to(dev);
+    b.pose_b = torch::stack(l.pose_b).to(dev);
+    b.pose_target = torch::stack(l.pose_target).to(dev);
+  }
   return b;
 }
 
@@ -227,6 +274,12 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
       source_gap = std::uniform_int_distribution<int>(1, std::min(c.max_frame_gap, s.index))(rng);
     }
     AddSample(l, seqs[s.seq], s.index, source_gap, flip, shared, &rng, &c, rule);
+    if (c.pose_supervision_weight > 0) {  // drawn last: runs without it draw what they always did
+      const Sequence& q = seqs[s.seq];
+      const int gap = std::uniform_int_distribution<int>(0, std::min(c.pose_supervision_max_gap, s.index))(rng);
+      const bool reversed = u(rng) < 0.5;
+      AddPosePair(l, q, reversed ? s.index : s.index - gap, reversed ? s.index - gap : s.index, flip, shared);
+    }
   }
   Batch b = Finish(l, dev);
   b.first_sample = static_cast<int64_t>(rank) * c.batch_size;
@@ -248,6 +301,34 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const ModelProfile& p = m.profile();
   const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
   Losses L;
+  const auto global_count_of = [&](double local) { return sum_over_ranks ? sum_over_ranks(local) : local; };
+  // Pose supervision: PoseNet's raw output on the batch's pairs against the ground truth.
+  auto pose_supervision = [&](const torch::Tensor& like) {
+    L.pose_supervision = L.pose_rotation_error_deg = L.pose_translation_error_m = torch::zeros({}, like.options());
+    if (c.pose_supervision_weight <= 0 || !b.pose_target.defined()) return;
+    torch::Tensor pose6;
+    m.PoseForward(b.pose_a, b.pose_b, false, &pose6);
+    const torch::Tensor known = ~torch::isnan(b.pose_target).any(1);  // B
+    const double n_known = global_count_of(known.sum().item<double>());
+    if (n_known <= 0) return;
+    const double ranks = static_cast<double>(std::max(b.global_batch, bs) / bs);
+    const torch::Tensor target = torch::nan_to_num(b.pose_target, 0.0);
+    // Degrees and metres, so that both count alike (per-frame motions: ~0.1-1 deg, ~1 m).
+    const torch::Tensor err_rot = (pose6.index({Slice(), Slice(0, 3)}) - target.index({Slice(), Slice(0, 3)})).abs() * (180.0 / M_PI);
+    const torch::Tensor err_tra = (p.velocity_ratio * pose6.index({Slice(), Slice(3, 6)}) - target.index({Slice(), Slice(3, 6)})).abs();
+    const torch::Tensor w = known.to(pose6.scalar_type());
+    const torch::Tensor rot = (err_rot.sum(1) * w).sum() * ranks / n_known;
+    const torch::Tensor tra = (err_tra.sum(1) * w).sum() * ranks / n_known;
+    L.pose_rotation_error_deg = rot.detach();
+    L.pose_translation_error_m = tra.detach();
+    L.pose_supervision = c.pose_supervision_rotation_weight * rot + tra;
+  };
+  if (c.pose_only) {  // PoseNet alone: no depth, MVS or photometric terms
+    L.total = L.mono = L.mvs = L.fuse = L.mask = L.velocity = L.pose_consistency = torch::zeros({}, b.raw[1].options());
+    pose_supervision(b.raw[1]);
+    L.total = c.pose_supervision_weight * L.pose_supervision;
+    return L;
+  }
   const bool supervise_velocity = c.velocity_weight > 0 && b.step_m.defined();
   const bool has_source = b.source_aug.defined();
   L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
@@ -335,6 +416,8 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.pose_consistency = ((still * unit).abs().sum(1) + ((rev + fw.pose6_m1) * unit).abs().sum(1)).mean();
     L.total = L.total + c.pose_consistency_weight * L.pose_consistency;
   }
+  pose_supervision(L.total);
+  L.total = L.total + c.pose_supervision_weight * L.pose_supervision;
   L.mask = torch::zeros({}, L.total.options());
   if (c.mask_loss) {
     std::mt19937_64 rng(Mix(c.seed, 99991ULL + step));

@@ -5,6 +5,7 @@
 
 #include <torch/torch.h>
 
+#include <array>
 #include <functional>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -29,6 +30,9 @@ struct Sequence {
   // Metres travelled from cached frame i-1 to i (index i; NaN where a speed is missing; [0] = NaN):
   // mean speed of the two frames x time between them.
   std::vector<double> step_m;
+  // Ground-truth world_from_cam per cached frame (metres), where the source has one and
+  // DecodeSequence was asked for them; else empty.
+  std::vector<std::optional<Pose3>> world_from_cam;
 };
 
 struct SampleRef {
@@ -41,7 +45,12 @@ using SpeedAt = std::function<std::optional<double>(double timestamp_s)>;
 // Decodes frames [first, end) of `source` at the profile's size. A frame that fails to decode is
 // an error naming it. Fewer than 3 frames is an error.
 Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const ModelProfile& p,
-                                const SpeedAt& speed_at = {});
+                                const SpeedAt& speed_at = {}, bool ground_truth_poses = false);
+
+// PoseNet's raw 6-vector for the pair (a, b) as ground truth: cam_b_from_cam_a as axis-angle
+// (radians) and translation (metres). With `flip` both images are mirrored left-right, and so is
+// the motion: (wx, -wy, -wz, -tx, ty, tz).
+std::array<double, 6> PoseTarget(const Pose3& world_from_a, const Pose3& world_from_b, bool flip);
 
 struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
@@ -50,6 +59,10 @@ struct Batch {
   // With TrainConfig::max_frame_gap > 1: the cost volume's source frame t-g per sample (g drawn
   // from 1..max_frame_gap) and the metres from it to frame 0 (NaN = unknown); else undefined.
   torch::Tensor source_aug, source_m;
+  // With TrainConfig::pose_supervision_weight > 0: one PoseNet pair per sample (frames a, b,
+  // augmented like the triplet) and its target (B x 6, PoseTarget; NaN where a pose is unknown);
+  // else undefined.
+  torch::Tensor pose_a, pose_b, pose_target;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
   int64_t first_sample = 0, global_batch = 0;
@@ -69,6 +82,9 @@ struct Losses {
   torch::Tensor total, mono, mvs, fuse, mask;
   torch::Tensor velocity;  // mean |metric |t| - speed x dt| (m) over pairs with a known speed; 0 if none
   torch::Tensor pose_consistency;  // static-pair + reversed-pair term (TrainConfig); 0 if off
+  // Pose supervision (TrainConfig): the term (rotation_weight x rotation + translation), and its parts over the known pairs:
+  // mean rotation error (degrees, L1 of the axis-angle) and translation error (metres, L1); 0 if off.
+  torch::Tensor pose_supervision, pose_rotation_error_deg, pose_translation_error_m;
   net::TrainingForwardOutputs forward;
 };
 

@@ -257,6 +257,37 @@ TEST(Train, CostVolumeSourceAtVariedGaps) {
   EXPECT_TRUE(std::isfinite(r->last_loss));
 }
 
+// The tiny sequences decoded into the trainer's cache (with their ground-truth poses if asked),
+// every frame with two neighbours a sample.
+void DecodeTiny(const Tiny& tiny, const ModelProfile& p, bool ground_truth_poses, std::vector<net::training::Sequence>* seqs,
+                std::vector<net::training::SampleRef>* samples) {
+  for (const std::string& d : tiny.config.sequences) {
+    FrameSourceOptions so;
+    so.path = d;
+    auto src = OpenFrameSource(so);
+    ASSERT_TRUE(src.ok()) << src.status().message();
+    seqs->push_back(net::training::DecodeSequence(**src, 0, (*src)->NumFrames(), p, {}, ground_truth_poses).value());
+    for (int i = 1; i + 1 < static_cast<int>(seqs->back().rgb.size()); ++i) {
+      samples->push_back({static_cast<int>(seqs->size()) - 1, i});
+    }
+  }
+}
+
+// `steps` optimiser steps on one term of the loss of batch b; its last value.
+template <typename Term>
+double Optimise(net::MoveDepthModelImpl& model, const net::training::Batch& b, const TrainConfig& c,
+                torch::optim::Optimizer& opt, int steps, Term term) {
+  double last = 0;
+  for (int i = 0; i < steps; ++i) {
+    const net::training::Losses L = net::training::TrainingLosses(model, b, c, 0);
+    opt.zero_grad();
+    term(L).backward();
+    opt.step();
+    last = term(L).template item<double>();
+  }
+  return last;
+}
+
 // pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +
 // (-1, 0)|, in degrees and metres; it adds weight x term to the loss, and optimising it alone
 // drives it down (zero motion everywhere also does: README session 11).
@@ -266,16 +297,7 @@ TEST(Train, PoseConsistencyTerm) {
   const ModelProfile p = LoadModelProfile(tiny.config.profile).value();
   std::vector<tr::Sequence> seqs;
   std::vector<tr::SampleRef> samples;
-  for (const std::string& d : tiny.config.sequences) {
-    FrameSourceOptions so;
-    so.path = d;
-    auto src = OpenFrameSource(so);
-    ASSERT_TRUE(src.ok()) << src.status().message();
-    seqs.push_back(tr::DecodeSequence(**src, 0, (*src)->NumFrames(), p).value());
-    for (int i = 1; i + 1 < static_cast<int>(seqs.back().rgb.size()); ++i) {
-      samples.push_back({static_cast<int>(seqs.size()) - 1, i});
-    }
-  }
+  ASSERT_NO_FATAL_FAILURE(DecodeTiny(tiny, p, false, &seqs, &samples));
   torch::manual_seed(3);
   net::MoveDepthModel model(p);
   model->train();
@@ -317,14 +339,103 @@ TEST(Train, PoseConsistencyTerm) {
   }
   ASSERT_FALSE(pose_params.empty());
   torch::optim::Adam opt(pose_params, torch::optim::AdamOptions(1e-3));
-  double last = term;
-  for (int i = 0; i < 30; ++i) {
-    const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
-    opt.zero_grad();
-    L.pose_consistency.backward();
-    opt.step();
-    last = L.pose_consistency.item<double>();
+  const double last = Optimise(*model, b, c, opt, 30, [](const net::training::Losses& L) { return L.pose_consistency; });
+  EXPECT_LT(last, 0.5 * term) << "from " << term;
+}
+
+// PoseTarget is PoseNet's raw 6-vector of cam_b_from_cam_a: turned back into a transform by the
+// network's own parametrisation it gives the relative pose; flipped, its mirror image.
+TEST(Train, PoseTargetIsTheRelativePose) {
+  namespace tr = net::training;
+  const Pose3 world_from_a = Eigen::Translation3d(1.0, -2.0, 3.0) * Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 0.5).normalized());
+  const Pose3 world_from_b = Eigen::Translation3d(1.4, -1.9, 4.2) * Eigen::AngleAxisd(0.25, Eigen::Vector3d(0.2, 1, -0.3).normalized());
+  const Eigen::Matrix4d b_from_a = (world_from_b.inverse() * world_from_a).matrix();
+  Eigen::Matrix4d s = Eigen::Matrix4d::Identity();
+  s(0, 0) = -1;
+  for (bool flip : {false, true}) {
+    const std::array<double, 6> v = tr::PoseTarget(world_from_a, world_from_b, flip);
+    const torch::Tensor aa = torch::tensor({v[0], v[1], v[2]}, torch::kDouble).unsqueeze(0);
+    const torch::Tensor t = torch::tensor({v[3], v[4], v[5]}, torch::kDouble).unsqueeze(0);
+    const torch::Tensor m = net::TransformationFromParameters(aa, t, false)[0];
+    const Eigen::Matrix4d want = flip ? Eigen::Matrix4d(s * b_from_a * s) : b_from_a;
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) EXPECT_NEAR(m[r][c].item<double>(), want(r, c), 1e-6) << flip << " " << r << c;
   }
+  for (double x : tr::PoseTarget(world_from_a, world_from_a, true)) EXPECT_NEAR(x, 0.0, 1e-12);
+}
+
+// pose_supervision_weight: each sample brings a pair of frames at a drawn gap (0 = the frame with
+// itself, whose target is no motion) with the ground-truth target; the term is PoseNet's L1
+// error in degrees and metres; pose_only trains on it alone, and doing so lowers it.
+TEST(Train, PoseSupervisionTerm) {
+  namespace tr = net::training;
+  Tiny tiny;
+  const ModelProfile p = LoadModelProfile(tiny.config.profile).value();
+  std::vector<tr::Sequence> seqs;
+  std::vector<tr::SampleRef> samples;
+  ASSERT_NO_FATAL_FAILURE(DecodeTiny(tiny, p, true, &seqs, &samples));
+  for (const tr::Sequence& q : seqs) ASSERT_EQ(q.world_from_cam.size(), q.rgb.size());
+  torch::manual_seed(5);
+  net::MoveDepthModel model(p);
+  model->train();
+  TrainConfig c;
+  c.batch_size = 4;
+  c.flip_prob = 0.5;
+  c.color_jitter_prob = 0;
+  c.pose_supervision_weight = 1.0;
+  c.pose_supervision_max_gap = 3;
+  int still = 0, moving = 0;
+  for (int step = 0; step < 8; ++step) {
+    const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, ProfileIntrinsicsRule(p));
+    ASSERT_TRUE(b.pose_target.defined());
+    ASSERT_EQ(b.pose_target.size(0), 4);
+    for (int64_t k = 0; k < 4; ++k) {
+      const double target = b.pose_target[k].abs().sum().item<double>();
+      ASSERT_TRUE(std::isfinite(target));
+      if (torch::equal(b.pose_a[k], b.pose_b[k])) {
+        ++still;
+        EXPECT_EQ(target, 0.0);
+      } else {
+        ++moving;
+        EXPECT_GT(target, 0.05);  // the tiny drives move ~0.5 m a frame
+      }
+    }
+  }
+  EXPECT_GT(still, 0);
+  EXPECT_GT(moving, still);
+  const tr::Batch b = tr::MakeBatch(seqs, samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
+  c.pose_only = true;
+  const tr::Losses first = tr::TrainingLosses(*model, b, c, 0);
+  EXPECT_EQ(first.mono.item<double>(), 0.0);
+  const double term = first.pose_supervision.item<double>();
+  EXPECT_NEAR(first.total.item<double>(), term, 1e-6 * (1 + term));
+  EXPECT_NEAR(term, first.pose_rotation_error_deg.item<double>() + first.pose_translation_error_m.item<double>(), 1e-5);
+  {  // by hand: PoseNet's raw output against the target, degrees and metres
+    torch::NoGradGuard ng;
+    torch::Tensor pose6;
+    model->PoseForward(b.pose_a, b.pose_b, false, &pose6);
+    double expect = 0;
+    for (int64_t k = 0; k < 4; ++k) {
+      for (int j = 0; j < 6; ++j) {
+        const double u = j < 3 ? 180.0 / M_PI : p.velocity_ratio;
+        expect += std::abs(u * pose6[k][j].item<double>() - (j < 3 ? 180.0 / M_PI : 1.0) * b.pose_target[k][j].item<double>());
+      }
+    }
+    EXPECT_NEAR(term, expect / 4, 1e-4 * (1 + term));
+  }
+  // The full loss adds weight x term to what it is without the supervision.
+  c.pose_only = false;
+  c.mask_loss = false;
+  const tr::Losses with = tr::TrainingLosses(*model, b, c, 0);
+  TrainConfig off = c;
+  off.pose_supervision_weight = 0;
+  const tr::Losses without = tr::TrainingLosses(*model, b, off, 0);
+  EXPECT_EQ(without.pose_supervision.item<double>(), 0.0);
+  EXPECT_NEAR(with.total.item<double>() - without.total.item<double>(), term, 1e-4 * (1 + term));
+  // pose_only, 40 Adam steps on this batch, lower the term by more than half.
+  c.pose_only = true;
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  const double last = Optimise(*model, b, c, opt, 40, [](const net::training::Losses& L) { return L.pose_supervision; });
   EXPECT_LT(last, 0.5 * term) << "from " << term;
 }
 
@@ -363,6 +474,10 @@ TEST(Train, BadInputsAreClearErrors) {
   ASSERT_FALSE(cfg.ok());
   EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
   // Out-of-range keys are named; float64 does not resume.
+  WriteText(t.dir / "p.yaml", "sequences: [a]\npose_only: true\n");
+  auto pose_only = LoadTrainConfig(t.dir / "p.yaml");
+  ASSERT_FALSE(pose_only.ok());
+  EXPECT_NE(pose_only.status().message().find("'pose_supervision_weight'"), std::string::npos) << pose_only.status().message();
   for (const std::string key : {"precision: float16", "mono_loss_scales: 5"}) {
     WriteText(t.dir / "k.yaml", "sequences: [a]\n" + key + "\n");
     auto bad = LoadTrainConfig(t.dir / "k.yaml");

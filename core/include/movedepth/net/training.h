@@ -78,6 +78,23 @@ struct TrainConfig {
   // fine-tune collapsed to it, at 0.02 it did not (README session 11). 0 = off (the spec). Costs
   // two more pose passes a step.
   double pose_consistency_weight = 0.0;
+  // Pose supervision from ground-truth poses (not in the spec): where a training sequence has
+  // them (synthetic drives, KITTI raw OXTS), each sample adds one PoseNet pair (t-g, t) or (t, t-g),
+  // order and g in 0..pose_supervision_max_gap drawn per sample (g = 0: the frame with itself), and
+  // the loss adds this weight x the L1 error of PoseNet's raw output against cam_b_from_cam_a
+  // (axis-angle in degrees, translation in metres via velocity_ratio; flips mirrored). Meant to
+  // make PoseNet read the motion from its two images: trained self-supervised it returns the
+  // motion a scene usually has (README, session 11). 0 = off (the spec). Needs ground truth in at
+  // least one sequence; never used by adaptation (which has no ground truth).
+  double pose_supervision_weight = 0.0;
+  int pose_supervision_max_gap = 4;
+  // The rotation part's weight inside that term (1: a degree counts as a metre). Per-frame rotations
+  // are ~0.1-1 deg against ~1 m of translation, and a blind network's best L1 answer is no
+  // rotation: weigh it up to make the rotation worth learning.
+  double pose_supervision_rotation_weight = 1.0;
+  // Train only PoseNet, with the pose supervision alone (no depth, MVS or photometric losses): a
+  // fast pretraining of the pose network. Needs pose_supervision_weight > 0.
+  bool pose_only = false;
   // Data-parallel runs: batch norm statistics over every rank's batch (true) or each rank's own
   // (false, as the authors train with DDP). true also at world size 1 uses the same arithmetic,
   // so a 1-process run with the combined batch reproduces a multi-rank run.
