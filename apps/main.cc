@@ -137,6 +137,9 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   e->add_flag("--known-speed", ev.known_speed,
               "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
               "instead of PoseNet's translation x the profile's velocity_ratio");
+  e->add_flag("--truth-pose", ev.truth_pose,
+              "Ablation: the cost volume warps with the drive's ground-truth pose (OXTS, synthetic; translation "
+              "/ velocity_ratio) and the velocity guidance takes its metres; PoseNet's figures stay PoseNet's");
   e->add_option("--threads", ev.threads, "CPU threads");
   e->add_option("--out", ev.out, "JSON report to write");
   e->add_flag("!--no-progress", ev.progress, "Do not print progress");

@@ -89,6 +89,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.stride = o.stride;
   e.source_gap = o.source_gap;
   e.known_speed = o.known_speed;
+  e.truth_pose = o.truth_pose;
   e.threads = o.threads;
   e.progress = o.progress;
   e.command_line = o.command_line;

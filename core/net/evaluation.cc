@@ -179,6 +179,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   nlohmann::json no_gt = nlohmann::json::array();  // frames not scored, with the reason
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
+  int truth_pose_frames = 0;   // frames whose cost volume warped with the ground-truth pose
   Stats translation;           // PoseNet's |t| (network units) over frames with a source
   PoseVsTruth pose_vs_truth;   // where the source has ground-truth poses
   std::map<std::string, UHistogram> u_hist;  // per group (all, slow_static, ..., moving_pixels)
@@ -217,9 +218,22 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       guided_opts.metric_translation_m = *cur.speed_mps * (cur.timestamp_s - prev->timestamp_s);
       ++known_speed_frames;
     }
-    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     EstimateOptions fixed;
     fixed.fixed_half_width = o.fixed_half_width;
+    if (o.truth_pose && prev) {
+      const std::optional<Pose3> w_from_prev = src->GroundTruthWorldFromCam(i - gap);
+      const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
+      if (!w_from_prev || !w_from_cur) {
+        return InvalidArgument(o.input + ": --truth-pose needs ground-truth poses; frame " + std::to_string(i) +
+                               " or " + std::to_string(i - gap) + " has none");
+      }
+      Pose3 prev_from_cur = w_from_prev->inverse() * *w_from_cur;
+      guided_opts.metric_translation_m = prev_from_cur.translation().norm();
+      prev_from_cur.translation() /= est->profile().velocity_ratio;
+      guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
+      ++truth_pose_frames;
+    }
+    MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
     const cv::Mat* preds[4] = {&guided.depth_mono, &fixed_est.depth_mvs, &guided.depth_mvs, &guided.depth_fused};
     const cv::Mat mask = EvalMask(gt_depth, o.min_depth, o.max_depth, garg);
@@ -298,6 +312,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"velocity_from", o.known_speed ? "known speed x dt where the frame has one, else PoseNet x velocity_ratio"
                                       : "PoseNet x velocity_ratio"},
       {"known_speed_frames", known_speed_frames},
+      {"truth_pose_frames", truth_pose_frames},
       {"source_gap", o.source_gap},
       {"pose_translation", translation.Json()},
       {"pose_vs_truth", pose_vs_truth.rot_truth.size() == 0 ? nlohmann::json(nullptr) : pose_vs_truth.Json()},

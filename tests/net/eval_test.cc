@@ -123,6 +123,21 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
   EXPECT_GT(pv["translation_m"]["truth_mean"].get<double>(), 0.0);
   EXPECT_TRUE(pv["rotation_deg"].contains("error_median"));
   EXPECT_NE(g->table.find("PoseNet vs truth (5 pairs)"), std::string::npos) << g->table;
+  // --truth-pose: the cost volume warps with the ground-truth pose and the guidance takes its
+  // metres; PoseNet's own figures are those of the run without it, the MVS depth is not.
+  o.truth_pose = true;
+  auto tp = EvaluateDepth(o);
+  ASSERT_TRUE(tp.ok()) << tp.status().message();
+  const nlohmann::json jt = nlohmann::json::parse(tp->json);
+  EXPECT_EQ(jt["truth_pose_frames"], 5);
+  for (size_t n = 0; n < jt["per_frame"].size(); ++n) {
+    const nlohmann::json& f = jt["per_frame"][n];
+    if (f["frame"].get<int>() == 0) continue;
+    EXPECT_NEAR(f["velocity"].get<double>(), f["pose_translation_m"]["truth"].get<double>(), 1e-6) << f.dump();
+    EXPECT_NEAR(f["pose_translation"].get<double>(), jg["per_frame"][n]["pose_translation"].get<double>(), 1e-9);
+  }
+  EXPECT_EQ(tp->metrics.at("mono/all").abs_rel, g->metrics.at("mono/all").abs_rel);
+  EXPECT_NE(tp->metrics.at("mvs/all").abs_rel, g->metrics.at("mvs/all").abs_rel);
 }
 
 TEST_F(EvalTest, RealKittiThroughASplit) {

@@ -33,6 +33,11 @@ struct EvalOptions {
   // report also scores PoseNet's pose of each pair against them (JSON `pose_vs_truth`: rotation
   // angles and error in degrees, translation in metres via velocity_ratio, stops vs cruising).
   int source_gap = 1;
+  // Ablation: the cost volume warps with the ground-truth pose of the pair (where the drive has
+  // one; OXTS, synthetic), its translation in network units = metres / velocity_ratio, and the
+  // velocity guidance takes the true metres. Answers whether the multi-view branch is limited by
+  // PoseNet or by itself. The report's PoseNet figures stay PoseNet's.
+  bool truth_pose = false;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON
