@@ -2,7 +2,7 @@
 # the first stage (train_lite_gaps.yaml). Each sample is one pair (t-g, t) or (t, t-g), g in 0..4.
 # Same data as train_lite_gaps.yaml. Then: movedepth train --config configs/experiments/train_lite_posenet.yaml
 profile: lite
-init_weights: runs/train_lite_gaps/model.ckpt
+init_weights: docs/results/session11/model_lite_gaps_stage1.ckpt  # = runs/train_lite_gaps/model.ckpt
 sequences:
   - runs/synth_train/s1001/synth_sync
   - runs/synth_train/s1002/synth_sync

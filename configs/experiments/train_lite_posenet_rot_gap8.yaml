@@ -1,0 +1,30 @@
+# Issue 14 experiment, third PoseNet stage: train_lite_posenet_rot.yaml continued with pairs up to
+# 8 frames apart and the rotation weighed 30x (wider pairs turn more, to teach the rotation).
+# Then: movedepth train --config configs/experiments/train_lite_posenet_rot_gap8.yaml
+profile: lite
+init_weights: runs/train_lite_posenet_rot/model.ckpt
+sequences:
+  - runs/synth_train/s1001/synth_sync
+  - runs/synth_train/s1002/synth_sync
+  - runs/synth_train/s1003/synth_sync
+  - runs/synth_train/s1004/synth_sync
+  - runs/synth_train/s1005/synth_sync
+  - runs/synth_train/s1006/synth_sync
+  - runs/synth_train/s1007/synth_sync
+  - runs/synth_train/s1008/synth_sync
+  - runs/synth_train/c3101/synth_sync
+  - runs/synth_train/c3102/synth_sync
+batch_size: 16
+steps: 1500
+learning_rate: 1.0e-4
+lr_step: 1000
+lr_gamma: 0.3
+seed: 15
+threads: 2
+pose_only: true
+pose_supervision_weight: 1.0
+pose_supervision_max_gap: 8
+pose_supervision_rotation_weight: 30.0
+checkpoint_every: 250
+log_every: 25
+out_dir: runs/train_lite_posenet_rot_gap8
