@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <set>
 
@@ -474,6 +475,22 @@ TEST(Train, BadInputsAreClearErrors) {
   ASSERT_FALSE(cfg.ok());
   EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
   // Out-of-range keys are named; float64 does not resume.
+  // Pose supervision on sequences without ground-truth poses (a drive without OXTS).
+  {
+    const std::filesystem::path seq(t.config.sequences.front());
+    const std::filesystem::path root = std::filesystem::path(t.dir / "nogt") / seq.parent_path().filename();
+    std::filesystem::create_directories(root.parent_path());
+    std::filesystem::copy(seq.parent_path(), root, std::filesystem::copy_options::recursive);
+    std::filesystem::remove_all(root / seq.filename() / "oxts");
+    TrainConfig pc = t.config;
+    pc.sequences = {(root / seq.filename()).string()};
+    pc.pose_supervision_weight = 1.0;
+    pc.out_dir = t.dir / "nogt_run";
+    auto no_gt = RunTraining(pc, false, 0, false);
+    ASSERT_FALSE(no_gt.ok());
+    EXPECT_NE(no_gt.status().message().find("pose_supervision_weight needs ground-truth poses"), std::string::npos)
+        << no_gt.status().message();
+  }
   WriteText(t.dir / "p.yaml", "sequences: [a]\npose_only: true\n");
   auto pose_only = LoadTrainConfig(t.dir / "p.yaml");
   ASSERT_FALSE(pose_only.ok());
