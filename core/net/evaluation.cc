@@ -220,14 +220,19 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     }
     EstimateOptions fixed;
     fixed.fixed_half_width = o.fixed_half_width;
-    if (o.truth_pose && prev) {
+    // The pair's ground-truth prev_from_cur, where the drive has poses for both frames.
+    std::optional<Pose3> truth;
+    if (prev) {
       const std::optional<Pose3> w_from_prev = src->GroundTruthWorldFromCam(i - gap);
       const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
-      if (!w_from_prev || !w_from_cur) {
+      if (w_from_prev && w_from_cur) truth = w_from_prev->inverse() * *w_from_cur;
+    }
+    if (o.truth_pose && prev) {
+      if (!truth) {
         return InvalidArgument(o.input + ": --truth-pose needs ground-truth poses; frame " + std::to_string(i) +
                                " or " + std::to_string(i - gap) + " has none");
       }
-      Pose3 prev_from_cur = w_from_prev->inverse() * *w_from_cur;
+      Pose3 prev_from_cur = *truth;
       guided_opts.metric_translation_m = prev_from_cur.translation().norm();
       prev_from_cur.translation() /= est->profile().velocity_ratio;
       guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
@@ -255,11 +260,8 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       const double t = guided.cam_prev_from_cam_cur.translation().norm();
       fj["pose_translation"] = t;
       translation.Add(t);
-      const std::optional<Pose3> w_from_prev = src->GroundTruthWorldFromCam(i - gap);
-      const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
-      if (w_from_prev && w_from_cur) {
-        const Pose3 truth = w_from_prev->inverse() * *w_from_cur;
-        pose_vs_truth.Add(truth, guided.cam_prev_from_cam_cur, est->profile().velocity_ratio);
+      if (truth) {
+        pose_vs_truth.Add(*truth, guided.cam_prev_from_cam_cur, est->profile().velocity_ratio);
         const PoseVsTruth& pv = pose_vs_truth;
         fj["pose_rotation_deg"] = {{"truth", pv.rot_truth.ratios.back()}, {"posenet", pv.rot_est.ratios.back()},
                                    {"error", pv.rot_err.ratios.back()}};

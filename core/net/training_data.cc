@@ -158,6 +158,14 @@ torch::Tensor ToTensor(const cv::Mat& rgb) {
   return torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat) / 255.0f;
 }
 
+// A cached frame, mirrored left-right into a new image with `flip` (the cache stays as it is).
+cv::Mat Flipped(const cv::Mat& cached, bool flip) {
+  if (!flip) return cached;
+  cv::Mat img;
+  cv::flip(cached, img, 1);
+  return img;
+}
+
 // One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
 struct BatchLists {
   std::vector<torch::Tensor> raw[4], aug[4], ks, kqs, steps;  // [3]: the cost volume's source
@@ -180,13 +188,7 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
   const int frames[4] = {index - 1, index, index + 1, index - source_gap};
   const Intrinsics k = flip ? FlippedIntrinsics(q.k, rule) : q.k;
   for (int f = 0; f < (source_gap > 0 ? 4 : 3); ++f) {
-    // Flip into a new image: the cached frame must stay as it is.
-    cv::Mat img;
-    if (flip) {
-      cv::flip(q.rgb[frames[f]], img, 1);
-    } else {
-      img = q.rgb[frames[f]];
-    }
+    const cv::Mat img = Flipped(q.rgb[frames[f]], flip);
     const Jitter j = (!c || c->shared_color_jitter) ? shared : DrawJitter(*rng, c->color_jitter_prob);
     l.raw[f].push_back(ToTensor(img));
     l.aug[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw[f].back());
@@ -202,15 +204,8 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
 // One pose-supervision pair (frames ia, ib of q, flipped and jittered like the sample) and its
 // target; NaN where a ground-truth pose is missing.
 void AddPosePair(BatchLists& l, const Sequence& q, int ia, int ib, bool flip, const Jitter& j) {
-  for (int k = 0; k < 2; ++k) {
-    cv::Mat img;
-    if (flip) {
-      cv::flip(q.rgb[k == 0 ? ia : ib], img, 1);
-    } else {
-      img = q.rgb[k == 0 ? ia : ib];
-    }
-    (k == 0 ? l.pose_a : l.pose_b).push_back(ToTensor(j.on ? ApplyJitter(img, j) : img));
-  }
+  l.pose_a.push_back(ToTensor(ApplyJitter(Flipped(q.rgb[ia], flip), j)));
+  l.pose_b.push_back(ToTensor(ApplyJitter(Flipped(q.rgb[ib], flip), j)));
   std::array<float, 6> v;
   v.fill(std::numeric_limits<float>::quiet_NaN());
   if (!q.world_from_cam.empty() && q.world_from_cam[ia] && q.world_from_cam[ib]) {
@@ -301,17 +296,18 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const ModelProfile& p = m.profile();
   const int64_t h = p.height, w = p.width, bs = b.raw[1].size(0);
   Losses L;
-  const auto global_count_of = [&](double local) { return sum_over_ranks ? sum_over_ranks(local) : local; };
+  const int64_t global_bs = std::max(b.global_batch, bs);
+  const double ranks = static_cast<double>(global_bs / bs);  // equal slices
+  auto global_count = [&](double local) { return sum_over_ranks ? sum_over_ranks(local) : local; };
   // Pose supervision: PoseNet's raw output on the batch's pairs against the ground truth.
-  auto pose_supervision = [&](const torch::Tensor& like) {
-    L.pose_supervision = L.pose_rotation_error_deg = L.pose_translation_error_m = torch::zeros({}, like.options());
+  auto pose_supervision = [&] {
+    L.pose_supervision = L.pose_rotation_error_deg = L.pose_translation_error_m = torch::zeros({}, b.raw[1].options());
     if (c.pose_supervision_weight <= 0 || !b.pose_target.defined()) return;
     torch::Tensor pose6;
     m.PoseForward(b.pose_a, b.pose_b, false, &pose6);
     const torch::Tensor known = ~torch::isnan(b.pose_target).any(1);  // B
-    const double n_known = global_count_of(known.sum().item<double>());
+    const double n_known = global_count(known.sum().item<double>());
     if (n_known <= 0) return;
-    const double ranks = static_cast<double>(std::max(b.global_batch, bs) / bs);
     const torch::Tensor target = torch::nan_to_num(b.pose_target, 0.0);
     // Degrees and metres, so that both count alike (per-frame motions: ~0.1-1 deg, ~1 m).
     const torch::Tensor err_rot = (pose6.index({Slice(), Slice(0, 3)}) - target.index({Slice(), Slice(0, 3)})).abs() * (180.0 / M_PI);
@@ -325,7 +321,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   };
   if (c.pose_only) {  // PoseNet alone: no depth, MVS or photometric terms
     L.total = L.mono = L.mvs = L.fuse = L.mask = L.velocity = L.pose_consistency = torch::zeros({}, b.raw[1].options());
-    pose_supervision(b.raw[1]);
+    pose_supervision();
     L.total = c.pose_supervision_weight * L.pose_supervision;
     return L;
   }
@@ -342,9 +338,6 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const torch::Tensor transforms[2] = {t_m1, t_p1};
   // Identity reprojection for the auto-mask (same for all scales).
   torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
-  const int64_t global_bs = std::max(b.global_batch, bs);
-  const double ranks = static_cast<double>(global_bs / bs);  // equal slices
-  auto global_count = [&](double local) { return sum_over_ranks ? sum_over_ranks(local) : local; };
   const torch::Tensor id_loss =
       torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
       torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
@@ -416,7 +409,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.pose_consistency = ((still * unit).abs().sum(1) + ((rev + fw.pose6_m1) * unit).abs().sum(1)).mean();
     L.total = L.total + c.pose_consistency_weight * L.pose_consistency;
   }
-  pose_supervision(L.total);
+  pose_supervision();
   L.total = L.total + c.pose_supervision_weight * L.pose_supervision;
   L.mask = torch::zeros({}, L.total.options());
   if (c.mask_loss) {

@@ -260,19 +260,24 @@ TEST(Train, CostVolumeSourceAtVariedGaps) {
 
 // The tiny sequences decoded into the trainer's cache (with their ground-truth poses if asked),
 // every frame with two neighbours a sample.
-void DecodeTiny(const Tiny& tiny, const ModelProfile& p, bool ground_truth_poses, std::vector<net::training::Sequence>* seqs,
-                std::vector<net::training::SampleRef>* samples) {
-  for (const std::string& d : tiny.config.sequences) {
-    FrameSourceOptions so;
-    so.path = d;
-    auto src = OpenFrameSource(so);
-    ASSERT_TRUE(src.ok()) << src.status().message();
-    seqs->push_back(net::training::DecodeSequence(**src, 0, (*src)->NumFrames(), p, {}, ground_truth_poses).value());
-    for (int i = 1; i + 1 < static_cast<int>(seqs->back().rgb.size()); ++i) {
-      samples->push_back({static_cast<int>(seqs->size()) - 1, i});
+struct TinyCache {
+  Tiny tiny;
+  ModelProfile p = LoadModelProfile(tiny.config.profile).value();
+  std::vector<net::training::Sequence> seqs;
+  std::vector<net::training::SampleRef> samples;
+  void Decode(bool ground_truth_poses) {
+    for (const std::string& d : tiny.config.sequences) {
+      FrameSourceOptions so;
+      so.path = d;
+      auto src = OpenFrameSource(so);
+      ASSERT_TRUE(src.ok()) << src.status().message();
+      seqs.push_back(net::training::DecodeSequence(**src, 0, (*src)->NumFrames(), p, {}, ground_truth_poses).value());
+      for (int i = 1; i + 1 < static_cast<int>(seqs.back().rgb.size()); ++i) {
+        samples.push_back({static_cast<int>(seqs.size()) - 1, i});
+      }
     }
   }
-}
+};
 
 // `steps` optimiser steps on one term of the loss of batch b; its last value.
 template <typename Term>
@@ -294,11 +299,9 @@ double Optimise(net::MoveDepthModelImpl& model, const net::training::Batch& b, c
 // drives it down (zero motion everywhere also does: README session 11).
 TEST(Train, PoseConsistencyTerm) {
   namespace tr = net::training;
-  Tiny tiny;
-  const ModelProfile p = LoadModelProfile(tiny.config.profile).value();
-  std::vector<tr::Sequence> seqs;
-  std::vector<tr::SampleRef> samples;
-  ASSERT_NO_FATAL_FAILURE(DecodeTiny(tiny, p, false, &seqs, &samples));
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false));
+  const ModelProfile& p = t.p;
   torch::manual_seed(3);
   net::MoveDepthModel model(p);
   model->train();
@@ -306,7 +309,7 @@ TEST(Train, PoseConsistencyTerm) {
   c.batch_size = 2;
   c.flip_prob = 0;
   c.color_jitter_prob = 0;
-  const tr::Batch b = tr::MakeBatch(seqs, samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
   const tr::Losses off = tr::TrainingLosses(*model, b, c, 0);
   EXPECT_EQ(off.pose_consistency.item<double>(), 0.0);
   c.pose_consistency_weight = 2.0;
@@ -370,12 +373,10 @@ TEST(Train, PoseTargetIsTheRelativePose) {
 // error in degrees and metres; pose_only trains on it alone, and doing so lowers it.
 TEST(Train, PoseSupervisionTerm) {
   namespace tr = net::training;
-  Tiny tiny;
-  const ModelProfile p = LoadModelProfile(tiny.config.profile).value();
-  std::vector<tr::Sequence> seqs;
-  std::vector<tr::SampleRef> samples;
-  ASSERT_NO_FATAL_FAILURE(DecodeTiny(tiny, p, true, &seqs, &samples));
-  for (const tr::Sequence& q : seqs) ASSERT_EQ(q.world_from_cam.size(), q.rgb.size());
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(true));
+  const ModelProfile& p = t.p;
+  for (const tr::Sequence& q : t.seqs) ASSERT_EQ(q.world_from_cam.size(), q.rgb.size());
   torch::manual_seed(5);
   net::MoveDepthModel model(p);
   model->train();
@@ -387,7 +388,7 @@ TEST(Train, PoseSupervisionTerm) {
   c.pose_supervision_max_gap = 3;
   int still = 0, moving = 0;
   for (int step = 0; step < 8; ++step) {
-    const tr::Batch b = tr::MakeBatch(seqs, samples, c, step, torch::kCPU, ProfileIntrinsicsRule(p));
+    const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, step, torch::kCPU, ProfileIntrinsicsRule(p));
     ASSERT_TRUE(b.pose_target.defined());
     ASSERT_EQ(b.pose_target.size(0), 4);
     for (int64_t k = 0; k < 4; ++k) {
@@ -404,7 +405,7 @@ TEST(Train, PoseSupervisionTerm) {
   }
   EXPECT_GT(still, 0);
   EXPECT_GT(moving, still);
-  const tr::Batch b = tr::MakeBatch(seqs, samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
   c.pose_only = true;
   const tr::Losses first = tr::TrainingLosses(*model, b, c, 0);
   EXPECT_EQ(first.mono.item<double>(), 0.0);
