@@ -140,6 +140,9 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   e->add_flag("--truth-pose", ev.truth_pose,
               "Ablation: the cost volume warps with the drive's ground-truth pose (OXTS, synthetic; translation "
               "/ velocity_ratio) and the velocity guidance takes its metres; PoseNet's figures stay PoseNet's");
+  e->add_flag("--wrong-source", ev.wrong_source,
+              "Ablation: the cost volume's source image is a frame from elsewhere in the drive (t + N/2), warped "
+              "with the true pair's ground-truth pose; PoseNet and the range see the true pair");
   e->add_option("--threads", ev.threads, "CPU threads");
   e->add_option("--out", ev.out, "JSON report to write");
   e->add_flag("!--no-progress", ev.progress, "Do not print progress");

@@ -90,6 +90,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.source_gap = o.source_gap;
   e.known_speed = o.known_speed;
   e.truth_pose = o.truth_pose;
+  e.wrong_source = o.wrong_source;
   e.threads = o.threads;
   e.progress = o.progress;
   e.command_line = o.command_line;

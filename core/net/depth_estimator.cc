@@ -165,6 +165,7 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   net::ForwardInputs in;
   in.cur = ToInput(cur, p.width, p.height, impl_->device);
   in.prev = prev ? ToInput(*prev, p.width, p.height, impl_->device) : in.cur;
+  if (prev && eo.cost_volume_source) in.cost_source = ToInput(*eo.cost_volume_source, p.width, p.height, impl_->device);
   in.static_camera = prev == nullptr;
   const torch::Tensor kq = QuarterK(k, p);
   in.K_quarter = kq.to(impl_->device);

@@ -213,6 +213,11 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       return InvalidArgument("ground truth of frame " + std::to_string(i) + " is not at the image size");
     }
     const cv::Mat* prev_img = prev ? &prev->image : nullptr;
+    std::optional<Frame> elsewhere;  // --wrong-source
+    if (o.wrong_source && prev) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, src->Read((i + src->NumFrames() / 2) % src->NumFrames()));
+      elsewhere = std::move(f);
+    }
     EstimateOptions guided_opts;
     if (o.known_speed && prev && cur.speed_mps) {
       guided_opts.metric_translation_m = *cur.speed_mps * (cur.timestamp_s - prev->timestamp_s);
@@ -227,9 +232,10 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
       if (w_from_prev && w_from_cur) truth = w_from_prev->inverse() * *w_from_cur;
     }
-    if (o.truth_pose && prev) {
+    if ((o.truth_pose || o.wrong_source) && prev) {
       if (!truth) {
-        return InvalidArgument(o.input + ": --truth-pose needs ground-truth poses; frame " + std::to_string(i) +
+        return InvalidArgument(o.input + ": " + (o.truth_pose ? "--truth-pose" : "--wrong-source") +
+                               " needs ground-truth poses; frame " + std::to_string(i) +
                                " or " + std::to_string(i - gap) + " has none");
       }
       Pose3 prev_from_cur = *truth;
@@ -237,6 +243,9 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       prev_from_cur.translation() /= est->profile().velocity_ratio;
       guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
       ++truth_pose_frames;
+    }
+    if (elsewhere) {  // the cost volume sees another place; PoseNet and the range the true pair
+      guided_opts.cost_volume_source = fixed.cost_volume_source = &elsewhere->image;
     }
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
@@ -315,6 +324,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
                                       : "PoseNet x velocity_ratio"},
       {"known_speed_frames", known_speed_frames},
       {"truth_pose_frames", truth_pose_frames},
+      {"wrong_source", o.wrong_source},
       {"source_gap", o.source_gap},
       {"pose_translation", translation.Json()},
       {"pose_vs_truth", pose_vs_truth.rot_truth.size() == 0 ? nlohmann::json(nullptr) : pose_vs_truth.Json()},

@@ -286,7 +286,7 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
     o.hypotheses = Hypotheses(o.prior, o.velocity, in.fixed_half_width, &o.half_width);
   }
   const auto [feat_cur, context] = MvsEncode(in.cur);
-  const torch::Tensor feat_prev = MvsEncode(in.prev).first;
+  const torch::Tensor feat_prev = MvsEncode(in.cost_source.defined() ? in.cost_source : in.prev).first;
   if (in.clock) in.clock->Mark("mvs_features");
   MvsOutputs m = MvsForward(feat_cur, context, feat_prev, o.hypotheses, in.K_quarter, in.invK_quarter, o.prev_from_cur,
                             in.fast_inference, true, in.clock);

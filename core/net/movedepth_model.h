@@ -65,6 +65,8 @@ struct ForwardInputs {
   // geometric pose of the odometry); PoseNet still runs for the outputs' pose. Ignored with
   // static_camera.
   std::optional<torch::Tensor> prev_from_cur_override;
+  // The cost volume's source image instead of `prev` (ablation; PoseNet still sees `prev`).
+  torch::Tensor cost_source;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
   StageClock* clock = nullptr;  // optional stage timing (not owned)
 };

@@ -55,6 +55,8 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("pose_supervision_max_gap", &c.pose_supervision_max_gap, 0, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_rotation_weight", &c.pose_supervision_rotation_weight, 0.0, 1000.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_only", &c.pose_only));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("mvs_depth_supervision_weight", &c.mvs_depth_supervision_weight, 0.0, 100.0));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mvs_only", &c.mvs_only));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("precision", &c.precision, {"float32", "float64"}));
@@ -68,6 +70,9 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   if (c.pose_only && c.pose_supervision_weight <= 0) {
     return InvalidArgument(path + ": key 'pose_only' trains PoseNet on the pose supervision alone; set "
                                   "'pose_supervision_weight' > 0");
+  }
+  if (c.pose_only && c.mvs_only) {
+    return InvalidArgument(path + ": keys 'pose_only' and 'mvs_only' exclude each other (each trains one branch alone)");
   }
   return c;
 }
@@ -109,6 +114,8 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "pose_supervision_max_gap" << YAML::Value << c.pose_supervision_max_gap;
   e << YAML::Key << "pose_supervision_rotation_weight" << YAML::Value << c.pose_supervision_rotation_weight;
   e << YAML::Key << "pose_only" << YAML::Value << c.pose_only;
+  e << YAML::Key << "mvs_depth_supervision_weight" << YAML::Value << c.mvs_depth_supervision_weight;
+  e << YAML::Key << "mvs_only" << YAML::Value << c.mvs_only;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
   e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
   e << YAML::Key << "precision" << YAML::Value << c.precision;

@@ -22,6 +22,8 @@
 #include "movedepth/core/kitti.h"
 #include "movedepth/core/parallel.h"
 #include "movedepth/core/progress.h"
+#include "movedepth/core/sources.h"
+#include "movedepth/core/synth_layout.h"
 #include "movedepth/net/torch_runtime.h"
 #include "movedepth/net/training.h"
 #include "movedepth_model.h"
@@ -36,13 +38,16 @@ using net::training::Losses;
 using net::training::SampleRef;
 using net::training::Sequence;
 
-Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p, bool ground_truth_poses) {
+// With `dense_depth`, also the drive's dense ground-truth depth (synthetic layout) where it has it.
+Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p, bool ground_truth_poses,
+                              bool dense_depth) {
   FrameSourceOptions o;
   o.path = path;
   o.camera = camera;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> src, OpenFrameSource(o));
   Result<Sequence> s = net::training::DecodeSequence(*src, 0, src->NumFrames(), p, {}, ground_truth_poses);
   if (!s.ok()) return s.status().WithContext(path);
+  if (dense_depth) MOVEDEPTH_RETURN_IF_ERROR(net::training::AddDenseDepth(*s, *src));
   return s;
 }
 
@@ -85,7 +90,7 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
   std::vector<std::optional<Result<Sequence>>> loaded(paths.size());
   ParallelFor(paths.size(), c.loader_threads, [&](size_t i) {
     try {
-      loaded[i] = LoadSequence(paths[i], c.camera, p, c.pose_supervision_weight > 0);
+      loaded[i] = LoadSequence(paths[i], c.camera, p, c.pose_supervision_weight > 0, c.mvs_depth_supervision_weight > 0);
     } catch (const std::exception& e) {
       loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
     }
@@ -114,6 +119,12 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
       std::all_of(seqs.begin(), seqs.end(), [](const Sequence& q) { return q.world_from_cam.empty(); })) {
     return InvalidArgument("pose_supervision_weight needs ground-truth poses (synthetic drives, KITTI raw OXTS); "
                            "none of the " + std::to_string(seqs.size()) + " training sequences has them");
+  }
+  if (c.mvs_depth_supervision_weight > 0 &&
+      std::all_of(seqs.begin(), seqs.end(), [](const Sequence& q) { return q.depth_gt.empty(); })) {
+    return InvalidArgument(std::string("mvs_depth_supervision_weight needs dense ground-truth depth (synthetic drives, ") +
+                           synth_layout::kDenseDepthDir + "); none of the " + std::to_string(seqs.size()) +
+                           " training sequences has it");
   }
   return d;
 
@@ -224,11 +235,24 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   MOVEDEPTH_RETURN_IF_ERROR(dist->Broadcast(*model));
   std::unique_ptr<torch::optim::Optimizer> opt = std::move(state.opt);
   int64_t step = state.step;
-  model->train();
+  // mvs_only: DepthNet and PoseNet frozen, their batch norm statistics too.
+  auto set_train_mode = [&] {
+    model->train();
+    if (c.mvs_only) {
+      for (torch::nn::Module* frozen : {static_cast<torch::nn::Module*>(model->mono_encoder.get()),
+                                        static_cast<torch::nn::Module*>(model->mono_depth.get()),
+                                        static_cast<torch::nn::Module*>(model->pose_encoder.get()),
+                                        static_cast<torch::nn::Module*>(model->pose.get())}) {
+        frozen->eval();
+      }
+    }
+  };
+  set_train_mode();
 
   // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.
   const std::string csv_path = c.out_dir + "/train_log.csv";
-  std::string csv = "step,lr,loss,mono,mvs,fuse,mask,velocity_m,seconds,pose_rotation_err_deg,pose_translation_err_m\n";
+  std::string csv =
+      "step,lr,loss,mono,mvs,fuse,mask,velocity_m,seconds,pose_rotation_err_deg,pose_translation_err_m,mvs_depth_silog,fuse_depth_silog\n";
   std::vector<std::pair<int, double>> curve;
   if (resume && FileExists(csv_path)) {
     std::ifstream in(csv_path);
@@ -264,7 +288,7 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     Batch b = net::training::MakeBatch(seqs, samples, c, s, dev, ProfileIntrinsicsRule(p), dist->rank(), dist->world());
     if (float64) {
       for (torch::Tensor* t : {&b.raw[0], &b.raw[1], &b.raw[2], &b.aug[0], &b.aug[1], &b.aug[2], &b.K, &b.invK, &b.Kq,
-                               &b.invKq, &b.step_m, &b.source_aug, &b.source_m}) {
+                               &b.invKq, &b.step_m, &b.source_aug, &b.source_m, &b.depth_gt}) {
         if (t->defined()) *t = t->to(torch::kDouble);
       }
     }
@@ -317,10 +341,11 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     sum.last_loss = loss;
     if (writer && (step % c.log_every == 0 || step == end)) {
       char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f,%.4f,%.4f\n", static_cast<long long>(step),
+      std::snprintf(row, sizeof(row), "%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.1f,%.4f,%.4f,%.4f,%.4f\n", static_cast<long long>(step),
                     lr, loss, L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.mask.item<double>(),
                     L.velocity.item<double>(), std::chrono::duration<double>(Clock::now() - t_start).count(),
-                    L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>());
+                    L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>(),
+                    L.mvs_depth_supervision.item<double>(), L.fuse_depth_supervision.item<double>());
       csv += row;
       curve.push_back({static_cast<int>(step), loss});
       MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(csv_path, csv));
@@ -334,6 +359,10 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
         if (c.pose_supervision_weight > 0) {
           std::snprintf(extra + std::strlen(extra), sizeof(extra) - std::strlen(extra), " pose err %.3f deg %.3f m",
                         L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>());
+        }
+        if (c.mvs_depth_supervision_weight > 0) {
+          std::snprintf(extra + std::strlen(extra), sizeof(extra) - std::strlen(extra), " depth vs truth mvs %.4f fused %.4f",
+                        L.mvs_depth_supervision.item<double>(), L.fuse_depth_supervision.item<double>());
         }
         std::fprintf(Console(), "[train] step %lld/%d  loss %.4f (mono %.4f mvs %.4f fuse %.4f%s)  %.2f it/s  ETA %.0f s\n",
                      static_cast<long long>(step), c.steps, loss, L.mono.item<double>(), L.mvs.item<double>(),

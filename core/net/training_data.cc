@@ -9,6 +9,8 @@
 #include "checkpoint.h"
 #include "losses.h"
 #include "movedepth/core/file_util.h"
+#include "movedepth/core/sources.h"
+#include "movedepth/core/synth_layout.h"
 #include "training_internal.h"
 
 namespace movedepth::net {
@@ -19,14 +21,19 @@ using torch::indexing::Slice;
 
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tensor frames[3], const torch::Tensor& Kq,
                                        const torch::Tensor& invKq, bool velocity_warmup,
-                                       const torch::Tensor& metric_velocity, const torch::Tensor& source) {
+                                       const torch::Tensor& metric_velocity, const torch::Tensor& source,
+                                       bool frozen_mono_pose) {
   const ModelProfile& p = m.profile();
   TrainingForwardOutputs o;
-  // Poses: T_{0->-1} (inverted) and T_{0->+1}.
-  o.t_m1 = m.PoseForward(frames[0], frames[1], true, &o.pose6_m1);
-  o.t_p1 = m.PoseForward(frames[1], frames[2], false);
-  o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
-  o.disp = m.MonoForward(frames[1]);
+  {
+    std::optional<torch::NoGradGuard> frozen;
+    if (frozen_mono_pose) frozen.emplace();
+    // Poses: T_{0->-1} (inverted) and T_{0->+1}.
+    o.t_m1 = m.PoseForward(frames[0], frames[1], true, &o.pose6_m1);
+    o.t_p1 = m.PoseForward(frames[1], frames[2], false);
+    o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
+    o.disp = m.MonoForward(frames[1]);
+  }
   {
     // MVS branch: detached prior and pose.
     torch::NoGradGuard ng;
@@ -82,6 +89,21 @@ Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const Mode
     }
   }
   return s;
+}
+
+Status AddDenseDepth(Sequence& s, const FrameSource& src) {
+  const auto* raw = dynamic_cast<const KittiRawSource*>(&src);  // the synthetic drives' layout
+  if (!raw || !IsDirectory(src.path() + "/" + synth_layout::kDenseDepthDir)) return Status::Ok();
+  std::vector<cv::Mat> depth;
+  for (size_t i = 0; i < s.rgb.size(); ++i) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(synth_layout::DenseDepthPath(src.path(), raw->FrameNumber(static_cast<int>(i)))));
+    cv::Mat small;
+    cv::resize(d, small, cv::Size(s.rgb[i].cols, s.rgb[i].rows), 0, 0, cv::INTER_NEAREST);
+    small.setTo(0, small >= 255.0);  // 65535 / 256: beyond 256 m, no depth
+    depth.push_back(small);
+  }
+  s.depth_gt = std::move(depth);
+  return Status::Ok();
 }
 
 uint64_t Mix(uint64_t a, uint64_t b) {
@@ -171,6 +193,7 @@ struct BatchLists {
   std::vector<torch::Tensor> raw[4], aug[4], ks, kqs, steps;  // [3]: the cost volume's source
   std::vector<float> source_m;
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
+  std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
 };
 
 // Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
@@ -199,6 +222,14 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
   const double p1 = MetresBetween(q, frames[1], frames[2]);
   l.steps.push_back(torch::tensor({static_cast<float>(m1), static_cast<float>(p1)}));
   if (source_gap > 0) l.source_m.push_back(static_cast<float>(MetresBetween(q, frames[3], frames[1])));
+  if (c && c->mvs_depth_supervision_weight > 0) {
+    if (q.depth_gt.empty()) {
+      l.depth_gt.push_back(torch::zeros({1, q.k.height, q.k.width}));
+    } else {
+      const cv::Mat d = Flipped(q.depth_gt[index], flip);
+      l.depth_gt.push_back(torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat).clone());
+    }
+  }
 }
 
 // One pose-supervision pair (frames ia, ib of q, flipped and jittered like the sample) and its
@@ -235,6 +266,7 @@ Batch Finish(BatchLists& l, torch::Device dev) {
     b.pose_b = torch::stack(l.pose_b).to(dev);
     b.pose_target = torch::stack(l.pose_target).to(dev);
   }
+  if (!l.depth_gt.empty()) b.depth_gt = torch::stack(l.depth_gt).to(dev);
   return b;
 }
 
@@ -302,7 +334,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   // Pose supervision: PoseNet's raw output on the batch's pairs against the ground truth.
   auto pose_supervision = [&] {
     L.pose_supervision = L.pose_rotation_error_deg = L.pose_translation_error_m = torch::zeros({}, b.raw[1].options());
-    if (c.pose_supervision_weight <= 0 || !b.pose_target.defined()) return;
+    if (c.mvs_only || c.pose_supervision_weight <= 0 || !b.pose_target.defined()) return;
     torch::Tensor pose6;
     m.PoseForward(b.pose_a, b.pose_b, false, &pose6);
     const torch::Tensor known = ~torch::isnan(b.pose_target).any(1);  // B
@@ -319,17 +351,18 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.pose_translation_error_m = tra.detach();
     L.pose_supervision = c.pose_supervision_rotation_weight * rot + tra;
   };
+  L.mvs_depth_supervision = L.fuse_depth_supervision = torch::zeros({}, b.raw[1].options());
   if (c.pose_only) {  // PoseNet alone: no depth, MVS or photometric terms
     L.total = L.mono = L.mvs = L.fuse = L.mask = L.velocity = L.pose_consistency = torch::zeros({}, b.raw[1].options());
     pose_supervision();
     L.total = c.pose_supervision_weight * L.pose_supervision;
     return L;
   }
-  const bool supervise_velocity = c.velocity_weight > 0 && b.step_m.defined();
+  const bool supervise_velocity = !c.mvs_only && c.velocity_weight > 0 && b.step_m.defined();
   const bool has_source = b.source_aug.defined();
   L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
                                    !supervise_velocity ? torch::Tensor() : has_source ? b.source_m : b.step_m.select(1, 0),
-                                   has_source ? b.source_aug : torch::Tensor());
+                                   has_source ? b.source_aug : torch::Tensor(), c.mvs_only);
   const net::TrainingForwardOutputs& fw = L.forward;
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
@@ -343,7 +376,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   const int scales = std::clamp(c.mono_loss_scales, 1, 4);
-  for (int s = 0; s < scales; ++s) {
+  for (int s = 0; s < (c.mvs_only ? 0 : scales); ++s) {  // mvs_only: DepthNet is frozen
     const torch::Tensor up = F::interpolate(
         disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
@@ -380,6 +413,25 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   L.mvs = min_reprojection(dmvs, c.ssim_weight);
   L.fuse = min_reprojection(fw.depth_fuse, c.fuse_ssim ? c.ssim_weight : 0.0);
   L.total = L.mono + L.mvs + L.fuse;
+  if (c.mvs_depth_supervision_weight > 0 && b.depth_gt.defined()) {
+    // Scale-invariant log-depth L1 per sample over the pixels with depth (samples without: none).
+    const torch::Tensor valid = (b.depth_gt > 0).to(dmvs.scalar_type());
+    const torch::Tensor log_gt = torch::log(b.depth_gt.clamp_min(1e-6));
+    const torch::Tensor n = valid.sum({1, 2, 3});
+    const torch::Tensor has = (n > 0).to(dmvs.scalar_type());
+    const double n_samples = global_count(has.sum().item<double>());
+    auto silog_l1 = [&](const torch::Tensor& depth) {
+      const torch::Tensor e = (torch::log(depth.clamp_min(1e-6)) - log_gt) * valid;
+      const torch::Tensor mean_e = (e.sum({1, 2, 3}) / n.clamp_min(1.0)).view({bs, 1, 1, 1});
+      const torch::Tensor per = ((e - mean_e).abs() * valid).sum({1, 2, 3}) / n.clamp_min(1.0);
+      return (per * has).sum() * ranks / n_samples;
+    };
+    if (n_samples > 0) {
+      L.mvs_depth_supervision = silog_l1(dmvs);
+      L.fuse_depth_supervision = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+      L.total = L.total + c.mvs_depth_supervision_weight * (L.mvs_depth_supervision + L.fuse_depth_supervision);
+    }
+  }
   L.velocity = torch::zeros({}, L.total.options());
   if (supervise_velocity) {
     // |t| is the same for a transform and its inverse: both pairs compare directly with the metres.
@@ -398,7 +450,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     }
   }
   L.pose_consistency = torch::zeros({}, L.total.options());
-  if (c.pose_consistency_weight > 0) {
+  if (!c.mvs_only && c.pose_consistency_weight > 0) {
     // Raw 6-vectors: (0, 0) must be zero, (0, -1) must be minus (-1, 0) (the inverse of a small
     // motion); rotation in degrees and translation in metres so both count alike.
     torch::Tensor rev, still;

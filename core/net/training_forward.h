@@ -28,8 +28,10 @@ struct TrainingForwardOutputs {
 // `source` (B x 3 x H x W, optional): the cost volume's source frame (e.g. t-g); undefined = frame
 // -1. `metric_velocity` (B, metres from the source to frame 0; NaN = unknown; undefined = none
 // known): the paper rule's velocity where known, as inference uses a known speed; else ratio x |t|.
+// `frozen_mono_pose`: DepthNet and PoseNet run without gradients (TrainConfig::mvs_only).
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& model, const torch::Tensor frames[3],
                                        const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup,
-                                       const torch::Tensor& metric_velocity = {}, const torch::Tensor& source = {});
+                                       const torch::Tensor& metric_velocity = {}, const torch::Tensor& source = {},
+                                       bool frozen_mono_pose = false);
 
 }  // namespace movedepth::net

@@ -33,6 +33,9 @@ struct Sequence {
   // Ground-truth world_from_cam per cached frame (metres), where the source has one and
   // DecodeSequence was asked for them; else empty.
   std::vector<std::optional<Pose3>> world_from_cam;
+  // Dense ground-truth depth per cached frame (CV_32F at the network size, metres, 0 = none; nearest
+  // neighbour from the source resolution), where the drive has it and the trainer asked; else empty.
+  std::vector<cv::Mat> depth_gt;
 };
 
 struct SampleRef {
@@ -46,6 +49,11 @@ using SpeedAt = std::function<std::optional<double>(double timestamp_s)>;
 // an error naming it. Fewer than 3 frames is an error.
 Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const ModelProfile& p,
                                 const SpeedAt& speed_at = {}, bool ground_truth_poses = false);
+
+// Fills s.depth_gt from the dense ground truth of a synthetic drive (synth_layout), cached frame i
+// = source frame i; leaves it empty where the source has none. An unreadable depth PNG is an error
+// naming it.
+Status AddDenseDepth(Sequence& s, const FrameSource& src);
 
 // PoseNet's raw 6-vector for the pair (a, b) as ground truth: cam_b_from_cam_a as axis-angle
 // (radians) and translation (metres). With `flip` both images are mirrored left-right, and so is
@@ -63,6 +71,9 @@ struct Batch {
   // augmented like the triplet) and its target (B x 6, PoseTarget; NaN where a pose is unknown);
   // else undefined.
   torch::Tensor pose_a, pose_b, pose_target;
+  // With TrainConfig::mvs_depth_supervision_weight > 0: frame 0's dense depth, B x 1 x H x W
+  // (metres, 0 = none; flipped with the sample); else undefined.
+  torch::Tensor depth_gt;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
   int64_t first_sample = 0, global_batch = 0;
@@ -85,6 +96,9 @@ struct Losses {
   // Pose supervision (TrainConfig): the term (rotation_weight x rotation + translation), and its parts over the known pairs:
   // mean rotation error (degrees, L1 of the axis-angle) and translation error (metres, L1); 0 if off.
   torch::Tensor pose_supervision, pose_rotation_error_deg, pose_translation_error_m;
+  // Dense depth supervision (TrainConfig) of the MVS depth and of the fused depth (the latter
+  // trains U: both depths are detached in it); 0 if off.
+  torch::Tensor mvs_depth_supervision, fuse_depth_supervision;
   net::TrainingForwardOutputs forward;
 };
 

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <set>
 
 #include "movedepth/core/frame_source.h"
@@ -441,6 +442,116 @@ TEST(Train, PoseSupervisionTerm) {
   EXPECT_LT(last, 0.5 * term) << "from " << term;
 }
 
+// mvs_depth_supervision_weight: frame 0's dense depth comes with the batch (flipped with it), the
+// term is the per-sample mean |e - mean e| of e = log D_mvs - log D_gt over pixels with depth
+// (so it does not change when the ground truth is scaled), the loss adds weight x (term + the same
+// on the fused depth), and
+// mvs_only leaves DepthNet and PoseNet without gradients while the MVS branch gets them.
+TEST(Train, MvsDepthSupervisionTerm) {
+  namespace tr = net::training;
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false));
+  for (size_t i = 0; i < t.seqs.size(); ++i) {
+    FrameSourceOptions so;
+    so.path = t.tiny.config.sequences[i];
+    auto src = OpenFrameSource(so);
+    ASSERT_TRUE(src.ok());
+    ASSERT_TRUE(tr::AddDenseDepth(t.seqs[i], **src).ok());
+    ASSERT_EQ(t.seqs[i].depth_gt.size(), t.seqs[i].rgb.size());
+    EXPECT_GT(cv::countNonZero(t.seqs[i].depth_gt[1]), t.p.width * t.p.height / 4);
+  }
+  const ModelProfile& p = t.p;
+  torch::manual_seed(6);
+  net::MoveDepthModel model(p);
+  model->train();
+  TrainConfig c;
+  c.batch_size = 3;
+  c.flip_prob = 0.5;
+  c.color_jitter_prob = 0;
+  c.mask_loss = false;
+  c.mvs_depth_supervision_weight = 2.0;
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 1, torch::kCPU, ProfileIntrinsicsRule(p));
+  ASSERT_TRUE(b.depth_gt.defined());
+  ASSERT_EQ(b.depth_gt.sizes(), (std::vector<int64_t>{3, 1, p.height, p.width}));
+  // Each sample's depth is its cached frame's, mirrored where the image was.
+  for (int64_t k = 0; k < 3; ++k) {
+    bool found = false;
+    for (const tr::SampleRef& s : t.samples) {
+      const cv::Mat& d = t.seqs[s.seq].depth_gt[s.index];
+      const torch::Tensor cached = torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat);
+      const torch::Tensor img = (b.raw[1][k] * 255).round();
+      const cv::Mat& rgb = t.seqs[s.seq].rgb[s.index];
+      const torch::Tensor rgb_t = torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat);
+      if (torch::equal(img, rgb_t)) {
+        found = torch::equal(b.depth_gt[k], cached);
+      } else if (torch::equal(img, rgb_t.flip(2))) {
+        found = torch::equal(b.depth_gt[k], cached.flip(2));
+      }
+      if (found) break;
+    }
+    EXPECT_TRUE(found) << "sample " << k;
+  }
+  const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
+  const double term = L.mvs_depth_supervision.item<double>();
+  {  // by hand, in double
+    const torch::Tensor d = L.forward.mvs.depth.detach().to(torch::kDouble);
+    const torch::Tensor g = b.depth_gt.squeeze(1).to(torch::kDouble);
+    double expect = 0;
+    for (int64_t k = 0; k < 3; ++k) {
+      const torch::Tensor dt = d[k].contiguous(), gt = g[k].contiguous();
+      auto dk = dt.accessor<double, 2>();
+      auto gk = gt.accessor<double, 2>();
+      std::vector<double> e;
+      for (int64_t y = 0; y < p.height; ++y) {
+        for (int64_t x = 0; x < p.width; ++x) {
+          if (gk[y][x] > 0) e.push_back(std::log(dk[y][x]) - std::log(gk[y][x]));
+        }
+      }
+      const double mean = std::accumulate(e.begin(), e.end(), 0.0) / e.size();
+      double sum = 0;
+      for (double v : e) sum += std::abs(v - mean);
+      expect += sum / e.size() / 3;
+    }
+    EXPECT_NEAR(term, expect, 1e-4 * (1 + expect));
+  }
+  EXPECT_GT(term, 0.0);
+  tr::Batch scaled = b;
+  scaled.depth_gt = b.depth_gt * 7.5;
+  EXPECT_NEAR(tr::TrainingLosses(*model, scaled, c, 0).mvs_depth_supervision.item<double>(), term, 1e-4 * (1 + term));
+  TrainConfig off = c;
+  off.mvs_depth_supervision_weight = 0;
+  const tr::Losses without = tr::TrainingLosses(*model, b, off, 0);
+  EXPECT_EQ(without.mvs_depth_supervision.item<double>(), 0.0);
+  const double fused = L.fuse_depth_supervision.item<double>();
+  EXPECT_GT(fused, 0.0);
+  EXPECT_NEAR(L.total.item<double>() - without.total.item<double>(), 2.0 * (term + fused), 1e-4 * (1 + term));
+  // mvs_only: no L_mono, and gradients reach the MVS branch only.
+  c.mvs_only = true;
+  model->zero_grad();
+  const tr::Losses mvs = tr::TrainingLosses(*model, b, c, 0);
+  EXPECT_EQ(mvs.mono.item<double>(), 0.0);
+  mvs.total.backward();
+  auto has_grad = [](torch::nn::Module& m) {
+    for (const torch::Tensor& w : m.parameters()) {
+      if (w.grad().defined() && w.grad().abs().sum().item<double>() > 0) return true;
+    }
+    return false;
+  };
+  EXPECT_FALSE(has_grad(*model->mono_encoder));
+  EXPECT_FALSE(has_grad(*model->mono_depth));
+  EXPECT_FALSE(has_grad(*model->pose_encoder));
+  EXPECT_FALSE(has_grad(*model->pose));
+  EXPECT_TRUE(has_grad(*model->reg3d));
+  EXPECT_TRUE(has_grad(*model->mvs_encoder));
+  EXPECT_TRUE(has_grad(*model->mask_cnn));
+  // Optimising the term alone lowers it.
+  // (The MVS depth stays inside the hypothesis range around the untrained prior, so only part of
+  // the error can go.)
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(3e-3));
+  const double last = Optimise(*model, b, c, opt, 40, [](const net::training::Losses& L) { return L.mvs_depth_supervision; });
+  EXPECT_LT(last, 0.9 * term) << "from " << term;
+}
+
 TEST(Train, BadInputsAreClearErrors) {
   Tiny t;
   TrainConfig c = t.config;
@@ -492,6 +603,26 @@ TEST(Train, BadInputsAreClearErrors) {
     EXPECT_NE(no_gt.status().message().find("pose_supervision_weight needs ground-truth poses"), std::string::npos)
         << no_gt.status().message();
   }
+  {  // Dense depth supervision on a drive without dense depth.
+    const std::filesystem::path seq(t.config.sequences.front());
+    const std::filesystem::path root = std::filesystem::path(t.dir / "nodepth") / seq.parent_path().filename();
+    std::filesystem::create_directories(root.parent_path());
+    std::filesystem::copy(seq.parent_path(), root, std::filesystem::copy_options::recursive);
+    std::filesystem::remove_all(root / seq.filename() / "proj_depth");
+    TrainConfig dc = t.config;
+    dc.sequences = {(root / seq.filename()).string()};
+    dc.mvs_depth_supervision_weight = 1.0;
+    dc.out_dir = t.dir / "nodepth_run";
+    auto no_depth = RunTraining(dc, false, 0, false);
+    ASSERT_FALSE(no_depth.ok());
+    EXPECT_NE(no_depth.status().message().find("mvs_depth_supervision_weight needs dense ground-truth depth"),
+              std::string::npos)
+        << no_depth.status().message();
+  }
+  WriteText(t.dir / "pm.yaml", "sequences: [a]\npose_only: true\npose_supervision_weight: 1\nmvs_only: true\n");
+  auto both = LoadTrainConfig(t.dir / "pm.yaml");
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.status().message().find("'mvs_only'"), std::string::npos) << both.status().message();
   WriteText(t.dir / "p.yaml", "sequences: [a]\npose_only: true\n");
   auto pose_only = LoadTrainConfig(t.dir / "p.yaml");
   ASSERT_FALSE(pose_only.ok());

@@ -83,6 +83,7 @@ struct EvalCommandOptions {
   bool median_scaling = true;
   bool known_speed = false;  // velocity guidance from the input's speed x dt
   bool truth_pose = false;   // the cost volume warps with the ground-truth pose (ablation)
+  bool wrong_source = false;  // the cost volume sees a frame from elsewhere (ablation)
   int stride = 1;
   int source_gap = 1;  // the multi-view source of frame t is t - source_gap
   int threads = 2;

@@ -56,6 +56,9 @@ struct EstimateOptions {
   // units (a geometric rotation and direction at PoseNet's translation length, as reconstruct's
   // geometry.cost_volume does). DepthEstimate::cam_prev_from_cam_cur stays PoseNet's.
   std::optional<Pose3> cost_volume_prev_from_cur;
+  // Ablation (eval --wrong-source): the image the cost volume takes as its source instead of
+  // `prev` (same size as `prev`; not owned; PoseNet still sees `prev`). Ignored without `prev`.
+  const cv::Mat* cost_volume_source = nullptr;
 };
 
 class DepthEstimator {

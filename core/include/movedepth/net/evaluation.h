@@ -38,6 +38,11 @@ struct EvalOptions {
   // velocity guidance takes the true metres. Answers whether the multi-view branch is limited by
   // PoseNet or by itself. The report's PoseNet figures stay PoseNet's.
   bool truth_pose = false;
+  // Ablation: the cost volume's source image is a frame from another place (frame t + N/2, modulo
+  // the drive's N frames), warped with the ground-truth pose of the true pair (t - source_gap, t):
+  // PoseNet and the range see the true pair. If the MVS depth does not change, the branch does
+  // not read its source. Needs ground-truth poses.
+  bool wrong_source = false;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON

@@ -95,6 +95,20 @@ struct TrainConfig {
   // Train only PoseNet, with the pose supervision alone (no depth, MVS or photometric losses): a
   // fast pretraining of the pose network. Needs pose_supervision_weight > 0.
   bool pose_only = false;
+  // Dense depth supervision of the multi-view branch (not in the spec): where a training sequence
+  // has dense ground-truth depth (synthetic drives, proj_depth/groundtruth), the loss adds this
+  // weight x a scale-invariant log-depth L1 of the full-resolution MVS depth: per sample,
+  // mean |e - mean(e)| with e = log(D_mvs) - log(D_gt) over the pixels with depth (network units
+  // are not metres, and the range is centred on the monocular prior: only the shape is compared).
+  // The same term on the fused depth (whose two depths are detached) teaches U to choose. A
+  // diagnostic of what the branch can read from its cost volume, and a way to teach it matching
+  // on synthetic data. 0 = off (the spec). Needs dense depth in at least one sequence; never used
+  // by adaptation.
+  double mvs_depth_supervision_weight = 0.0;
+  // Train only the multi-view branch and the uncertainty (FPN, 3-D UNet, upsampler, UncertNet):
+  // DepthNet and PoseNet run frozen (no gradients, batch norm in eval mode) and their terms
+  // (L_mono, velocity, pose consistency and supervision) are left out.
+  bool mvs_only = false;
   // Data-parallel runs: batch norm statistics over every rank's batch (true) or each rank's own
   // (false, as the authors train with DDP). true also at world size 1 uses the same arithmetic,
   // so a 1-process run with the combined batch reproduces a multi-rank run.
