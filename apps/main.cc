@@ -140,6 +140,12 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   e->add_flag("--truth-pose", ev.truth_pose,
               "Ablation: the cost volume warps with the drive's ground-truth pose (OXTS, synthetic; translation "
               "/ velocity_ratio) and the velocity guidance takes its metres; PoseNet's figures stay PoseNet's");
+  e->add_option("--min-baseline", ev.min_baseline_m,
+                "Source by travelled distance: the nearest earlier frame at least this many metres back (known speed), "
+                "at most --source-gap frames back")
+      ->check(CLI::Range(0.0, 1000.0));
+  e->add_flag("--two-sided", ev.two_sided,
+              "Ablation: a two-sided cost volume, frames t - gap and t + gap (mean of the correlations)");
   e->add_flag("--wrong-source", ev.wrong_source,
               "Ablation: the cost volume's source image is a frame from elsewhere in the drive (t + N/2), warped "
               "with the true pair's ground-truth pose; PoseNet and the range see the true pair");

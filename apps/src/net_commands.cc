@@ -91,6 +91,8 @@ Status RunEval(const EvalCommandOptions& o) {
   e.known_speed = o.known_speed;
   e.truth_pose = o.truth_pose;
   e.wrong_source = o.wrong_source;
+  e.two_sided = o.two_sided;
+  e.min_baseline_m = o.min_baseline_m;
   e.threads = o.threads;
   e.progress = o.progress;
   e.command_line = o.command_line;

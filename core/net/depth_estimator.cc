@@ -166,6 +166,16 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   in.cur = ToInput(cur, p.width, p.height, impl_->device);
   in.prev = prev ? ToInput(*prev, p.width, p.height, impl_->device) : in.cur;
   if (prev && eo.cost_volume_source) in.cost_source = ToInput(*eo.cost_volume_source, p.width, p.height, impl_->device);
+  if (prev && eo.next) {
+    if (eo.next->size() != cur.size() || eo.next->type() != cur.type()) {
+      return InvalidArgument("next and current frames differ in size or type");
+    }
+    in.next = ToInput(*eo.next, p.width, p.height, impl_->device);
+    if (eo.cost_volume_next_from_cur) {
+      Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rm = eo.cost_volume_next_from_cur->matrix().cast<float>();
+      in.next_from_cur_override = torch::from_blob(rm.data(), {1, 4, 4}, torch::kFloat).clone().to(impl_->device);
+    }
+  }
   in.static_camera = prev == nullptr;
   const torch::Tensor kq = QuarterK(k, p);
   in.K_quarter = kq.to(impl_->device);

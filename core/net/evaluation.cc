@@ -180,13 +180,39 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   int truth_pose_frames = 0;   // frames whose cost volume warped with the ground-truth pose
+  int two_sided_frames = 0;    // frames whose cost volume also had the frame t + gap
   Stats translation;           // PoseNet's |t| (network units) over frames with a source
+  Stats source_gaps;           // the gap each frame's source was taken at
   PoseVsTruth pose_vs_truth;   // where the source has ground-truth poses
   std::map<std::string, UHistogram> u_hist;  // per group (all, slow_static, ..., moving_pixels)
+  // Distance-selected sources: each frame's (timestamp, speed), read once.
+  std::map<int, std::pair<double, double>> motion;
+  auto GapForBaseline = [&](int i, int max_gap) -> Result<int> {
+    auto at = [&](int j) -> Result<std::pair<double, double>> {
+      auto it = motion.find(j);
+      if (it != motion.end()) return it->second;
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, src->Read(j));
+      if (!f.speed_mps) {
+        return InvalidArgument(o.input + ": --min-baseline needs the frames' speed; frame " + std::to_string(j) + " has none");
+      }
+      return motion[j] = {f.timestamp_s, *f.speed_mps};
+    };
+    double metres = 0;
+    for (int g = 1; g <= max_gap; ++g) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(const auto a, at(i - g + 1));
+      MOVEDEPTH_ASSIGN_OR_RETURN(const auto b, at(i - g));
+      metres += 0.5 * (a.second + b.second) * (a.first - b.first);
+      if (metres >= o.min_baseline_m) return g;
+    }
+    return max_gap;
+  };
   for (int i : frames) {
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame cur, src->Read(i));
     std::optional<Frame> prev;
-    const int gap = std::min(std::max(1, o.source_gap), i);
+    int gap = std::min(std::max(1, o.source_gap), i);
+    if (o.min_baseline_m > 0 && i > 0) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(gap, GapForBaseline(i, gap));
+    }
     if (i > 0) {
       MOVEDEPTH_ASSIGN_OR_RETURN(Frame p, src->Read(i - gap));
       prev = p;
@@ -247,6 +273,24 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     if (elsewhere) {  // the cost volume sees another place; PoseNet and the range the true pair
       guided_opts.cost_volume_source = fixed.cost_volume_source = &elsewhere->image;
     }
+    std::optional<Frame> next;  // --two-sided
+    if (o.two_sided && prev && i + gap < src->NumFrames()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, src->Read(i + gap));
+      next = std::move(f);
+      guided_opts.next = fixed.next = &next->image;
+      ++two_sided_frames;
+      if (o.truth_pose) {
+        const std::optional<Pose3> w_from_next = src->GroundTruthWorldFromCam(i + gap);
+        const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
+        if (!w_from_next || !w_from_cur) {
+          return InvalidArgument(o.input + ": --truth-pose needs ground-truth poses; frame " + std::to_string(i + gap) +
+                                 " has none");
+        }
+        Pose3 next_from_cur = w_from_next->inverse() * *w_from_cur;
+        next_from_cur.translation() /= est->profile().velocity_ratio;
+        guided_opts.cost_volume_next_from_cur = fixed.cost_volume_next_from_cur = next_from_cur;
+      }
+    }
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate guided, est->Estimate(prev_img, cur.image, src->intrinsics(), guided_opts));
     MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate fixed_est, est->Estimate(prev_img, cur.image, src->intrinsics(), fixed));
     const cv::Mat* preds[4] = {&guided.depth_mono, &fixed_est.depth_mvs, &guided.depth_mvs, &guided.depth_fused};
@@ -269,6 +313,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       const double t = guided.cam_prev_from_cam_cur.translation().norm();
       fj["pose_translation"] = t;
       translation.Add(t);
+      source_gaps.Add(gap);
       if (truth) {
         pose_vs_truth.Add(*truth, guided.cam_prev_from_cam_cur, est->profile().velocity_ratio);
         const PoseVsTruth& pv = pose_vs_truth;
@@ -325,7 +370,10 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"known_speed_frames", known_speed_frames},
       {"truth_pose_frames", truth_pose_frames},
       {"wrong_source", o.wrong_source},
+      {"two_sided_frames", two_sided_frames},
       {"source_gap", o.source_gap},
+      {"min_baseline_m", o.min_baseline_m},
+      {"source_gaps", source_gaps.Json()},
       {"pose_translation", translation.Json()},
       {"pose_vs_truth", pose_vs_truth.rot_truth.size() == 0 ? nlohmann::json(nullptr) : pose_vs_truth.Json()},
       {"uncertainty_histogram", [&] {

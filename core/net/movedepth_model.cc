@@ -227,11 +227,16 @@ MvsOutputs MoveDepthModelImpl::MvsForward(const torch::Tensor& feat_cur, const t
                                           const torch::Tensor& feat_prev, const torch::Tensor& hyp,
                                           const torch::Tensor& K_quarter, const torch::Tensor& invK_quarter,
                                           const torch::Tensor& prev_from_cur, bool fast_inference, bool full,
-                                          StageClock* clock) {
+                                          StageClock* clock, const torch::Tensor& feat_next,
+                                          const torch::Tensor& next_from_cur) {
   const ModelProfile& p = profile_;
   MvsOutputs o;
   torch::Tensor cost = CostVolume(feat_cur, feat_prev, hyp, K_quarter, invK_quarter, prev_from_cur, p.num_groups,
                                   p.strided_grouping);
+  if (feat_next.defined()) {  // two-sided: the mean of both sources' correlations
+    cost = 0.5 * (cost + CostVolume(feat_cur, feat_next, hyp, K_quarter, invK_quarter, next_from_cur, p.num_groups,
+                                    p.strided_grouping));
+  }
   o.cost_mean_g = cost.mean(2);
   if (p.one_source_weighting) {
     const torch::Tensor weight = std::get<0>(torch::softmax(o.cost_mean_g, 1).max(1)).unsqueeze(1).unsqueeze(1);
@@ -287,9 +292,15 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
   }
   const auto [feat_cur, context] = MvsEncode(in.cur);
   const torch::Tensor feat_prev = MvsEncode(in.cost_source.defined() ? in.cost_source : in.prev).first;
+  torch::Tensor feat_next, next_from_cur;
+  if (in.next.defined() && !in.static_camera) {
+    feat_next = MvsEncode(in.next).first;
+    next_from_cur = in.next_from_cur_override ? in.next_from_cur_override->to(in.cur.options())
+                                              : PoseForward(in.cur, in.next, false).detach();
+  }
   if (in.clock) in.clock->Mark("mvs_features");
   MvsOutputs m = MvsForward(feat_cur, context, feat_prev, o.hypotheses, in.K_quarter, in.invK_quarter, o.prev_from_cur,
-                            in.fast_inference, true, in.clock);
+                            in.fast_inference, true, in.clock, feat_next, next_from_cur);
   o.cost = m.cost;
   o.cost_mean_g = m.cost_mean_g;
   o.prob = m.prob;

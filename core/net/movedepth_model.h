@@ -67,6 +67,10 @@ struct ForwardInputs {
   std::optional<torch::Tensor> prev_from_cur_override;
   // The cost volume's source image instead of `prev` (ablation; PoseNet still sees `prev`).
   torch::Tensor cost_source;
+  // Two-sided cost volume (ablation): a later frame; the cost volume is the mean of the two
+  // sources' correlations. next_from_cur (B x 4 x 4, network units) from PoseNet unless given.
+  torch::Tensor next;
+  std::optional<torch::Tensor> next_from_cur_override;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
   StageClock* clock = nullptr;  // optional stage timing (not owned)
 };
@@ -109,7 +113,8 @@ class MoveDepthModelImpl : public torch::nn::Module {
   MvsOutputs MvsForward(const torch::Tensor& feat_cur, const torch::Tensor& context, const torch::Tensor& feat_prev,
                         const torch::Tensor& hypotheses, const torch::Tensor& K_quarter,
                         const torch::Tensor& invK_quarter, const torch::Tensor& prev_from_cur, bool fast_inference,
-                        bool full = true, StageClock* clock = nullptr);
+                        bool full = true, StageClock* clock = nullptr, const torch::Tensor& feat_next = {},
+                        const torch::Tensor& next_from_cur = {});
   const ModelProfile& profile() const { return profile_; }
   // Metres per network unit (adaptation to a video whose speed is known sets the model's own).
   void set_velocity_ratio(double metres_per_unit) { profile_.velocity_ratio = metres_per_unit; }

@@ -107,6 +107,41 @@ TEST(Estimator, CostVolumePoseOverride) {
   EXPECT_TRUE(first->cam_prev_from_cam_cur.isApprox(Pose3::Identity()));
 }
 
+// Two-sided cost volume: the mean of two sources' correlations. With the later frame equal to the
+// earlier one and the same pose it is the one-sided volume (same depth); with the true later frame
+// the MVS depth changes and mono does not. A later frame of another size is an error.
+TEST(Estimator, TwoSidedCostVolume) {
+  auto est = Load(std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt");
+  const cv::Mat prev = cv::imread(Sample(3)), cur = cv::imread(Sample(4)), next = cv::imread(Sample(5));
+  ASSERT_FALSE(next.empty());
+  const Intrinsics k = SampleK(cur.cols, cur.rows);
+  auto base = est->Estimate(&prev, cur, k);
+  ASSERT_TRUE(base.ok()) << base.status().message();
+  EstimateOptions one;
+  one.cost_volume_prev_from_cur = base->cam_prev_from_cam_cur;
+  auto one_sided = est->Estimate(&prev, cur, k, one);
+  ASSERT_TRUE(one_sided.ok());
+  EstimateOptions mirror = one;
+  mirror.next = &prev;
+  mirror.cost_volume_next_from_cur = base->cam_prev_from_cam_cur;
+  auto same = est->Estimate(&prev, cur, k, mirror);
+  ASSERT_TRUE(same.ok()) << same.status().message();
+  EXPECT_LT(cv::norm(same->depth_mvs, one_sided->depth_mvs, cv::NORM_INF), 1e-3 * cv::norm(one_sided->depth_mvs, cv::NORM_INF));
+  EstimateOptions two;
+  two.next = &next;
+  auto both = est->Estimate(&prev, cur, k, two);
+  ASSERT_TRUE(both.ok()) << both.status().message();
+  EXPECT_GT(cv::norm(both->depth_mvs, base->depth_mvs, cv::NORM_L1), 1e-4 * cv::norm(base->depth_mvs, cv::NORM_L1));
+  EXPECT_EQ(cv::norm(both->depth_mono, base->depth_mono, cv::NORM_INF), 0.0);
+  EXPECT_TRUE(both->cam_prev_from_cam_cur.isApprox(base->cam_prev_from_cam_cur, 1e-6));
+  cv::Mat small;
+  cv::resize(next, small, cv::Size(next.cols / 2, next.rows / 2));
+  two.next = &small;
+  auto bad = est->Estimate(&prev, cur, k, two);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("next and current frames differ"), std::string::npos) << bad.status().message();
+}
+
 TEST(Estimator, CheckpointRoundTripAndMismatchErrors) {
   TempDir dir;
   auto est = Lite(5);

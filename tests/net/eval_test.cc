@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <set>
 #include <map>
 #include <nlohmann/json.hpp>
 
@@ -138,6 +139,57 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
   }
   EXPECT_EQ(tp->metrics.at("mono/all").abs_rel, g->metrics.at("mono/all").abs_rel);
   EXPECT_NE(tp->metrics.at("mvs/all").abs_rel, g->metrics.at("mvs/all").abs_rel);
+  // --wrong-source: the cost volume sees a frame from elsewhere, warped with the true pair's pose;
+  // PoseNet and mono are those of the true pair, the MVS depth is not that of --truth-pose.
+  o.truth_pose = false;
+  o.wrong_source = true;
+  auto ws = EvaluateDepth(o);
+  ASSERT_TRUE(ws.ok()) << ws.status().message();
+  const nlohmann::json jw = nlohmann::json::parse(ws->json);
+  EXPECT_EQ(jw["wrong_source"], true);
+  for (size_t n = 0; n < jw["per_frame"].size(); ++n) {
+    EXPECT_NEAR(jw["per_frame"][n].value("pose_translation", 0.0), jg["per_frame"][n].value("pose_translation", 0.0), 1e-9);
+  }
+  EXPECT_EQ(ws->metrics.at("mono/all").abs_rel, tp->metrics.at("mono/all").abs_rel);
+  EXPECT_NE(ws->metrics.at("mvs/all").abs_rel, tp->metrics.at("mvs/all").abs_rel);
+  // --min-baseline 1.0 with --source-gap 3: each source is the nearest earlier frame at least 1 m
+  // back (the drive's own distances), or t-3 where none is (the sample slows to a stop).
+  o.wrong_source = false;
+  o.min_baseline_m = 1.0;
+  auto mb = EvaluateDepth(o);
+  ASSERT_TRUE(mb.ok()) << mb.status().message();
+  const nlohmann::json jm = nlohmann::json::parse(mb->json);
+  std::set<int> gaps;
+  for (const auto& f : jm["per_frame"]) {
+    const int idx = f["index"].get<int>();
+    if (idx == 0) continue;
+    const int gap = f["source_gap"].get<int>();
+    gaps.insert(gap);
+    ASSERT_GE(gap, 1);
+    ASSERT_LE(gap, std::min(3, idx));
+    const double travel = distance.at(idx) - distance.at(idx - gap);
+    if (gap < std::min(3, idx)) {
+      EXPECT_GE(travel, 1.0 - 0.05) << f.dump();
+    }
+    if (gap > 1) {
+      EXPECT_LT(distance.at(idx) - distance.at(idx - gap + 1), 1.0 + 0.05) << f.dump();
+    }
+  }
+  EXPECT_GT(gaps.size(), 1u) << jm["per_frame"].dump();  // the selection varies along the drive
+  // --two-sided: frames t - 3 and t + 3, where the drive has both.
+  o.min_baseline_m = 0;
+  o.two_sided = true;
+  auto ts = EvaluateDepth(o);
+  ASSERT_TRUE(ts.ok()) << ts.status().message();
+  int both_sides = 0;
+  for (const auto& f : jm["per_frame"]) {
+    const int idx = f["index"].get<int>();
+    if (idx > 0 && distance.count(idx + 3)) ++both_sides;
+  }
+  EXPECT_GT(both_sides, 2);
+  EXPECT_EQ(nlohmann::json::parse(ts->json)["two_sided_frames"], both_sides);
+  EXPECT_EQ(ts->metrics.at("mono/all").abs_rel, g->metrics.at("mono/all").abs_rel);
+  EXPECT_NE(ts->metrics.at("mvs/all").abs_rel, g->metrics.at("mvs/all").abs_rel);
 }
 
 TEST_F(EvalTest, RealKittiThroughASplit) {

@@ -587,38 +587,30 @@ TEST(Train, BadInputsAreClearErrors) {
   ASSERT_FALSE(cfg.ok());
   EXPECT_NE(cfg.status().message().find("'sequences'"), std::string::npos);
   // Out-of-range keys are named; float64 does not resume.
+  // Supervision a drive cannot give: a copy of the first drive without the folder it would come from.
+  auto run_without = [&](const std::string& tag, const std::string& folder, void (*set)(TrainConfig&)) {
+    const std::filesystem::path seq(t.config.sequences.front());
+    const std::filesystem::path root = std::filesystem::path(t.dir / tag) / seq.parent_path().filename();
+    std::filesystem::create_directories(root.parent_path());
+    std::filesystem::copy(seq.parent_path(), root, std::filesystem::copy_options::recursive);
+    std::filesystem::remove_all(root / seq.filename() / folder);
+    TrainConfig rc = t.config;
+    rc.sequences = {(root / seq.filename()).string()};
+    rc.out_dir = t.dir / (tag + "_run");
+    set(rc);
+    return RunTraining(rc, false, 0, false);
+  };
   // Pose supervision on sequences without ground-truth poses (a drive without OXTS).
-  {
-    const std::filesystem::path seq(t.config.sequences.front());
-    const std::filesystem::path root = std::filesystem::path(t.dir / "nogt") / seq.parent_path().filename();
-    std::filesystem::create_directories(root.parent_path());
-    std::filesystem::copy(seq.parent_path(), root, std::filesystem::copy_options::recursive);
-    std::filesystem::remove_all(root / seq.filename() / "oxts");
-    TrainConfig pc = t.config;
-    pc.sequences = {(root / seq.filename()).string()};
-    pc.pose_supervision_weight = 1.0;
-    pc.out_dir = t.dir / "nogt_run";
-    auto no_gt = RunTraining(pc, false, 0, false);
-    ASSERT_FALSE(no_gt.ok());
-    EXPECT_NE(no_gt.status().message().find("pose_supervision_weight needs ground-truth poses"), std::string::npos)
-        << no_gt.status().message();
-  }
-  {  // Dense depth supervision on a drive without dense depth.
-    const std::filesystem::path seq(t.config.sequences.front());
-    const std::filesystem::path root = std::filesystem::path(t.dir / "nodepth") / seq.parent_path().filename();
-    std::filesystem::create_directories(root.parent_path());
-    std::filesystem::copy(seq.parent_path(), root, std::filesystem::copy_options::recursive);
-    std::filesystem::remove_all(root / seq.filename() / "proj_depth");
-    TrainConfig dc = t.config;
-    dc.sequences = {(root / seq.filename()).string()};
-    dc.mvs_depth_supervision_weight = 1.0;
-    dc.out_dir = t.dir / "nodepth_run";
-    auto no_depth = RunTraining(dc, false, 0, false);
-    ASSERT_FALSE(no_depth.ok());
-    EXPECT_NE(no_depth.status().message().find("mvs_depth_supervision_weight needs dense ground-truth depth"),
-              std::string::npos)
-        << no_depth.status().message();
-  }
+  auto no_gt = run_without("nogt", "oxts", [](TrainConfig& rc) { rc.pose_supervision_weight = 1.0; });
+  ASSERT_FALSE(no_gt.ok());
+  EXPECT_NE(no_gt.status().message().find("pose_supervision_weight needs ground-truth poses"), std::string::npos)
+      << no_gt.status().message();
+  // Dense depth supervision on a drive without dense depth.
+  auto no_depth = run_without("nodepth", "proj_depth", [](TrainConfig& rc) { rc.mvs_depth_supervision_weight = 1.0; });
+  ASSERT_FALSE(no_depth.ok());
+  EXPECT_NE(no_depth.status().message().find("mvs_depth_supervision_weight needs dense ground-truth depth"),
+            std::string::npos)
+      << no_depth.status().message();
   WriteText(t.dir / "pm.yaml", "sequences: [a]\npose_only: true\npose_supervision_weight: 1\nmvs_only: true\n");
   auto both = LoadTrainConfig(t.dir / "pm.yaml");
   ASSERT_FALSE(both.ok());

@@ -84,6 +84,8 @@ struct EvalCommandOptions {
   bool known_speed = false;  // velocity guidance from the input's speed x dt
   bool truth_pose = false;   // the cost volume warps with the ground-truth pose (ablation)
   bool wrong_source = false;  // the cost volume sees a frame from elsewhere (ablation)
+  bool two_sided = false;     // cost volume from t - gap and t + gap (ablation)
+  double min_baseline_m = 0;  // source by travelled distance (0 = t - source_gap)
   int stride = 1;
   int source_gap = 1;  // the multi-view source of frame t is t - source_gap
   int threads = 2;

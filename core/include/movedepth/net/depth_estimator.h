@@ -59,6 +59,12 @@ struct EstimateOptions {
   // Ablation (eval --wrong-source): the image the cost volume takes as its source instead of
   // `prev` (same size as `prev`; not owned; PoseNet still sees `prev`). Ignored without `prev`.
   const cv::Mat* cost_volume_source = nullptr;
+  // Two-sided cost volume (offline; ablation): a later frame (same size, not owned). Its pose
+  // cam_next_from_cam_cur comes from PoseNet (or `cost_volume_next_from_cur`, network units), and
+  // the cost volume is the mean of the two sources' group correlations (the range stays the
+  // previous frame's). The trained network has only seen one source. Ignored without `prev`.
+  const cv::Mat* next = nullptr;
+  std::optional<Pose3> cost_volume_next_from_cur;
 };
 
 class DepthEstimator {

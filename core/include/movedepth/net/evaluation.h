@@ -33,6 +33,10 @@ struct EvalOptions {
   // report also scores PoseNet's pose of each pair against them (JSON `pose_vs_truth`: rotation
   // angles and error in degrees, translation in metres via velocity_ratio, stops vs cruising).
   int source_gap = 1;
+  // Source by travelled distance (> 0): the most recent earlier frame at least this many metres
+  // back (known speed x dt summed over the frames between), at most source_gap frames back (the
+  // farthest where none reaches it, e.g. at a stop). Needs the input's speed (OXTS, synthetic).
+  double min_baseline_m = 0.0;
   // Ablation: the cost volume warps with the ground-truth pose of the pair (where the drive has
   // one; OXTS, synthetic), its translation in network units = metres / velocity_ratio, and the
   // velocity guidance takes the true metres. Answers whether the multi-view branch is limited by
@@ -43,6 +47,10 @@ struct EvalOptions {
   // PoseNet and the range see the true pair. If the MVS depth does not change, the branch does
   // not read its source. Needs ground-truth poses.
   bool wrong_source = false;
+  // Ablation, offline: a two-sided cost volume, frames t - gap and t + gap (the mean of both
+  // correlations; the range from t - gap). Frames without a later one stay one-sided. With
+  // truth_pose the later frame's pose is the ground truth's too.
+  bool two_sided = false;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON
