@@ -187,7 +187,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   std::map<std::string, UHistogram> u_hist;  // per group (all, slow_static, ..., moving_pixels)
   // Distance-selected sources: each frame's (timestamp, speed), read once.
   std::map<int, std::pair<double, double>> motion;
-  auto GapForBaseline = [&](int i, int max_gap) -> Result<int> {
+  auto gap_for_baseline = [&](int i, int max_gap) -> Result<int> {
     auto at = [&](int j) -> Result<std::pair<double, double>> {
       auto it = motion.find(j);
       if (it != motion.end()) return it->second;
@@ -211,7 +211,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     std::optional<Frame> prev;
     int gap = std::min(std::max(1, o.source_gap), i);
     if (o.min_baseline_m > 0 && i > 0) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(gap, GapForBaseline(i, gap));
+      MOVEDEPTH_ASSIGN_OR_RETURN(gap, gap_for_baseline(i, gap));
     }
     if (i > 0) {
       MOVEDEPTH_ASSIGN_OR_RETURN(Frame p, src->Read(i - gap));
