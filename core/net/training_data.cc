@@ -190,7 +190,7 @@ cv::Mat Flipped(const cv::Mat& cached, bool flip) {
 
 // One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
 struct BatchLists {
-  std::vector<torch::Tensor> raw[4], aug[4], ks, kqs, steps;  // [3]: the cost volume's source
+  std::vector<torch::Tensor> raw[3], aug[4], ks, kqs, steps;  // aug[3]: the cost volume's source
   std::vector<float> source_m;
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
   std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
@@ -213,6 +213,10 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
   for (int f = 0; f < (source_gap > 0 ? 4 : 3); ++f) {
     const cv::Mat img = Flipped(q.rgb[frames[f]], flip);
     const Jitter j = (!c || c->shared_color_jitter) ? shared : DrawJitter(*rng, c->color_jitter_prob);
+    if (f == 3) {  // the cost volume's source: only its augmented image is used
+      l.aug[f].push_back(ToTensor(j.on ? ApplyJitter(img, j) : img));
+      continue;
+    }
     l.raw[f].push_back(ToTensor(img));
     l.aug[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw[f].back());
   }

@@ -3,6 +3,7 @@
 // are not the point here, the protocol is.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <map>
@@ -176,6 +177,18 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     }
   }
   EXPECT_GT(gaps.size(), 1u) << jm["per_frame"].dump();  // the selection varies along the drive
+  {  // A drive without speeds (its oxts folder removed) cannot choose by distance.
+    const std::filesystem::path root = std::filesystem::path(dir_ / "nospeed");  // the drive and its calibration
+    const std::filesystem::path drive = root / "synth_sync";
+    std::filesystem::copy(std::filesystem::path(o.input).parent_path(), root, std::filesystem::copy_options::recursive);
+    std::filesystem::remove_all(drive / "oxts");
+    EvalOptions ns = o;
+    ns.input = drive.string();
+    auto no_speed = EvaluateDepth(ns);
+    ASSERT_FALSE(no_speed.ok());
+    EXPECT_NE(no_speed.status().message().find("--min-baseline needs the frames' speed"), std::string::npos)
+        << no_speed.status().message();
+  }
   // --two-sided: frames t - 3 and t + 3, where the drive has both.
   o.min_baseline_m = 0;
   o.two_sided = true;
