@@ -166,15 +166,17 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   in.cur = ToInput(cur, p.width, p.height, impl_->device);
   in.prev = prev ? ToInput(*prev, p.width, p.height, impl_->device) : in.cur;
   if (prev && eo.cost_volume_source) in.cost_source = ToInput(*eo.cost_volume_source, p.width, p.height, impl_->device);
+  // A pose as the network's 1 x 4 x 4 transform.
+  auto pose_tensor = [&](const Pose3& pose) {
+    const Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rm = pose.matrix().cast<float>();
+    return torch::from_blob(const_cast<float*>(rm.data()), {1, 4, 4}, torch::kFloat).clone().to(impl_->device);
+  };
   if (prev && eo.next) {
     if (eo.next->size() != cur.size() || eo.next->type() != cur.type()) {
       return InvalidArgument("next and current frames differ in size or type");
     }
     in.next = ToInput(*eo.next, p.width, p.height, impl_->device);
-    if (eo.cost_volume_next_from_cur) {
-      Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rm = eo.cost_volume_next_from_cur->matrix().cast<float>();
-      in.next_from_cur_override = torch::from_blob(rm.data(), {1, 4, 4}, torch::kFloat).clone().to(impl_->device);
-    }
+    if (eo.cost_volume_next_from_cur) in.next_from_cur_override = pose_tensor(*eo.cost_volume_next_from_cur);
   }
   in.static_camera = prev == nullptr;
   const torch::Tensor kq = QuarterK(k, p);
@@ -182,11 +184,7 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   in.invK_quarter = torch::inverse(kq).to(impl_->device);
   if (eo.metric_translation_m) in.metric_translation_m = torch::tensor({static_cast<float>(*eo.metric_translation_m)});
   if (eo.fixed_half_width && prev) in.fixed_half_width = *eo.fixed_half_width;
-  if (eo.cost_volume_prev_from_cur && prev) {
-    const Eigen::Matrix4f m = eo.cost_volume_prev_from_cur->matrix().cast<float>();
-    Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rm = m;
-    in.prev_from_cur_override = torch::from_blob(rm.data(), {1, 4, 4}, torch::kFloat).clone().to(impl_->device);
-  }
+  if (eo.cost_volume_prev_from_cur && prev) in.prev_from_cur_override = pose_tensor(*eo.cost_volume_prev_from_cur);
   in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
   if (timed) {
     clock.Mark("input");

@@ -251,13 +251,14 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     }
     EstimateOptions fixed;
     fixed.fixed_half_width = o.fixed_half_width;
-    // The pair's ground-truth prev_from_cur, where the drive has poses for both frames.
-    std::optional<Pose3> truth;
-    if (prev) {
-      const std::optional<Pose3> w_from_prev = src->GroundTruthWorldFromCam(i - gap);
+    // Ground-truth cam_j_from_cam_i (metres), where the drive has poses for both frames.
+    auto truth_from_cur = [&](int j) -> std::optional<Pose3> {
+      const std::optional<Pose3> w_from_j = src->GroundTruthWorldFromCam(j);
       const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
-      if (w_from_prev && w_from_cur) truth = w_from_prev->inverse() * *w_from_cur;
-    }
+      if (!w_from_j || !w_from_cur) return std::nullopt;
+      return w_from_j->inverse() * *w_from_cur;
+    };
+    const std::optional<Pose3> truth = prev ? truth_from_cur(i - gap) : std::nullopt;
     if ((o.truth_pose || o.wrong_source) && prev) {
       if (!truth) {
         return InvalidArgument(o.input + ": " + (o.truth_pose ? "--truth-pose" : "--wrong-source") +
@@ -280,14 +281,12 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       guided_opts.next = fixed.next = &next->image;
       ++two_sided_frames;
       if (o.truth_pose) {
-        const std::optional<Pose3> w_from_next = src->GroundTruthWorldFromCam(i + gap);
-        const std::optional<Pose3> w_from_cur = src->GroundTruthWorldFromCam(i);
-        if (!w_from_next || !w_from_cur) {
+        std::optional<Pose3> next_from_cur = truth_from_cur(i + gap);
+        if (!next_from_cur) {
           return InvalidArgument(o.input + ": --truth-pose needs ground-truth poses; frame " + std::to_string(i + gap) +
                                  " has none");
         }
-        Pose3 next_from_cur = w_from_next->inverse() * *w_from_cur;
-        next_from_cur.translation() /= est->profile().velocity_ratio;
+        next_from_cur->translation() /= est->profile().velocity_ratio;
         guided_opts.cost_volume_next_from_cur = fixed.cost_volume_next_from_cur = next_from_cur;
       }
     }

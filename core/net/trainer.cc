@@ -235,19 +235,13 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
   MOVEDEPTH_RETURN_IF_ERROR(dist->Broadcast(*model));
   std::unique_ptr<torch::optim::Optimizer> opt = std::move(state.opt);
   int64_t step = state.step;
-  // mvs_only: DepthNet and PoseNet frozen, their batch norm statistics too.
-  auto set_train_mode = [&] {
-    model->train();
-    if (c.mvs_only) {
-      for (torch::nn::Module* frozen : {static_cast<torch::nn::Module*>(model->mono_encoder.get()),
-                                        static_cast<torch::nn::Module*>(model->mono_depth.get()),
-                                        static_cast<torch::nn::Module*>(model->pose_encoder.get()),
-                                        static_cast<torch::nn::Module*>(model->pose.get())}) {
-        frozen->eval();
-      }
-    }
-  };
-  set_train_mode();
+  model->train();
+  if (c.mvs_only) {  // DepthNet and PoseNet frozen, their batch norm statistics too
+    model->mono_encoder->eval();
+    model->mono_depth->eval();
+    model->pose_encoder->eval();
+    model->pose->eval();
+  }
 
   // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.
   const std::string csv_path = c.out_dir + "/train_log.csv";

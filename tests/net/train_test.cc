@@ -259,20 +259,23 @@ TEST(Train, CostVolumeSourceAtVariedGaps) {
   EXPECT_TRUE(std::isfinite(r->last_loss));
 }
 
-// The tiny sequences decoded into the trainer's cache (with their ground-truth poses if asked),
-// every frame with two neighbours a sample.
+// The tiny sequences decoded into the trainer's cache (with their ground-truth poses and dense
+// depth if asked), every frame with two neighbours a sample.
 struct TinyCache {
   Tiny tiny;
   ModelProfile p = LoadModelProfile(tiny.config.profile).value();
   std::vector<net::training::Sequence> seqs;
   std::vector<net::training::SampleRef> samples;
-  void Decode(bool ground_truth_poses) {
+  void Decode(bool ground_truth_poses, bool dense_depth = false) {
     for (const std::string& d : tiny.config.sequences) {
       FrameSourceOptions so;
       so.path = d;
       auto src = OpenFrameSource(so);
       ASSERT_TRUE(src.ok()) << src.status().message();
       seqs.push_back(net::training::DecodeSequence(**src, 0, (*src)->NumFrames(), p, {}, ground_truth_poses).value());
+      if (dense_depth) {
+        ASSERT_TRUE(net::training::AddDenseDepth(seqs.back(), **src).ok());
+      }
       for (int i = 1; i + 1 < static_cast<int>(seqs.back().rgb.size()); ++i) {
         samples.push_back({static_cast<int>(seqs.size()) - 1, i});
       }
@@ -450,15 +453,10 @@ TEST(Train, PoseSupervisionTerm) {
 TEST(Train, MvsDepthSupervisionTerm) {
   namespace tr = net::training;
   TinyCache t;
-  ASSERT_NO_FATAL_FAILURE(t.Decode(false));
-  for (size_t i = 0; i < t.seqs.size(); ++i) {
-    FrameSourceOptions so;
-    so.path = t.tiny.config.sequences[i];
-    auto src = OpenFrameSource(so);
-    ASSERT_TRUE(src.ok());
-    ASSERT_TRUE(tr::AddDenseDepth(t.seqs[i], **src).ok());
-    ASSERT_EQ(t.seqs[i].depth_gt.size(), t.seqs[i].rgb.size());
-    EXPECT_GT(cv::countNonZero(t.seqs[i].depth_gt[1]), t.p.width * t.p.height / 4);
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false, true));
+  for (const tr::Sequence& q : t.seqs) {
+    ASSERT_EQ(q.depth_gt.size(), q.rgb.size());
+    EXPECT_GT(cv::countNonZero(q.depth_gt[1]), t.p.width * t.p.height / 4);
   }
   const ModelProfile& p = t.p;
   torch::manual_seed(6);
