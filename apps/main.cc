@@ -236,7 +236,7 @@ int Main(int argc, char** argv) {
   movedepth::EvalMapOptions em;
   CLI::App* emc = app.add_subcommand("eval-map", "Map accuracy against the drive's LiDAR scans (KITTI raw)");
   emc->add_option("dir", em.dir, "Output folder of movedepth reconstruct")->required();
-  emc->add_option("--input", em.input, "The KITTI raw drive it was made from")->required();
+  emc->add_option("--input", em.input, "The KITTI raw (or synthetic) drive it was made from")->required();
   emc->add_option("--max-depth", em.max_depth_m, "Ignore LiDAR points farther than this from the camera (m, default 40)");
   emc->add_option("--voxel", em.voxel_m, "Thin the LiDAR reference to one point per voxel (m, default 0.05)");
   emc->add_option("--threads", em.threads, "CPU threads")->check(CLI::Range(1, 1024));
@@ -281,6 +281,7 @@ int Main(int argc, char** argv) {
   bn->add_option("--warmup", bench.warmup, "Untimed pairs first (default 3)");
   bn->add_option("--threads", bench.threads, "CPU threads (0 = all cores)");
   bn->add_flag("--aten", bench.aten, "ATen's 3-D convolutions instead of oneDNN (the baseline)");
+  bn->add_flag("--video", bench.video, "A video: the two frames alternate, each call reusing the last one's features (frames/s)");
   bn->add_option("--out", bench.out, "JSON report to write");
   bn->add_flag("!--no-progress", bench.progress, "Do not print the header line");
 

@@ -25,6 +25,13 @@ mapping:
   outlier_neighbours: 16  # statistical outlier removal, k nearest neighbours (0 = off)
   outlier_std: 2.0        # drop points whose mean neighbour distance > mean + 2 std
   outlier_tile_m: 40.0    # processed in x-z tiles this size: peak memory ~ points of one tile
+  # Multi-view consistency before fusion (mapping/consistency.h): a pixel's depth goes into the map
+  # only where at least min_views of the frames within `window` on each side reproduce it (round
+  # trip through their depth within reprojection_px, depth within depth_error). 0 = off.
+  consistency_window: 2
+  consistency_min_views: 2
+  consistency_reprojection_px: 2.0
+  consistency_depth_error: 0.03
 odometry:               # pose-graph edge standard deviations (metres, radians); see mapping/odometry.h
   static_sigma_translation_m: 0.002
   static_sigma_rotation_rad: 0.0005

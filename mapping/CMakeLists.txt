@@ -8,6 +8,7 @@ add_library(movedepth_mapping
   src/alignment.cc
   src/bundle_adjustment.cc
   src/cloud_readers.cc
+  src/consistency.cc
   src/fusion.cc
   src/geometric_refinement.cc
   src/map_io.cc

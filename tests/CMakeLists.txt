@@ -38,6 +38,7 @@ target_link_libraries(core_tests PRIVATE movedepth_core opencv_imgcodecs opencv_
 movedepth_test(mapping_tests
   mapping/alignment_test.cc
   mapping/bundle_adjustment_test.cc
+  mapping/consistency_test.cc
   mapping/cloud_readers_test.cc
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc

@@ -104,14 +104,21 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
                  GetTorchRuntimeInfo().intra_op_threads, AllocatorMode().c_str(), o.warmup, o.iterations);
     std::fflush(Console());
   }
-  for (int i = 0; i < o.warmup; ++i) MOVEDEPTH_RETURN_IF_ERROR(est->Estimate(&prev, cur, k).status());
+  // One pair: (prev, cur) every call. A video: the frames alternate roles, so each call's source
+  // is the last call's current frame.
+  auto run = [&](int i) {
+    const bool swap = o.video && (i % 2 == 1);
+    return est->Estimate(swap ? &cur : &prev, swap ? prev : cur, k).status();
+  };
+  for (int i = 0; i < o.warmup; ++i) MOVEDEPTH_RETURN_IF_ERROR(run(i));
+  const int64_t reused0 = est->reused_source_features();
   std::vector<double> total;
   std::map<std::string, std::vector<double>> stages;
   std::vector<std::string> order;
   const long faults0 = MinorFaults();
   for (int i = 0; i < o.iterations; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
-    MOVEDEPTH_RETURN_IF_ERROR(est->Estimate(&prev, cur, k).status());
+    MOVEDEPTH_RETURN_IF_ERROR(run(o.warmup + i));
     total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     for (const StageTime& s : est->last_stage_times()) {
       if (!stages.count(s.stage)) order.push_back(s.stage);
@@ -129,6 +136,8 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
                       {"allocator", AllocatorMode()},
                       {"warmup", o.warmup},
                       {"iterations", o.iterations},
+                      {"video", o.video},
+                      {"source_features_reused", est->reused_source_features() - reused0},
                       {"minor_page_faults_per_pair", faults},
                       {"peak_rss_mib", PeakRssKib() / 1024.0}};
   char line[512];
@@ -140,12 +149,13 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
     j["stages_ms"][name] = {{"median", s.median}, {"p90", s.p90}, {"mean", s.mean}};
   }
   std::snprintf(line, sizeof(line),
-                "end to end: median %.1f ms (mean %.1f, p10 %.1f, p90 %.1f, min %.1f, max %.1f) = %.2f pairs/s; "
+                "end to end: median %.1f ms (mean %.1f, p10 %.1f, p90 %.1f, min %.1f, max %.1f) = %.2f %s/s; "
                 "%.0f minor page faults per pair, peak RSS %.0f MiB\n",
-                t.median, t.mean, t.p10, t.p90, t.min, t.max, 1000.0 / t.median, faults, PeakRssKib() / 1024.0);
+                t.median, t.mean, t.p10, t.p90, t.min, t.max, 1000.0 / t.median, o.video ? "frames" : "pairs", faults,
+                PeakRssKib() / 1024.0);
   out << line;
   j["end_to_end_ms"] = {{"median", t.median}, {"mean", t.mean}, {"p10", t.p10}, {"p90", t.p90}, {"min", t.min}, {"max", t.max}};
-  j["pairs_per_s"] = 1000.0 / t.median;
+  j[o.video ? "frames_per_s" : "pairs_per_s"] = 1000.0 / t.median;
   if (!o.out.empty()) MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, j.dump(1) + "\n"));
   return Status::Ok();
 #else

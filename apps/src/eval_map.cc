@@ -1,6 +1,7 @@
 // `movedepth eval-map`: a reconstruct output folder's map against the drive's LiDAR scans.
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "format_util.h"
 #include "movedepth/apps/commands.h"
@@ -9,6 +10,7 @@
 #include "movedepth/core/kitti.h"
 #include "movedepth/core/parallel.h"
 #include "movedepth/core/sources.h"
+#include "movedepth/core/synth_layout.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
 #include "movedepth/mapping/fusion.h"
@@ -16,6 +18,12 @@
 
 namespace movedepth {
 namespace {
+
+// A synthetic drive (exact dense depth) is scored against that depth instead of LiDAR scans.
+bool DenseReference(const KittiRawSource& src) {
+  return IsDirectory(src.path() + "/" + synth_layout::kDenseDepthDir);
+}
+constexpr int kDenseFrameStride = 5, kDensePixelStride = 4;
 
 // LiDAR points the camera saw (in front, inside the image, up to max_depth_m), in the world of the
 // reconstruction (the first kept camera), thinned to one point per voxel_m cube.
@@ -30,7 +38,38 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
   const Pose3 world0_from_gtworld = first->inverse();
   std::vector<MapPoint> seen;
   *scans = 0;
-  for (int idx : indices) {
+  if (DenseReference(src)) {
+    // A synthetic drive: every kDenseFrameStride-th frame's exact depth, every kDensePixelStride-th
+    // pixel, without the independently moving cars (they are elsewhere in the other frames).
+    for (size_t j = 0; j < indices.size(); j += kDenseFrameStride) {
+      const int idx = indices[j];
+      const int number = src.FrameNumber(idx);
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat depth, ReadDepthPng(synth_layout::DenseDepthPath(src.path(), number)));
+      cv::Mat moving;
+      const std::string mask_path = synth_layout::MovingMaskPath(src.path(), number);
+      if (FileExists(mask_path)) moving = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
+      const std::optional<Pose3> pose = src.GroundTruthWorldFromCam(idx);
+      if (!pose) continue;
+      if (depth.cols != k.width || depth.rows != k.height) {
+        return InvalidArgument(synth_layout::DenseDepthPath(src.path(), number) + ": not the size of the drive's images");
+      }
+      ++*scans;
+      const Pose3 world_from_cam = world0_from_gtworld * *pose;
+      cam_from_world->push_back(world_from_cam.inverse());
+      for (int y = 0; y < depth.rows; y += kDensePixelStride) {
+        for (int x = 0; x < depth.cols; x += kDensePixelStride) {
+          const float z = depth.at<float>(y, x);
+          if (!(z > 0.5f) || z > o.max_depth_m) continue;
+          if (!moving.empty() && moving.at<uint8_t>(y, x) > 127) continue;
+          MapPoint q;
+          q.position = (world_from_cam * k.Unproject(x, y, z)).cast<float>();
+          q.confidence = 1;
+          seen.push_back(q);
+        }
+      }
+    }
+  }
+  for (int idx : DenseReference(src) ? std::vector<int>{} : indices) {
     const std::string path = src.VelodynePath(idx);
     if (!FileExists(path)) continue;
     MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(path));
@@ -50,7 +89,7 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
       seen.push_back(q);
     }
   }
-  if (*scans == 0) return NotFound(src.Describe() + ": none of the reconstructed frames has a velodyne scan");
+  if (*scans == 0) return NotFound(src.Describe() + ": none of the reconstructed frames has a velodyne scan or dense depth");
   // One point per voxel (the voxel's mean), by the map's own downsampling.
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> thinned, DownsampleMap(seen, o.voxel_m));
   std::vector<Eigen::Vector3f> out;
@@ -65,8 +104,10 @@ constexpr double kLidarUpDeg = 2.0, kLidarDownDeg = -24.9;
 // The map points some scan could have measured: seen by that frame's camera (in front, inside the
 // image, up to max_depth_m) and inside the LiDAR's vertical field of view from its position. Map
 // points above the LiDAR's reach (facades, tree tops) have no reference to be compared with.
+// With a dense reference: seen by a reference frame's camera within max_depth_m.
 std::vector<Eigen::Vector3f> LidarCovered(const std::vector<Eigen::Vector3f>& pts, const KittiRawSource& src,
                                           const std::vector<Pose3>& cam_from_world, double max_depth_m, int threads) {
+  const bool dense = DenseReference(src);
   const Intrinsics k = src.intrinsics();
   const Pose3 velo_from_cam = src.calibration().RectFromVelo(src.camera()).inverse();
   const double up = std::tan(kLidarUpDeg * M_PI / 180), down = std::tan(kLidarDownDeg * M_PI / 180);
@@ -76,6 +117,7 @@ std::vector<Eigen::Vector3f> LidarCovered(const std::vector<Eigen::Vector3f>& pt
       if (!(x.z() > 0.5) || x.z() > max_depth_m) continue;
       const Eigen::Vector2d uv = k.Project(x);
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > k.width - 0.5 || uv.y() > k.height - 0.5) continue;
+      if (dense) return true;
       const Eigen::Vector3d v = velo_from_cam * x;
       const double horizontal = std::hypot(v.x(), v.y());
       if (v.z() > up * horizontal || v.z() < down * horizontal) continue;
@@ -153,8 +195,13 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
   nlohmann::json report = {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
-      {"reference", "velodyne points in front of the camera, inside the image, up to max_depth_m, moved to the "
-                    "world (first reconstructed camera) by the OXTS poses, one per voxel (their mean)"},
+      {"reference", DenseReference(*src)
+                        ? "the synthetic drive's exact depth (every 5th frame, every 4th pixel, moving cars left out), "
+                          "up to max_depth_m, moved to the world (first reconstructed camera) by the true poses, one "
+                          "per voxel (their mean); 'scans' counts those frames and 'lidar_covered' means seen by "
+                          "one of their cameras"
+                        : "velodyne points in front of the camera, inside the image, up to max_depth_m, moved to the "
+                          "world (first reconstructed camera) by the OXTS poses, one per voxel (their mean)"},
       {"no_alignment", AccuracyJson(none, pts.size())},
       {"se3_aligned", AccuracyJson(al, aligned.size())},
       {"lidar_covered_no_alignment", AccuracyJson(none_cov, pts_cov.size())},
@@ -166,7 +213,8 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
                      "has more than 2,000,000, each set on its own)"},
       {"units", "metres; precision = fraction of map points within the threshold of a LiDAR point; completeness "
                 "= fraction of LiDAR points within the threshold of a map point"}};
-  out << "map vs LiDAR: " << scans << " scans, " << ref.size() << " reference points, " << pts.size()
+  out << (DenseReference(*src) ? "map vs dense ground-truth depth: " : "map vs LiDAR: ") << scans
+      << (DenseReference(*src) ? " frames, " : " scans, ") << ref.size() << " reference points, " << pts.size()
       << " map points\n";
   // Each set is thinned to at most MapAccuracyOptions::max_map_points on its own, so a subset can
   // use more points than the whole map did: both counts are printed.

@@ -153,6 +153,8 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"static_frames", od.static_frames()},
       {"map_points", map.summary.points},
       {"map_outliers_removed", map.summary.outliers_removed},
+      {"map_consistency_checked_pixels", map.consistency_checked},
+      {"map_consistency_kept_pixels", map.consistency_kept},
       {"pose_graph", pg},
       {"geometry", config.geometry ? nlohmann::json{{"frames_from_geometry", fe.geometry_frames},
                                                     {"cost_volumes_with_geometric_pose", fe.geometric_cost_volumes},

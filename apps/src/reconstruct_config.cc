@@ -46,6 +46,14 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("mapping.outlier_std", &fu.outlier_std, 0.1, 100, "drop points whose mean distance > mean + this x std");
   t->AddDouble("mapping.outlier_tile_m", &fu.outlier_tile_m, 5, 10000, "outlier removal in x-z tiles of this size");
   t->AddDouble("mapping.outlier_margin_m", &fu.outlier_margin_m, 0, 10000, "neighbours seen beyond a tile's border");
+  ConsistencyOptions& co = c->consistency;
+  t->AddInt("mapping.consistency_window", &co.window, 0, 16,
+            "depth checked against this many frames on each side before fusion (0 = off)");
+  t->AddInt("mapping.consistency_min_views", &co.min_views, 1, 32, "neighbours that must reproduce a pixel's depth");
+  t->AddDouble("mapping.consistency_reprojection_px", &co.max_reprojection_px, 1e-3, 100,
+               "round trip through a neighbour's depth comes back within this, pixels");
+  t->AddDouble("mapping.consistency_depth_error", &co.max_relative_depth_error, 1e-4, 1,
+               "and its depth within this fraction");
 
   t->AddDouble("odometry.static_sigma_translation_m", &od.static_sigma_translation_m, 1e-6, 100);
   t->AddDouble("odometry.static_sigma_rotation_rad", &od.static_sigma_rotation_rad, 1e-8, 10);
@@ -130,6 +138,8 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   fo.threads = c.threads;
   Status s = ValidateFusionOptions(fo);
   if (!s.ok()) return s.WithContext(source + ": mapping");
+  s = ValidateConsistencyOptions(c.consistency);
+  if (!s.ok()) return s.WithContext(source);
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cstdio>
+#include <map>
 
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
@@ -246,6 +247,8 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
                1000.0 * geometry->bundle_adjustment_seconds() / std::max<size_t>(1, geometry->frames().size()));
     }
   }
+  log.info("front end: {} frames took the previous frame's multi-view features from its own step",
+           in.estimator->reused_source_features());
   log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
            od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
            od.track.skip_edges);
@@ -308,19 +311,57 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
   const Intrinsics k = in.source->intrinsics();
   const double fps = OutputFps(fe);
   std::unique_ptr<Mp4Writer> depth_video;
-  double read_s = 0, add_s = 0, video_s = 0;
+  double read_s = 0, add_s = 0, video_s = 0, check_s = 0;
+  // Depth maps of the consistency window, read once each: frame index -> metres.
+  const ConsistencyOptions& co = config.consistency;
+  const int n_frames = static_cast<int>(fe.source_indices.size());
+  std::map<int, cv::Mat> depth_window;
+  auto depth_of = [&](int j) -> Result<const cv::Mat*> {
+    auto it = depth_window.find(j);
+    if (it == depth_window.end()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
+      it = depth_window.emplace(j, std::move(d)).first;
+    }
+    return &it->second;
+  };
+  size_t checked = 0, kept = 0;
   for (size_t j = 0; j < fe.source_indices.size(); ++j) {
+    const int jj = static_cast<int>(j);
     auto t = Clock::now();
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(static_cast<int>(j))));
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(layout.UncertaintyPng(static_cast<int>(j))));
+    while (!depth_window.empty() && depth_window.begin()->first < jj - co.window) depth_window.erase(depth_window.begin());
+    MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* dp, depth_of(jj));
+    cv::Mat d = dp->clone();
+    std::vector<DepthView> views;
+    for (int o = -co.window; o <= co.window && co.window > 0; ++o) {
+      if (o == 0 || jj + o < 0 || jj + o >= n_frames) continue;
+      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* nd, depth_of(jj + o));
+      views.push_back({nd, Poses(fe)[j + o]});
+    }
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat u, ReadUnitPng(layout.UncertaintyPng(jj)));
     read_s += Seconds(t);
+    t = Clock::now();
+    if (co.window > 0) {
+      ConsistencyOptions c = co;
+      c.pixel_stride = fo.pixel_stride;
+      c.threads = config.threads;
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat ok, GeometricConsistencyMask(d, Poses(fe)[j], views, k, c));
+      for (int y = 0; y < d.rows; y += c.pixel_stride) {  // the pixels fusion reads
+        for (int x = 0; x < d.cols; x += c.pixel_stride) {
+          const bool has = d.at<float>(y, x) > 0;
+          checked += has;
+          kept += has && ok.at<uint8_t>(y, x);
+        }
+      }
+      d.setTo(0, ok == 0);
+    }
+    check_s += Seconds(t);
     t = Clock::now();
     MOVEDEPTH_RETURN_IF_ERROR(fuser.AddFrame(d, u, f.image, k, Poses(fe)[j]));
     add_s += Seconds(t);
     t = Clock::now();
     if (config.render.depth_video) {
-      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(d), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
+      const cv::Mat panel = SideBySide({f.image, ColorizeDepth(*dp), ColorizeScalar(u, 0.0, 1.0)}, config.render.video_height);
       if (!depth_video) {
         MOVEDEPTH_ASSIGN_OR_RETURN(depth_video, Mp4Writer::Open(layout.DepthVideo(), fps, panel.size()));
       }
@@ -333,11 +374,21 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
   // The map streams from the fuser's tile files into PLY and PCD; only a thinned copy (at most
   // the fly-through's point budget) stays in memory for the rendering.
   MapOutcome out;
+  out.consistency_checked = checked;
+  out.consistency_kept = kept;
+  if (co.window > 0) {
+    log.info("consistency: {} of {} depth pixels ({:.1f} %) agree with at least {} of the {} frames on each side",
+             kept, checked, checked ? 100.0 * kept / checked : 0.0, co.min_views, co.window);
+    if (checked > 0 && kept * 100 < checked) {
+      log.warn("consistency: under 1 % of the depth agrees across frames, so the map is (nearly) empty; the "
+               "depth or the poses are unreliable here (mapping.consistency_window=0 fuses every pixel)");
+    }
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(out.summary, fuser.FinalizeToFiles({layout.MapPly(), layout.MapPcd()}, &out.sample,
                                                                 config.render.flythrough_video.max_points));
   const double finalize_s = Seconds(tf);
   const MapSummary& ms = out.summary;
-  out.breakdown = {{"read_frames_and_depth", read_s}, {"fuse_frames", add_s}, {"depth_video", video_s},
+  out.breakdown = {{"read_frames_and_depth", read_s}, {"consistency_check", check_s}, {"fuse_frames", add_s}, {"depth_video", video_s},
                    {"finalize", finalize_s}, {"outlier_statistics", ms.outlier_seconds},
                    {"filter_and_write_ply_pcd", ms.write_seconds}};
   log.info("fusion: read {:.1f} s, fuse {:.1f} s, depth video {:.1f} s, finalize {:.1f} s (outlier statistics {:.1f} s, "

@@ -60,6 +60,8 @@ struct MapOutcome {
   MapSummary summary;
   std::vector<MapPoint> sample;  // thinned copy of the map for the fly-through
   nlohmann::json breakdown;
+  // Depth pixels the consistency check saw and kept (both 0 when it is off).
+  size_t consistency_checked = 0, consistency_kept = 0;
 };
 
 Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& options);

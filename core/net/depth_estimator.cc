@@ -16,6 +16,10 @@ struct DepthEstimator::Impl {
   torch::Device device = torch::kCPU;
   EstimatorOptions options;
   std::vector<StageTime> stages;
+  // The last Estimate's current frame (network input) and its MVS features: in a video the next
+  // call's previous frame is that frame, and its features are reused (compared exactly).
+  torch::Tensor last_input, last_feat;
+  int64_t reused_features = 0;
 };
 
 namespace {
@@ -186,11 +190,21 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   if (eo.fixed_half_width && prev) in.fixed_half_width = *eo.fixed_half_width;
   if (eo.cost_volume_prev_from_cur && prev) in.prev_from_cur_override = pose_tensor(*eo.cost_volume_prev_from_cur);
   in.fast_inference = impl_->options.fast && impl_->device.is_cpu();
+  if (prev && impl_->last_input.defined()) {
+    const torch::Tensor& source = in.cost_source.defined() ? in.cost_source : in.prev;
+    if (torch::equal(source, impl_->last_input)) {
+      in.feat_prev = impl_->last_feat;
+      ++impl_->reused_features;
+    }
+  }
+  impl_->last_input = torch::Tensor();  // stays empty if the forward throws
   if (timed) {
     clock.Mark("input");
     in.clock = &clock;
   }
   const net::ForwardOutputs o = impl_->model->Forward(in);
+  impl_->last_input = in.cur;
+  impl_->last_feat = o.feat_cur;
 
   DepthEstimate e;
   const cv::Size size = cur.size();
@@ -211,5 +225,6 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
 }
 
 const std::vector<StageTime>& DepthEstimator::last_stage_times() const { return impl_->stages; }
+int64_t DepthEstimator::reused_source_features() const { return impl_->reused_features; }
 
 }  // namespace movedepth

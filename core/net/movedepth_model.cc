@@ -291,7 +291,9 @@ ForwardOutputs MoveDepthModelImpl::Forward(const ForwardInputs& in) {
     o.hypotheses = Hypotheses(o.prior, o.velocity, in.fixed_half_width, &o.half_width);
   }
   const auto [feat_cur, context] = MvsEncode(in.cur);
-  const torch::Tensor feat_prev = MvsEncode(in.cost_source.defined() ? in.cost_source : in.prev).first;
+  const torch::Tensor feat_prev =
+      in.feat_prev.defined() ? in.feat_prev : MvsEncode(in.cost_source.defined() ? in.cost_source : in.prev).first;
+  o.feat_cur = feat_cur;
   torch::Tensor feat_next, next_from_cur;
   if (in.next.defined() && !in.static_camera) {
     feat_next = MvsEncode(in.next).first;

@@ -36,6 +36,7 @@ struct ForwardOutputs {
   torch::Tensor uncertainty_full;        // B x 1 x H x W
   torch::Tensor depth_mono;              // B x 1 x H x W
   torch::Tensor depth_fuse;              // B x 1 x H x W
+  torch::Tensor feat_cur;                // MVS features of `cur` (B x C x H/4 x W/4)
 };
 
 // Optional wall-clock split of one forward into its stages (milliseconds, in order). CPU ops run
@@ -71,6 +72,9 @@ struct ForwardInputs {
   // sources' correlations. next_from_cur (B x 4 x 4, network units) from PoseNet unless given.
   torch::Tensor next;
   std::optional<torch::Tensor> next_from_cur_override;
+  // Optional: the cost volume's source features (MvsEncode(...).first of `cost_source` or `prev`),
+  // computed before: a video's previous frame was the last call's `cur` (ForwardOutputs::feat_cur).
+  torch::Tensor feat_prev;
   bool fast_inference = true;  // oneDNN path for the 3-D UNet at batch 1
   StageClock* clock = nullptr;  // optional stage timing (not owned)
 };

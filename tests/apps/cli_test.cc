@@ -59,6 +59,19 @@ void WriteImageFolder(const std::string& dir, int n) {
 }
 
 // A tiny randomly initialised model: the pipeline, not the depth quality, is under test here.
+// `reconstruct` of the first `frames` frames of the committed sample with the shipped model, no
+// videos; append the --set / --out flags.
+std::string ShippedSampleReconstruct(int frames) {
+  return "reconstruct --no-progress --max-frames " + std::to_string(frames) + " --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
+         "/data_samples/sample_drive/synth_sync --model " + std::string(MOVEDEPTH_SOURCE_DIR) +
+         "/data_samples/model_lite.ckpt --set render.depth_video=false --set render.flythrough=false";
+}
+
+nlohmann::json ReadJsonFile(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
 std::string TinyModel(const TempDir& tmp) {
   const std::string path = tmp / "tiny.ckpt";
   if (std::filesystem::exists(path)) return path;
@@ -388,20 +401,14 @@ TEST(Cli, BadInputsFailWithOneClearLine) {
 // geometric pose, counted in summary.json; without it none do.
 TEST(Cli, GeometricPoseCanDriveTheCostVolume) {
   TempDir tmp;
-  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
   // The shipped model: a random one's poses are too far from the tracks' for the geometry to take over.
-  const std::string common = "reconstruct --no-progress --max-frames 10 --input " + sample + " --model " +
-                             std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt" +
-                             " --set render.depth_video=false --set render.flythrough=false";
+  const std::string common = ShippedSampleReconstruct(10);
   CliRun on = Movedepth(common + " --set geometry.cost_volume=true --out " + (tmp / "on"), tmp);
   ASSERT_EQ(on.code, 0) << on.err;
   CliRun off = Movedepth(common + " --out " + (tmp / "off"), tmp);
   ASSERT_EQ(off.code, 0) << off.err;
-  auto geometry = [&](const std::string& dir) {
-    std::ifstream in(dir + "/summary.json");
-    return nlohmann::json::parse(in)["geometry"];
-  };
-  const nlohmann::json g_on = geometry(tmp / "on"), g_off = geometry(tmp / "off");
+  const nlohmann::json g_on = ReadJsonFile(tmp / "on/summary.json")["geometry"],
+                       g_off = ReadJsonFile(tmp / "off/summary.json")["geometry"];
   EXPECT_GE(g_on["frames_from_geometry"].get<int>(), 3) << g_on.dump();
   EXPECT_GE(g_on["cost_volumes_with_geometric_pose"].get<int>(), g_on["frames_from_geometry"].get<int>());
   EXPECT_LE(g_on["cost_volumes_with_geometric_pose"].get<int>(), 9);
@@ -416,8 +423,10 @@ TEST(Cli, GeometricPoseCanDriveTheCostVolume) {
 TEST(Cli, ReconstructsTheSample) {
   TempDir tmp;
   const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  // A random tiny model's depth does not agree from frame to frame, so the consistency check
+  // would leave no map to write: it is off here (its own test uses the shipped model).
   CliRun r = Movedepth("reconstruct --no-progress --input " + sample + " --model " + TinyModel(tmp) +
-                           " --out " + (tmp / "out"), tmp);
+                           " --set mapping.consistency_window=0 --out " + (tmp / "out"), tmp);
   ASSERT_EQ(r.code, 0) << r.err;
   std::ifstream in(tmp / "out/summary.json");
   const nlohmann::json s = nlohmann::json::parse(in);
@@ -662,6 +671,29 @@ TEST(Cli, GroundTruthExportOnRealDrive) {
 }
 
 
+// A reconstruct output folder with only what eval-map reads: `map` moved by `shift`, the
+// trajectory and a summary naming `input` and its frames.
+void WriteMapOnlyRun(const std::string& dir, const std::vector<MapPoint>& map, const Eigen::Vector3f& shift,
+                     const std::vector<Pose3>& trajectory, const std::vector<int>& indices, const std::string& input) {
+  std::filesystem::create_directories(dir);
+  std::vector<MapPoint> moved = map;
+  for (MapPoint& m : moved) m.position += shift;
+  ASSERT_TRUE(WritePly(dir + "/map.ply", moved).ok());
+  ASSERT_TRUE(WriteKittiTrajectory(dir + "/trajectory_kitti.txt", trajectory).ok());
+  const nlohmann::json summary = {
+      {"source_indices", indices}, {"fps", 10.0}, {"input", {{"path", input}, {"kind", "kitti_raw"}, {"camera", 2}}}};
+  WriteText(dir + "/summary.json", summary.dump());
+}
+
+// Runs eval-map on `dir` against `input`; its table must contain `expect`. Returns the JSON report.
+nlohmann::json EvalMapReport(const std::string& dir, const std::string& input, const std::string& expect,
+                             const TempDir& tmp) {
+  CliRun r = Movedepth("eval-map " + dir + " --input " + input + " --threads 2 --out " + dir + "/map_eval.json", tmp);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find(expect), std::string::npos) << r.out;
+  return ReadJsonFile(dir + "/map_eval.json");
+}
+
 // eval-map end to end on the real drive: a "map" made of the drive's own LiDAR points (placed by
 // the OXTS poses, the trajectory the OXTS one) lies on the reference; the same map moved 1 m down
 // does not, and the SE(3) alignment cannot undo it (the trajectory is already exact).
@@ -693,27 +725,11 @@ TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
     }
   }
   ASSERT_GT(map.size(), 20000u);
+  const std::string drive = testing::KittiDriveDir();
   auto write_run = [&](const std::string& dir, const Eigen::Vector3f& shift) {
-    std::filesystem::create_directories(dir);
-    std::vector<MapPoint> moved = map;
-    for (MapPoint& m : moved) m.position += shift;
-    ASSERT_TRUE(WritePly(dir + "/map.ply", moved).ok());
-    ASSERT_TRUE(WriteKittiTrajectory(dir + "/trajectory_kitti.txt", trajectory).ok());
-    const nlohmann::json summary = {
-        {"source_indices", indices},
-        {"fps", 10.0},
-        {"input", {{"path", testing::KittiDriveDir()}, {"kind", "kitti_raw"}, {"camera", 2}}}};
-    WriteText(dir + "/summary.json", summary.dump());
+    WriteMapOnlyRun(dir, map, shift, trajectory, indices, drive);
   };
-  auto score = [&](const std::string& dir) {
-    CliRun r = Movedepth("eval-map " + dir + " --input " + testing::KittiDriveDir() + " --threads 2 --out " + dir +
-                             "/map_eval.json",
-                         tmp);
-    EXPECT_EQ(r.code, 0) << r.err;
-    EXPECT_NE(r.out.find("LiDAR-covered map points"), std::string::npos) << r.out;
-    std::ifstream in(dir + "/map_eval.json");
-    return nlohmann::json::parse(in);
-  };
+  auto score = [&](const std::string& dir) { return EvalMapReport(dir, drive, "LiDAR-covered map points", tmp); };
   write_run(tmp / "exact", Eigen::Vector3f::Zero());
   write_run(tmp / "moved", Eigen::Vector3f(0.0f, 1.0f, 0.0f));  // 1 m down (camera y), off the road
   const nlohmann::json exact = score(tmp / "exact"), moved = score(tmp / "moved");
@@ -732,6 +748,88 @@ TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
   // Completeness: the map covers the reference where it is exact.
   EXPECT_GT(exact["no_alignment"]["completeness_within_0.50_m"].get<double>(),
             moved["no_alignment"]["completeness_within_0.20_m"].get<double>());
+}
+
+// eval-map on a synthetic drive: the reference is the drive's exact dense depth. A "map" made of
+// that depth (frames the reference does not use, placed by the true poses) lies on it; the same
+// map 1 m down does not.
+TEST(Cli, EvalMapScoresASyntheticDriveAgainstItsDenseDepth) {
+  TempDir tmp;
+  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  auto src = KittiRawSource::Open(sample, 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  std::vector<int> indices;
+  for (int i = 0; i <= 20; ++i) indices.push_back(i);
+  const Pose3 world0_from_gt = (*src)->GroundTruthWorldFromCam(0)->inverse();
+  const Intrinsics k = (*src)->intrinsics();
+  std::vector<Pose3> trajectory;
+  std::vector<MapPoint> map;
+  for (int idx : indices) {
+    const Pose3 world_from_cam = world0_from_gt * *(*src)->GroundTruthWorldFromCam(idx);
+    trajectory.push_back(world_from_cam);
+    if (idx % 5 != 2) continue;  // frames 2, 7, 12, 17 make the map; 0, 5, 10, 15, 20 are the reference
+    char name[32];
+    std::snprintf(name, sizeof(name), "/%010d.png", idx);
+    auto depth = ReadDepthPng(sample + "/proj_depth/groundtruth/image_02" + name);
+    ASSERT_TRUE(depth.ok()) << depth.status().message();
+    const cv::Mat moving = cv::imread(sample + "/moving_masks/image_02" + name, cv::IMREAD_GRAYSCALE);
+    for (int y = 0; y < depth->rows; y += 2) {
+      for (int x = 0; x < depth->cols; x += 2) {
+        const float z = depth->at<float>(y, x);
+        if (!(z > 1 && z < 30) || (!moving.empty() && moving.at<uint8_t>(y, x) > 127)) continue;
+        MapPoint m;
+        m.position = (world_from_cam * k.Unproject(x, y, z)).cast<float>();
+        map.push_back(m);
+      }
+    }
+  }
+  ASSERT_GT(map.size(), 10000u);
+  auto write_run = [&](const std::string& dir, const Eigen::Vector3f& shift) {
+    WriteMapOnlyRun(dir, map, shift, trajectory, indices, sample);
+  };
+  auto score = [&](const std::string& dir) {
+    return EvalMapReport(dir, sample, "map vs dense ground-truth depth: 5 frames", tmp);
+  };
+  write_run(tmp / "exact", Eigen::Vector3f::Zero());
+  write_run(tmp / "moved", Eigen::Vector3f(0.0f, 1.0f, 0.0f));
+  const nlohmann::json exact = score(tmp / "exact"), moved = score(tmp / "moved");
+  EXPECT_EQ(exact["scans"], 5);
+  // The reference samples every 4th pixel (0.2 m apart at 20 m), so the distance to the nearest
+  // reference point is its spacing, not an error.
+  EXPECT_LT(exact["no_alignment"]["median_m"].get<double>(), 0.1) << exact.dump(2);
+  EXPECT_GT(exact["no_alignment"]["precision_within_0.20_m"].get<double>(), 0.9);
+  EXPECT_GT(moved["no_alignment"]["median_m"].get<double>(), 0.3) << moved.dump(2);
+  EXPECT_LT(moved["no_alignment"]["precision_within_0.20_m"].get<double>(), 0.5);
+}
+
+// mapping.consistency_window: depth the neighbouring frames do not reproduce stays out of the map;
+// summary.json counts the pixels checked and kept, and the thinner map is closer to the truth.
+TEST(Cli, ConsistencyCheckKeepsOnlyDepthTheNeighboursReproduce) {
+  TempDir tmp;
+  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  const std::string common = ShippedSampleReconstruct(16);
+  CliRun on = Movedepth(common + " --set mapping.consistency_window=2 --out " + (tmp / "on"), tmp);
+  ASSERT_EQ(on.code, 0) << on.err;
+  CliRun off = Movedepth(common + " --set mapping.consistency_window=0 --out " + (tmp / "off"), tmp);
+  ASSERT_EQ(off.code, 0) << off.err;
+  const nlohmann::json s_on = ReadJsonFile(tmp / "on/summary.json"), s_off = ReadJsonFile(tmp / "off/summary.json");
+  const size_t checked = s_on["map_consistency_checked_pixels"], kept = s_on["map_consistency_kept_pixels"];
+  EXPECT_GT(checked, 16u * 320 * 96 / 2);  // every stride-2 pixel of 16 frames has depth
+  EXPECT_GT(kept, checked / 10);
+  EXPECT_LT(kept, checked);
+  EXPECT_EQ(s_off["map_consistency_checked_pixels"], 0);
+  EXPECT_LT(s_on["map_points"].get<size_t>(), s_off["map_points"].get<size_t>());
+  auto score = [&](const std::string& dir) {
+    CliRun r = Movedepth("eval-map " + dir + " --input " + sample + " --threads 2 --out " + dir + "/map_eval.json", tmp);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return ReadJsonFile(dir + "/map_eval.json")["no_alignment"];
+  };
+  const nlohmann::json m_on = score(tmp / "on"), m_off = score(tmp / "off");
+  std::printf("sample, 16 frames: map median %.3f m (consistency off %.3f m), precision within 0.5 m %.3f (%.3f)\n",
+              m_on["median_m"].get<double>(), m_off["median_m"].get<double>(),
+              m_on["precision_within_0.50_m"].get<double>(), m_off["precision_within_0.50_m"].get<double>());
+  EXPECT_LT(m_on["median_m"].get<double>(), m_off["median_m"].get<double>());
+  EXPECT_GT(m_on["precision_within_0.50_m"].get<double>(), m_off["precision_within_0.50_m"].get<double>());
 }
 
 }  // namespace

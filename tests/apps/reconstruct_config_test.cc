@@ -87,6 +87,12 @@ TEST(ReconstructConfig, CrossFieldChecksNameTheFileAndRemovedKeysSayWhy) {
   auto c = LoadReconstructConfig(dir / "r.yaml");
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find(dir / "r.yaml"), std::string::npos) << c.status().message();
+  WriteText(dir / "r.yaml", "mapping:\n  consistency_window: 1\n  consistency_min_views: 3\n");
+  c = LoadReconstructConfig(dir / "r.yaml");
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find(dir / "r.yaml"), std::string::npos) << c.status().message();
+  EXPECT_NE(c.status().message().find("mapping.consistency_min_views (3) exceeds"), std::string::npos)
+      << c.status().message();
   WriteText(dir / "r.yaml", "scale:\n  fallback_ratio: 30\n");
   c = LoadReconstructConfig(dir / "r.yaml");
   ASSERT_FALSE(c.ok());

@@ -142,6 +142,41 @@ TEST(Estimator, TwoSidedCostVolume) {
   EXPECT_NE(bad.status().message().find("next and current frames differ"), std::string::npos) << bad.status().message();
 }
 
+// In a video the previous frame's multi-view features come from the call before; the result is
+// bit for bit the one a fresh estimator gives, and nothing is reused for any other source.
+TEST(Estimator, VideoReusesThePreviousFramesFeaturesWithTheSameResult) {
+  auto video = Lite(7), fresh = Lite(7);
+  const cv::Mat f3 = cv::imread(Sample(3)), f4 = cv::imread(Sample(4)), f5 = cv::imread(Sample(5)),
+                f9 = cv::imread(Sample(9));
+  const Intrinsics k = SampleK(640, 192);
+  ASSERT_TRUE(video->Estimate(&f3, f4, k).ok());
+  EXPECT_EQ(video->reused_source_features(), 0);
+  const cv::Mat f4_copy = f4.clone();  // another buffer, the same pixels
+  auto a = video->Estimate(&f4_copy, f5, k);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(video->reused_source_features(), 1);
+  auto b = fresh->Estimate(&f4, f5, k);
+  ASSERT_TRUE(b.ok());
+  EXPECT_EQ(fresh->reused_source_features(), 0);
+  EXPECT_EQ(cv::norm(a->depth_mvs, b->depth_mvs, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a->depth_fused, b->depth_fused, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a->uncertainty, b->uncertainty, cv::NORM_INF), 0.0);
+  // Not the last frame: computed afresh.
+  ASSERT_TRUE(video->Estimate(&f3, f9, k).ok());
+  EXPECT_EQ(video->reused_source_features(), 1);
+  // The last frame as PoseNet's previous frame but another image as the cost volume's source.
+  EstimateOptions wrong;
+  wrong.cost_volume_source = &f3;
+  auto w = video->Estimate(&f9, f5, k, wrong);
+  ASSERT_TRUE(w.ok());
+  EXPECT_EQ(video->reused_source_features(), 1);
+  EstimateOptions same;
+  same.cost_volume_source = &f3;
+  auto w_fresh = fresh->Estimate(&f9, f5, k, same);
+  ASSERT_TRUE(w_fresh.ok());
+  EXPECT_EQ(cv::norm(w->depth_mvs, w_fresh->depth_mvs, cv::NORM_INF), 0.0);
+}
+
 TEST(Estimator, CheckpointRoundTripAndMismatchErrors) {
   TempDir dir;
   auto est = Lite(5);

@@ -103,10 +103,15 @@ struct BenchOptions {
   int iterations = 20, warmup = 3;
   int threads = 0;      // 0 = all cores
   bool aten = false;    // ATen's 3-D convolution instead of oneDNN (the baseline)
+  // A video instead of one pair: the two frames alternate (A,B then B,A ...), so each call's
+  // previous frame is the last call's current one and its multi-view features are reused, as in
+  // reconstruct's front end. Reported as frames per second.
+  bool video = false;
   bool progress = true;
 };
-// Times Estimate on one frame pair: each stage's median / p90 and the end-to-end spread,
-// pairs per second, minor page faults per pair and the peak RSS (a table on `out`).
+// Times Estimate on one frame pair (or a video, above): each stage's median / p90 and the
+// end-to-end spread, pairs (frames) per second, minor page faults per pair and the peak RSS (a
+// table on `out`).
 Status RunBench(const BenchOptions& options, std::ostream& out);
 
 struct ExportModelOptions {
@@ -156,7 +161,7 @@ Status RunEvalDepth(const EvalDepthOptions& options, std::ostream& out);
 
 struct EvalMapOptions {
   std::string dir;          // a `reconstruct` output folder (map.ply, trajectory, summary.json)
-  std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses)
+  std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses) or a synthetic one
   double max_depth_m = 40;  // LiDAR points farther from the camera are not used (fusion's limit)
   double voxel_m = 0.05;    // the reference is thinned to one point per voxel
   int threads = 2;
@@ -167,7 +172,10 @@ struct EvalMapOptions {
 // completeness within 0.2 m and 0.5 m; without alignment and after the trajectory's SE(3)
 // alignment to the OXTS poses; each over all map points and over the LiDAR-covered ones (seen by a
 // scan's camera within max_depth_m and inside the velodyne's vertical field of view from its
-// position: the map points the LiDAR could have measured). Prints a table to `out`.
+// position: the map points the LiDAR could have measured). Prints a table to `out`. A synthetic
+// drive (viz/synthetic_world.h, with dense depth) is scored against its exact depth instead: every
+// 5th reconstructed frame, every 4th pixel, moving cars left out, placed by the true poses; its
+// "covered" points are those seen by one of those frames' cameras within max_depth_m.
 Status RunEvalMap(const EvalMapOptions& options, std::ostream& out);
 
 // `movedepth adapt`: the first half of `reconstruct --adapt` alone: fine-tunes `model` on the

@@ -16,6 +16,7 @@
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/option_table.h"
 #include "movedepth/core/status.h"
+#include "movedepth/mapping/consistency.h"
 #include "movedepth/mapping/fusion.h"
 #include "movedepth/mapping/geometric_refinement.h"
 #include "movedepth/mapping/odometry.h"
@@ -55,6 +56,10 @@ struct ReconstructConfig {
   // twice for those frames. Off by default (measured in the README).
   bool geometry_cost_volume = false;
   FusionOptions fusion;       // threads and spill_dir are set at run time
+  // Before fusion, each frame's depth is checked against its neighbours' depth maps
+  // (mapping.consistency_*); pixels they do not reproduce are left out of the map. pixel_stride
+  // and threads come from `fusion` and `threads` at run time.
+  ConsistencyOptions consistency;
   RenderConfig render;
   int threads = 2;            // CPU threads for every compute stage
 };

@@ -91,7 +91,9 @@ class DepthEstimator {
   Status Save(const std::string& path, bool half = false) const;
 
   // `prev` = nullptr for the first frame of a sequence (static fall-back). Images are 8-bit BGR of
-  // any size (both the same); `k` are their intrinsics.
+  // any size (both the same); `k` are their intrinsics. In a video (prev = the last call's `cur`)
+  // the multi-view features of `prev` are not computed again: the last call's are reused when the
+  // network inputs are equal (compared exactly), which gives the same result.
   Result<DepthEstimate> Estimate(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
                                  const EstimateOptions& options = {});
 
@@ -104,6 +106,8 @@ class DepthEstimator {
   // The stages of the last successful Estimate (empty unless EstimatorOptions.time_stages and
   // the device is the CPU).
   const std::vector<StageTime>& last_stage_times() const;
+  // How many Estimate calls so far reused the previous call's features for their source.
+  int64_t reused_source_features() const;
 
   struct Impl;
 
