@@ -51,7 +51,8 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
       const std::optional<Pose3> pose = src.GroundTruthWorldFromCam(idx);
       if (!pose) continue;
       if (depth.cols != k.width || depth.rows != k.height) {
-        return InvalidArgument(synth_layout::DenseDepthPath(src.path(), number) + ": not the size of the drive's images");
+        return InvalidArgument(synth_layout::DenseDepthPath(src.path(), number) +
+                               ": not the size of the drive's images");
       }
       ++*scans;
       const Pose3 world_from_cam = world0_from_gtworld * *pose;

@@ -16,7 +16,9 @@ bool FinitePose(const Pose3& p) { return p.matrix().allFinite(); }
 
 Status ValidateConsistencyOptions(const ConsistencyOptions& o) {
   if (o.window < 0) return InvalidArgument("mapping.consistency_window must be >= 0, got " + std::to_string(o.window));
-  if (o.min_views < 1) return InvalidArgument("mapping.consistency_min_views must be >= 1, got " + std::to_string(o.min_views));
+  if (o.min_views < 1) {
+    return InvalidArgument("mapping.consistency_min_views must be >= 1, got " + std::to_string(o.min_views));
+  }
   if (o.window > 0 && o.min_views > 2 * o.window) {
     return InvalidArgument("mapping.consistency_min_views (" + std::to_string(o.min_views) +
                            ") exceeds the 2 x consistency_window neighbours a frame has");
@@ -45,9 +47,12 @@ Result<cv::Mat> GeometricConsistencyMask(const cv::Mat& ref, const Pose3& world_
   for (size_t i = 0; i < neighbours.size(); ++i) {
     const DepthView& v = neighbours[i];
     if (v.depth_m == nullptr || v.depth_m->type() != CV_32F || v.depth_m->size() != ref.size()) {
-      return InvalidArgument("consistency: neighbour " + std::to_string(i) + "'s depth is not CV_32F of the reference's size");
+      return InvalidArgument("consistency: neighbour " + std::to_string(i) +
+                             "'s depth is not CV_32F of the reference's size");
     }
-    if (!FinitePose(v.world_from_cam)) return InvalidArgument("consistency: neighbour " + std::to_string(i) + " has a non-finite pose");
+    if (!FinitePose(v.world_from_cam)) {
+      return InvalidArgument("consistency: neighbour " + std::to_string(i) + " has a non-finite pose");
+    }
     const Pose3 nb_from_ref = v.world_from_cam.inverse() * world_from_ref;
     const Pose3 ref_from_nb = nb_from_ref.inverse();
     nbs.push_back({v.depth_m, nb_from_ref.linear(), ref_from_nb.linear(), nb_from_ref.translation(),
