@@ -1,7 +1,6 @@
 // `movedepth eval-map`: a reconstruct output folder's map against the drive's LiDAR scans.
 #include <cmath>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "format_util.h"
 #include "movedepth/apps/commands.h"
@@ -25,72 +24,75 @@ bool DenseReference(const KittiRawSource& src) {
 }
 constexpr int kDenseFrameStride = 5, kDensePixelStride = 4;
 
-// LiDAR points the camera saw (in front, inside the image, up to max_depth_m), in the world of the
-// reconstruction (the first kept camera), thinned to one point per voxel_m cube.
-// `cam_from_world` gets the camera pose of every scan used.
-Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const std::vector<int>& indices,
-                                                     const EvalMapOptions& o, int* scans,
-                                                     std::vector<Pose3>* cam_from_world) {
+// Frame `idx`'s exact depth, every kDensePixelStride-th pixel without the independently moving
+// cars (they are elsewhere in the other frames), as points in its camera frame (metres).
+Result<std::vector<Eigen::Vector3d>> DenseFramePoints(const KittiRawSource& src, int idx, double max_depth_m) {
+  const Intrinsics k = src.intrinsics();
+  const int number = src.FrameNumber(idx);
+  const std::string path = synth_layout::DenseDepthPath(src.path(), number);
+  MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat depth, ReadDepthPng(path));
+  if (depth.cols != k.width || depth.rows != k.height) return InvalidArgument(path + ": not the size of the drive's images");
+  MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat moving, synth_layout::ReadMovingMask(src.path(), number));
+  std::vector<Eigen::Vector3d> pts;
+  for (int y = 0; y < depth.rows; y += kDensePixelStride) {
+    for (int x = 0; x < depth.cols; x += kDensePixelStride) {
+      const float z = depth.at<float>(y, x);
+      if (!(z > 0.5f) || z > max_depth_m || (!moving.empty() && moving.at<uint8_t>(y, x))) continue;
+      pts.push_back(k.Unproject(x, y, z));
+    }
+  }
+  return pts;
+}
+
+// Frame `idx`'s velodyne scan where the camera saw it (in front, inside the image, up to
+// max_depth_m), in its camera frame (metres).
+Result<std::vector<Eigen::Vector3d>> ScanPoints(const KittiRawSource& src, int idx, double max_depth_m) {
   const Intrinsics k = src.intrinsics();
   const Pose3 cam_from_velo = src.calibration().RectFromVelo(src.camera());
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(src.VelodynePath(idx)));
+  std::vector<Eigen::Vector3d> pts;
+  for (const Eigen::Vector4f& p : scan) {
+    const Eigen::Vector3d x = cam_from_velo * p.head<3>().cast<double>();
+    if (!(x.z() > 0.5) || x.z() > max_depth_m) continue;
+    const Eigen::Vector2d uv = k.Project(x);
+    if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > k.width - 0.5 || uv.y() > k.height - 0.5) continue;
+    pts.push_back(x);
+  }
+  return pts;
+}
+
+// The reference in the world of the reconstruction (the first kept camera), thinned to one point
+// per voxel_m cube: the LiDAR scans of the reconstructed frames, or with `dense` (a synthetic
+// drive) every kDenseFrameStride-th frame's exact depth. `cam_from_world` gets the camera pose of
+// every frame used.
+Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const std::vector<int>& indices,
+                                                     bool dense, const EvalMapOptions& o, int* scans,
+                                                     std::vector<Pose3>* cam_from_world) {
   const std::optional<Pose3> first = src.GroundTruthWorldFromCam(indices.front());
   if (!first) return NotFound(src.Describe() + ": no ground-truth poses (OXTS) to place the scans");
   const Pose3 world0_from_gtworld = first->inverse();
   std::vector<MapPoint> seen;
   *scans = 0;
-  if (DenseReference(src)) {
-    // A synthetic drive: every kDenseFrameStride-th frame's exact depth, every kDensePixelStride-th
-    // pixel, without the independently moving cars (they are elsewhere in the other frames).
-    for (size_t j = 0; j < indices.size(); j += kDenseFrameStride) {
-      const int idx = indices[j];
-      const int number = src.FrameNumber(idx);
-      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat depth, ReadDepthPng(synth_layout::DenseDepthPath(src.path(), number)));
-      cv::Mat moving;
-      const std::string mask_path = synth_layout::MovingMaskPath(src.path(), number);
-      if (FileExists(mask_path)) moving = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
-      const std::optional<Pose3> pose = src.GroundTruthWorldFromCam(idx);
-      if (!pose) continue;
-      if (depth.cols != k.width || depth.rows != k.height) {
-        return InvalidArgument(synth_layout::DenseDepthPath(src.path(), number) +
-                               ": not the size of the drive's images");
-      }
-      ++*scans;
-      const Pose3 world_from_cam = world0_from_gtworld * *pose;
-      cam_from_world->push_back(world_from_cam.inverse());
-      for (int y = 0; y < depth.rows; y += kDensePixelStride) {
-        for (int x = 0; x < depth.cols; x += kDensePixelStride) {
-          const float z = depth.at<float>(y, x);
-          if (!(z > 0.5f) || z > o.max_depth_m) continue;
-          if (!moving.empty() && moving.at<uint8_t>(y, x) > 127) continue;
-          MapPoint q;
-          q.position = (world_from_cam * k.Unproject(x, y, z)).cast<float>();
-          q.confidence = 1;
-          seen.push_back(q);
-        }
-      }
-    }
-  }
-  for (int idx : DenseReference(src) ? std::vector<int>{} : indices) {
-    const std::string path = src.VelodynePath(idx);
-    if (!FileExists(path)) continue;
-    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(path));
+  for (size_t j = 0; j < indices.size(); j += dense ? kDenseFrameStride : 1) {
+    const int idx = indices[j];
+    if (!dense && !FileExists(src.VelodynePath(idx))) continue;
     const std::optional<Pose3> pose = src.GroundTruthWorldFromCam(idx);
     if (!pose) continue;
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3d> pts,
+                               dense ? DenseFramePoints(src, idx, o.max_depth_m) : ScanPoints(src, idx, o.max_depth_m));
     ++*scans;
     const Pose3 world_from_cam = world0_from_gtworld * *pose;
     cam_from_world->push_back(world_from_cam.inverse());
-    for (const Eigen::Vector4f& p : scan) {
-      const Eigen::Vector3d x = cam_from_velo * p.head<3>().cast<double>();
-      if (!(x.z() > 0.5) || x.z() > o.max_depth_m) continue;
-      const Eigen::Vector2d uv = k.Project(x);
-      if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > k.width - 0.5 || uv.y() > k.height - 0.5) continue;
+    for (const Eigen::Vector3d& x : pts) {
       MapPoint q;
       q.position = (world_from_cam * x).cast<float>();
       q.confidence = 1;
       seen.push_back(q);
     }
   }
-  if (*scans == 0) return NotFound(src.Describe() + ": none of the reconstructed frames has a velodyne scan or dense depth");
+  if (*scans == 0) {
+    return NotFound(src.Describe() + ": none of the reconstructed frames has a velodyne scan or dense depth");
+  }
   // One point per voxel (the voxel's mean), by the map's own downsampling.
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> thinned, DownsampleMap(seen, o.voxel_m));
   std::vector<Eigen::Vector3f> out;
@@ -107,8 +109,8 @@ constexpr double kLidarUpDeg = 2.0, kLidarDownDeg = -24.9;
 // points above the LiDAR's reach (facades, tree tops) have no reference to be compared with.
 // With a dense reference: seen by a reference frame's camera within max_depth_m.
 std::vector<Eigen::Vector3f> LidarCovered(const std::vector<Eigen::Vector3f>& pts, const KittiRawSource& src,
-                                          const std::vector<Pose3>& cam_from_world, double max_depth_m, int threads) {
-  const bool dense = DenseReference(src);
+                                          bool dense, const std::vector<Pose3>& cam_from_world, double max_depth_m,
+                                          int threads) {
   const Intrinsics k = src.intrinsics();
   const Pose3 velo_from_cam = src.calibration().RectFromVelo(src.camera()).inverse();
   const double up = std::tan(kLidarUpDeg * M_PI / 180), down = std::tan(kLidarDownDeg * M_PI / 180);
@@ -168,10 +170,11 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
       return InvalidArgument(o.input + " has no frame " + std::to_string(idx) + " (is it the drive " + o.dir + " was made from?)");
     }
   }
+  const bool dense = DenseReference(*src);
   int scans = 0;
   std::vector<Pose3> scan_cams;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> ref,
-                             ReferencePoints(*src, summary.source_indices, o, &scans, &scan_cams));
+                             ReferencePoints(*src, summary.source_indices, dense, o, &scans, &scan_cams));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(layout.MapPly()));
   std::vector<Eigen::Vector3f> pts;
   pts.reserve(map.size());
@@ -188,15 +191,15 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy none, ComputeMapAccuracy(pts, ref, mo));
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy al, ComputeMapAccuracy(aligned, ref, mo));
   // The same over the map points the LiDAR could have measured.
-  const std::vector<Eigen::Vector3f> pts_cov = LidarCovered(pts, *src, scan_cams, o.max_depth_m, o.threads);
-  const std::vector<Eigen::Vector3f> aligned_cov = LidarCovered(aligned, *src, scan_cams, o.max_depth_m, o.threads);
+  const std::vector<Eigen::Vector3f> pts_cov = LidarCovered(pts, *src, dense, scan_cams, o.max_depth_m, o.threads);
+  const std::vector<Eigen::Vector3f> aligned_cov = LidarCovered(aligned, *src, dense, scan_cams, o.max_depth_m, o.threads);
   if (pts_cov.empty() || aligned_cov.empty()) return InvalidArgument(layout.MapPly() + ": no map point lies where the LiDAR scans reach");
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy none_cov, ComputeMapAccuracy(pts_cov, ref, mo));
   MOVEDEPTH_ASSIGN_OR_RETURN(MapAccuracy al_cov, ComputeMapAccuracy(aligned_cov, ref, mo));
   nlohmann::json report = {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
-      {"reference", DenseReference(*src)
+      {"reference", dense
                         ? "the synthetic drive's exact depth (every 5th frame, every 4th pixel, moving cars left out), "
                           "up to max_depth_m, moved to the world (first reconstructed camera) by the true poses, one "
                           "per voxel (their mean); 'scans' counts those frames and 'lidar_covered' means seen by "
@@ -214,8 +217,8 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
                      "has more than 2,000,000, each set on its own)"},
       {"units", "metres; precision = fraction of map points within the threshold of a LiDAR point; completeness "
                 "= fraction of LiDAR points within the threshold of a map point"}};
-  out << (DenseReference(*src) ? "map vs dense ground-truth depth: " : "map vs LiDAR: ") << scans
-      << (DenseReference(*src) ? " frames, " : " scans, ") << ref.size() << " reference points, " << pts.size()
+  out << (dense ? "map vs dense ground-truth depth: " : "map vs LiDAR: ") << scans << (dense ? " frames, " : " scans, ")
+      << ref.size() << " reference points, " << pts.size()
       << " map points\n";
   // Each set is thinned to at most MapAccuracyOptions::max_map_points on its own, so a subset can
   // use more points than the whole map did: both counts are printed.

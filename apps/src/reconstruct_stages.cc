@@ -313,7 +313,9 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
   std::unique_ptr<Mp4Writer> depth_video;
   double read_s = 0, add_s = 0, video_s = 0, check_s = 0;
   // Depth maps of the consistency window, read once each: frame index -> metres.
-  const ConsistencyOptions& co = config.consistency;
+  ConsistencyOptions co = config.consistency;
+  co.pixel_stride = fo.pixel_stride;  // the pixels fusion reads
+  co.threads = config.threads;
   const int n_frames = static_cast<int>(fe.source_indices.size());
   std::map<int, cv::Mat> depth_window;
   auto depth_of = [&](int j) -> Result<const cv::Mat*> {
@@ -324,16 +326,16 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
     }
     return &it->second;
   };
-  size_t checked = 0, kept = 0;
+  ConsistencyCounts counts;
   for (size_t j = 0; j < fe.source_indices.size(); ++j) {
     const int jj = static_cast<int>(j);
     auto t = Clock::now();
     MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
     while (!depth_window.empty() && depth_window.begin()->first < jj - co.window) depth_window.erase(depth_window.begin());
     MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* dp, depth_of(jj));
-    cv::Mat d = dp->clone();
+    cv::Mat d = co.window > 0 ? dp->clone() : *dp;  // the check clears pixels of its own copy
     std::vector<DepthView> views;
-    for (int o = -co.window; o <= co.window && co.window > 0; ++o) {
+    for (int o = -co.window; o <= co.window; ++o) {
       if (o == 0 || jj + o < 0 || jj + o >= n_frames) continue;
       MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* nd, depth_of(jj + o));
       views.push_back({nd, Poses(fe)[j + o]});
@@ -342,17 +344,10 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
     read_s += Seconds(t);
     t = Clock::now();
     if (co.window > 0) {
-      ConsistencyOptions c = co;
-      c.pixel_stride = fo.pixel_stride;
-      c.threads = config.threads;
-      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat ok, GeometricConsistencyMask(d, Poses(fe)[j], views, k, c));
-      for (int y = 0; y < d.rows; y += c.pixel_stride) {  // the pixels fusion reads
-        for (int x = 0; x < d.cols; x += c.pixel_stride) {
-          const bool has = d.at<float>(y, x) > 0;
-          checked += has;
-          kept += has && ok.at<uint8_t>(y, x);
-        }
-      }
+      ConsistencyCounts frame_counts;
+      MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat ok, GeometricConsistencyMask(d, Poses(fe)[j], views, k, co, &frame_counts));
+      counts.checked += frame_counts.checked;
+      counts.kept += frame_counts.kept;
       d.setTo(0, ok == 0);
     }
     check_s += Seconds(t);
@@ -374,12 +369,12 @@ Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const Reconstru
   // The map streams from the fuser's tile files into PLY and PCD; only a thinned copy (at most
   // the fly-through's point budget) stays in memory for the rendering.
   MapOutcome out;
-  out.consistency_checked = checked;
-  out.consistency_kept = kept;
+  out.consistency = counts;
   if (co.window > 0) {
     log.info("consistency: {} of {} depth pixels ({:.1f} %) agree with at least {} of the {} frames on each side",
-             kept, checked, checked ? 100.0 * kept / checked : 0.0, co.min_views, co.window);
-    if (checked > 0 && kept * 100 < checked) {
+             counts.kept, counts.checked, counts.checked ? 100.0 * counts.kept / counts.checked : 0.0, co.min_views,
+             co.window);
+    if (counts.checked > 0 && counts.kept * 100 < counts.checked) {
       log.warn("consistency: under 1 % of the depth agrees across frames, so the map is (nearly) empty; the "
                "depth or the poses are unreliable here (mapping.consistency_window=0 fuses every pixel)");
     }

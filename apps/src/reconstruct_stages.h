@@ -22,6 +22,7 @@
 #include "movedepth/net/adaptation.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/frame_source.h"
+#include "movedepth/mapping/consistency.h"
 #include "movedepth/mapping/fusion.h"
 #include "movedepth/mapping/odometry.h"
 #include "movedepth/mapping/scale.h"
@@ -60,8 +61,7 @@ struct MapOutcome {
   MapSummary summary;
   std::vector<MapPoint> sample;  // thinned copy of the map for the fly-through
   nlohmann::json breakdown;
-  // Depth pixels the consistency check saw and kept (both 0 when it is off).
-  size_t consistency_checked = 0, consistency_kept = 0;
+  ConsistencyCounts consistency;  // depth pixels the check saw and kept (both 0 when it is off)
 };
 
 Result<ReconstructConfig> EffectiveConfig(const ReconstructOptions& options);

@@ -220,12 +220,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
     cv::Mat gt_depth, moving_mask;
     if (gt == "dense") {
       MOVEDEPTH_ASSIGN_OR_RETURN(gt_depth, ReadDepthPng(synth_layout::DenseDepthPath(o.input, src->FrameNumber(i))));
-      const std::string mask_path = synth_layout::MovingMaskPath(o.input, src->FrameNumber(i));
-      if (FileExists(mask_path)) {
-        MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat m, ReadColorImage(mask_path));
-        cv::extractChannel(m, moving_mask, 0);
-        moving_mask = moving_mask > 127;
-      }
+      MOVEDEPTH_ASSIGN_OR_RETURN(moving_mask, synth_layout::ReadMovingMask(o.input, src->FrameNumber(i)));
     } else {
       Result<cv::Mat> g = src->GroundTruthDepth(i, vo);
       if (!g.ok() && g.status().code() == StatusCode::kNotFound) {

@@ -1,6 +1,7 @@
 #include "movedepth/mapping/consistency.h"
 
 #include <cmath>
+#include <numeric>
 #include <string>
 
 #include "movedepth/core/parallel.h"
@@ -31,7 +32,7 @@ Status ValidateConsistencyOptions(const ConsistencyOptions& o) {
 
 Result<cv::Mat> GeometricConsistencyMask(const cv::Mat& ref, const Pose3& world_from_ref,
                                          const std::vector<DepthView>& neighbours, const Intrinsics& k,
-                                         const ConsistencyOptions& o) {
+                                         const ConsistencyOptions& o, ConsistencyCounts* counts) {
   MOVEDEPTH_RETURN_IF_ERROR(ValidateConsistencyOptions(o));
   if (ref.type() != CV_32F || ref.cols != k.width || ref.rows != k.height) {
     return InvalidArgument("consistency: the reference depth must be CV_32F " + std::to_string(k.width) + "x" +
@@ -59,44 +60,52 @@ Result<cv::Mat> GeometricConsistencyMask(const cv::Mat& ref, const Pose3& world_
                    ref_from_nb.translation()});
   }
   cv::Mat mask(ref.size(), CV_8U, cv::Scalar(0));
-  if (static_cast<int>(nbs.size()) < o.min_views) return mask;
+  const bool enough_views = static_cast<int>(nbs.size()) >= o.min_views;
   const double max_px2 = o.max_reprojection_px * o.max_reprojection_px;
   const int w = ref.cols, h = ref.rows, s = o.pixel_stride;
-  const int rows = (h + s - 1) / s;
-  ParallelFor(static_cast<size_t>(rows), o.threads, [&](size_t ri) {
+  const size_t rows = static_cast<size_t>((h + s - 1) / s);
+  std::vector<size_t> row_checked(rows, 0), row_kept(rows, 0);
+  // Does neighbour `nb` reproduce the reference point p_ref seen at pixel (x, y)?
+  auto agrees = [&](const Nb& nb, const Eigen::Vector3d& p_ref, int x, int y) {
+    const Eigen::Vector3d p_nb = nb.r_nb_from_ref * p_ref + nb.t_nb_from_ref;
+    if (!(p_nb.z() > kMinDepth)) return false;
+    const Eigen::Vector2d q = k.Project(p_nb);
+    // The neighbour's depth at q, bilinear over its four pixels (all must have depth).
+    const int u0 = static_cast<int>(std::floor(q.x())), v0 = static_cast<int>(std::floor(q.y()));
+    if (u0 < 0 || v0 < 0 || u0 + 1 >= w || v0 + 1 >= h) return false;
+    const float* r0 = nb.depth->ptr<float>(v0) + u0;
+    const float* r1 = nb.depth->ptr<float>(v0 + 1) + u0;
+    if (!(r0[0] > kMinDepth && r0[1] > kMinDepth && r1[0] > kMinDepth && r1[1] > kMinDepth)) return false;
+    const double a = q.x() - u0, b = q.y() - v0;
+    const double dn = (1 - b) * ((1 - a) * r0[0] + a * r0[1]) + b * ((1 - a) * r1[0] + a * r1[1]);
+    if (!std::isfinite(dn)) return false;
+    const Eigen::Vector3d q_ref = nb.r_ref_from_nb * k.Unproject(q.x(), q.y(), dn) + nb.t_ref_from_nb;
+    if (!(q_ref.z() > kMinDepth)) return false;
+    const Eigen::Vector2d back = k.Project(q_ref) - Eigen::Vector2d(x, y);
+    return back.squaredNorm() <= max_px2 && std::abs(q_ref.z() - p_ref.z()) <= o.max_relative_depth_error * p_ref.z();
+  };
+  ParallelFor(rows, o.threads, [&](size_t ri) {
     const int y = static_cast<int>(ri) * s;
     const float* dr = ref.ptr<float>(y);
     uint8_t* m = mask.ptr<uint8_t>(y);
     for (int x = 0; x < w; x += s) {
       const double d = dr[x];
       if (!(d > kMinDepth) || !std::isfinite(d)) continue;
-      const Eigen::Vector3d p_ref((x - k.cx) / k.fx * d, (y - k.cy) / k.fy * d, d);
+      ++row_checked[ri];
+      if (!enough_views) continue;
+      const Eigen::Vector3d p_ref = k.Unproject(x, y, d);
       int agree = 0;
-      for (size_t n = 0; n < nbs.size() && agree < o.min_views; ++n) {
-        const Nb& nb = nbs[n];
-        const Eigen::Vector3d p_nb = nb.r_nb_from_ref * p_ref + nb.t_nb_from_ref;
-        if (!(p_nb.z() > kMinDepth)) continue;
-        const double u = k.fx * p_nb.x() / p_nb.z() + k.cx, v = k.fy * p_nb.y() / p_nb.z() + k.cy;
-        // The neighbour's depth at (u, v), bilinear over its four pixels (all must have depth).
-        const int u0 = static_cast<int>(std::floor(u)), v0 = static_cast<int>(std::floor(v));
-        if (u0 < 0 || v0 < 0 || u0 + 1 >= w || v0 + 1 >= h) continue;
-        const float* r0 = nb.depth->ptr<float>(v0) + u0;
-        const float* r1 = nb.depth->ptr<float>(v0 + 1) + u0;
-        if (!(r0[0] > kMinDepth && r0[1] > kMinDepth && r1[0] > kMinDepth && r1[1] > kMinDepth)) continue;
-        const double a = u - u0, b = v - v0;
-        const double dn = (1 - b) * ((1 - a) * r0[0] + a * r0[1]) + b * ((1 - a) * r1[0] + a * r1[1]);
-        if (!std::isfinite(dn)) continue;
-        const Eigen::Vector3d q_nb((u - k.cx) / k.fx * dn, (v - k.cy) / k.fy * dn, dn);
-        const Eigen::Vector3d q_ref = nb.r_ref_from_nb * q_nb + nb.t_ref_from_nb;
-        if (!(q_ref.z() > kMinDepth)) continue;
-        const double du = k.fx * q_ref.x() / q_ref.z() + k.cx - x, dv = k.fy * q_ref.y() / q_ref.z() + k.cy - y;
-        if (du * du + dv * dv > max_px2) continue;
-        if (std::abs(q_ref.z() - d) > o.max_relative_depth_error * d) continue;
-        ++agree;
+      for (size_t n = 0; n < nbs.size() && agree < o.min_views; ++n) agree += agrees(nbs[n], p_ref, x, y);
+      if (agree >= o.min_views) {
+        m[x] = 255;
+        ++row_kept[ri];
       }
-      if (agree >= o.min_views) m[x] = 255;
     }
   });
+  if (counts) {
+    counts->checked = std::accumulate(row_checked.begin(), row_checked.end(), size_t{0});
+    counts->kept = std::accumulate(row_kept.begin(), row_kept.end(), size_t{0});
+  }
   return mask;
 }
 

@@ -13,6 +13,7 @@
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/kitti.h"
 #include "movedepth/core/sources.h"
+#include "movedepth/core/synth_layout.h"
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/fusion.h"
 #include "test_util.h"
@@ -671,6 +672,14 @@ TEST(Cli, GroundTruthExportOnRealDrive) {
 }
 
 
+// The drive's ground-truth world_from_cam of `indices`, in the world of the first of them.
+std::vector<Pose3> GroundTruthTrajectory(const KittiRawSource& src, const std::vector<int>& indices) {
+  const Pose3 world0_from_gt = src.GroundTruthWorldFromCam(indices.front())->inverse();
+  std::vector<Pose3> trajectory;
+  for (int idx : indices) trajectory.push_back(world0_from_gt * *src.GroundTruthWorldFromCam(idx));
+  return trajectory;
+}
+
 // A reconstruct output folder with only what eval-map reads: `map` moved by `shift`, the
 // trajectory and a summary naming `input` and its frames.
 void WriteMapOnlyRun(const std::string& dir, const std::vector<MapPoint>& map, const Eigen::Vector3f& shift,
@@ -704,13 +713,11 @@ TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
   ASSERT_TRUE(src.ok()) << src.status().message();
   const std::vector<int> indices = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10};  // scans 0, 5 and 10 exist
   const Pose3 cam_from_velo = (*src)->calibration().RectFromVelo(2);
-  const Pose3 world0_from_gt = (*src)->GroundTruthWorldFromCam(indices.front())->inverse();
   const Intrinsics k = (*src)->intrinsics();
-  std::vector<Pose3> trajectory;
+  const std::vector<Pose3> trajectory = GroundTruthTrajectory(**src, indices);
   std::vector<MapPoint> map;
   for (int idx : indices) {
-    const Pose3 world_from_cam = world0_from_gt * *(*src)->GroundTruthWorldFromCam(idx);
-    trajectory.push_back(world_from_cam);
+    const Pose3& world_from_cam = trajectory[idx];
     if (idx % 10) continue;  // scans 0 and 10 make the map; 0, 5 and 10 are the reference
     auto scan = ReadVelodyneScan((*src)->VelodynePath(idx));
     ASSERT_TRUE(scan.ok()) << scan.status().message();
@@ -760,23 +767,20 @@ TEST(Cli, EvalMapScoresASyntheticDriveAgainstItsDenseDepth) {
   ASSERT_TRUE(src.ok()) << src.status().message();
   std::vector<int> indices;
   for (int i = 0; i <= 20; ++i) indices.push_back(i);
-  const Pose3 world0_from_gt = (*src)->GroundTruthWorldFromCam(0)->inverse();
   const Intrinsics k = (*src)->intrinsics();
-  std::vector<Pose3> trajectory;
+  const std::vector<Pose3> trajectory = GroundTruthTrajectory(**src, indices);
   std::vector<MapPoint> map;
   for (int idx : indices) {
-    const Pose3 world_from_cam = world0_from_gt * *(*src)->GroundTruthWorldFromCam(idx);
-    trajectory.push_back(world_from_cam);
+    const Pose3& world_from_cam = trajectory[idx];
     if (idx % 5 != 2) continue;  // frames 2, 7, 12, 17 make the map; 0, 5, 10, 15, 20 are the reference
-    char name[32];
-    std::snprintf(name, sizeof(name), "/%010d.png", idx);
-    auto depth = ReadDepthPng(sample + "/proj_depth/groundtruth/image_02" + name);
+    auto depth = ReadDepthPng(synth_layout::DenseDepthPath(sample, idx));
     ASSERT_TRUE(depth.ok()) << depth.status().message();
-    const cv::Mat moving = cv::imread(sample + "/moving_masks/image_02" + name, cv::IMREAD_GRAYSCALE);
+    auto moving = synth_layout::ReadMovingMask(sample, idx);
+    ASSERT_TRUE(moving.ok()) << moving.status().message();
     for (int y = 0; y < depth->rows; y += 2) {
       for (int x = 0; x < depth->cols; x += 2) {
         const float z = depth->at<float>(y, x);
-        if (!(z > 1 && z < 30) || (!moving.empty() && moving.at<uint8_t>(y, x) > 127)) continue;
+        if (!(z > 1 && z < 30) || (!moving->empty() && moving->at<uint8_t>(y, x))) continue;
         MapPoint m;
         m.position = (world_from_cam * k.Unproject(x, y, z)).cast<float>();
         map.push_back(m);
@@ -814,7 +818,7 @@ TEST(Cli, ConsistencyCheckKeepsOnlyDepthTheNeighboursReproduce) {
   ASSERT_EQ(off.code, 0) << off.err;
   const nlohmann::json s_on = ReadJsonFile(tmp / "on/summary.json"), s_off = ReadJsonFile(tmp / "off/summary.json");
   const size_t checked = s_on["map_consistency_checked_pixels"], kept = s_on["map_consistency_kept_pixels"];
-  EXPECT_GT(checked, 16u * 320 * 96 / 2);  // every stride-2 pixel of 16 frames has depth
+  EXPECT_GT(checked, 16u * 320 * 96 / 2);  // at least half the stride-2 pixels of 16 frames have depth
   EXPECT_GT(kept, checked / 10);
   EXPECT_LT(kept, checked);
   EXPECT_EQ(s_off["map_consistency_checked_pixels"], 0);

@@ -11,7 +11,7 @@ using namespace mapping_test;  // NOLINT
 
 struct Window {
   std::vector<SampleFrame> frames;  // frames ref-2 .. ref+2
-  cv::Mat moving;                   // the reference's moving-car mask (255 = moving)
+  cv::Mat moving;                   // the reference's moving-car mask (255 = moving, 0 elsewhere)
   Intrinsics k;
 };
 
@@ -22,7 +22,9 @@ Window LoadWindow(int ref) {
   if (!src.ok()) return w;
   w.k = (*src)->intrinsics();
   for (int i = ref - 2; i <= ref + 2; ++i) w.frames.push_back(LoadSampleFrame(**src, i));
-  w.moving = cv::imread(synth_layout::MovingMaskPath(SampleDrive(), ref), cv::IMREAD_GRAYSCALE);
+  auto moving = synth_layout::ReadMovingMask(SampleDrive(), ref);
+  EXPECT_TRUE(moving.ok()) << moving.status().message();
+  if (moving.ok()) w.moving = *moving;
   return w;
 }
 
@@ -60,7 +62,7 @@ TEST(Consistency, ExactDepthOfTheStaticSceneIsKeptACorruptedPatchAndMovingCarsAr
   ASSERT_EQ(w.frames.size(), 5u);
   const SampleFrame& ref = w.frames[2];
   cv::Mat static_region = cv::Mat(ref.gt.size(), CV_8U, cv::Scalar(255));
-  if (!w.moving.empty()) static_region.setTo(0, w.moving > 127);
+  if (!w.moving.empty()) static_region.setTo(0, w.moving);
   auto mask = GeometricConsistencyMask(ref.gt, ref.pose, Neighbours(w), w.k, Opts());
   ASSERT_TRUE(mask.ok()) << mask.status().message();
   const double kept_static = KeptFraction(*mask, ref.gt, static_region);
@@ -94,14 +96,14 @@ TEST(Consistency, MovingCarsFailTheCheckWhereTheyAreLarge) {
   int tried = 0;
   for (int ref = 5; ref <= 30 && tried < 1; ref += 5) {
     Window w = LoadWindow(ref);
-    if (w.moving.empty() || cv::countNonZero(w.moving > 127) < 2000) continue;
+    if (w.moving.empty() || cv::countNonZero(w.moving) < 2000) continue;
     ++tried;
     const SampleFrame& r = w.frames[2];
     auto mask = GeometricConsistencyMask(r.gt, r.pose, Neighbours(w), w.k, Opts());
     ASSERT_TRUE(mask.ok());
     cv::Mat stat(r.gt.size(), CV_8U, cv::Scalar(255));
-    stat.setTo(0, w.moving > 127);
-    const double moving = KeptFraction(*mask, r.gt, w.moving > 127), still = KeptFraction(*mask, r.gt, stat);
+    stat.setTo(0, w.moving);
+    const double moving = KeptFraction(*mask, r.gt, w.moving), still = KeptFraction(*mask, r.gt, stat);
     EXPECT_LT(moving, 0.5 * still) << "frame " << ref << ": moving " << moving << " static " << still;
   }
   if (tried == 0) GTEST_SKIP() << "no sample frame with a large moving car";

@@ -75,15 +75,29 @@ TEST(Estimator, FirstFrameFallsBackToTheMonocularPrior) {
 }
 
 // reconstruct's geometry.cost_volume: the cost volume can warp with a pose given from outside.
+// The shipped model on sample frames 3 -> 4 and its plain estimate.
+struct ShippedPair {
+  std::unique_ptr<DepthEstimator> est;
+  cv::Mat prev, cur;
+  Intrinsics k;
+  Result<DepthEstimate> base = Internal("not estimated");
+  void Init() {
+    est = Load(std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt");
+    prev = cv::imread(Sample(3));
+    cur = cv::imread(Sample(4));
+    ASSERT_FALSE(cur.empty());
+    k = SampleK(cur.cols, cur.rows);
+    base = est->Estimate(&prev, cur, k);
+    ASSERT_TRUE(base.ok()) << base.status().message();
+  }
+};
+
 // PoseNet's own pose given back changes nothing; another pose changes the multi-view depth but
 // neither the monocular depth nor the pose reported (PoseNet's).
 TEST(Estimator, CostVolumePoseOverride) {
-  auto est = Load(std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt");
-  const cv::Mat prev = cv::imread(Sample(3)), cur = cv::imread(Sample(4));
-  ASSERT_FALSE(cur.empty());
-  const Intrinsics k = SampleK(cur.cols, cur.rows);
-  auto base = est->Estimate(&prev, cur, k);
-  ASSERT_TRUE(base.ok()) << base.status().message();
+  ShippedPair s;
+  ASSERT_NO_FATAL_FAILURE(s.Init());
+  auto& [est, prev, cur, k, base] = s;
   EstimateOptions same;
   same.cost_volume_prev_from_cur = base->cam_prev_from_cam_cur;
   auto again = est->Estimate(&prev, cur, k, same);
@@ -111,12 +125,11 @@ TEST(Estimator, CostVolumePoseOverride) {
 // earlier one and the same pose it is the one-sided volume (same depth); with the true later frame
 // the MVS depth changes and mono does not. A later frame of another size is an error.
 TEST(Estimator, TwoSidedCostVolume) {
-  auto est = Load(std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt");
-  const cv::Mat prev = cv::imread(Sample(3)), cur = cv::imread(Sample(4)), next = cv::imread(Sample(5));
+  ShippedPair s;
+  ASSERT_NO_FATAL_FAILURE(s.Init());
+  auto& [est, prev, cur, k, base] = s;
+  const cv::Mat next = cv::imread(Sample(5));
   ASSERT_FALSE(next.empty());
-  const Intrinsics k = SampleK(cur.cols, cur.rows);
-  auto base = est->Estimate(&prev, cur, k);
-  ASSERT_TRUE(base.ok()) << base.status().message();
   EstimateOptions one;
   one.cost_volume_prev_from_cur = base->cam_prev_from_cam_cur;
   auto one_sided = est->Estimate(&prev, cur, k, one);

@@ -9,7 +9,10 @@
 //   <drive>/synth.json                                      seed, config, per-frame truth
 #pragma once
 
+#include <opencv2/core.hpp>
 #include <string>
+
+#include "movedepth/core/status.h"
 
 namespace movedepth::synth_layout {
 
@@ -29,5 +32,10 @@ inline std::string MovingMaskPath(const std::string& drive, int index) {
   return drive + "/" + kMovingMaskDir + "/" + FrameName(index);
 }
 inline std::string MetadataPath(const std::string& drive) { return drive + "/" + kMetadata; }
+
+// The moving-car mask of frame `index` (its file number): CV_8U, 255 = an independently moving
+// car, 0 elsewhere; an empty Mat where the drive has no mask file. Errors: a mask that cannot be
+// decoded (the message names the file).
+Result<cv::Mat> ReadMovingMask(const std::string& drive, int index);
 
 }  // namespace movedepth::synth_layout

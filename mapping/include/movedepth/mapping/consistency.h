@@ -5,9 +5,8 @@
 // For a reference pixel p with depth d: X = world_from_ref * K^-1 (p, 1) d is projected into a
 // neighbour (pixel q, depth z); the neighbour's depth d_n at q (bilinear over its four pixels,
 // which must all have depth) is back-projected from q and projected into the reference again
-// (pixel p', depth d'). The neighbour agrees when
-// the round trip comes back within `max_reprojection_px` of p and |d' - d| / d is at most
-// `max_relative_depth_error`. Depth that flickers from frame to frame (moving objects, depth
+// (pixel p', depth d'). The neighbour agrees when the round trip comes back within
+// `max_reprojection_px` of p and |d' - d| / d is at most `max_relative_depth_error`. Depth that flickers from frame to frame (moving objects, depth
 // edges, far textureless regions) fails the check; depth the neighbours reproduce passes.
 // All depth maps are CV_32F metres of the same size, 0 (or below 1e-3) = no depth; poses are
 // world_from_cam in metres; `k` is the intrinsics of these images.
@@ -43,12 +42,17 @@ struct DepthView {
   Pose3 world_from_cam;
 };
 
+// Pixels (on the stride) with depth that were checked, and those kept.
+struct ConsistencyCounts {
+  size_t checked = 0, kept = 0;
+};
+
 // Returns CV_8U of ref's size: 255 where at least min_views of `neighbours` agree, else 0 (also
 // where ref has no depth and at the pixels the stride skips). Fewer neighbours than min_views:
-// every pixel is 0. Errors: invalid options, depth maps of the wrong type or size, a non-finite
-// pose.
+// every pixel is 0. `counts` (optional) gets the pixels checked and kept. Errors: invalid
+// options, depth maps of the wrong type or size, a non-finite pose.
 Result<cv::Mat> GeometricConsistencyMask(const cv::Mat& ref_depth_m, const Pose3& world_from_ref,
                                          const std::vector<DepthView>& neighbours, const Intrinsics& k,
-                                         const ConsistencyOptions& o);
+                                         const ConsistencyOptions& o, ConsistencyCounts* counts = nullptr);
 
 }  // namespace movedepth
