@@ -19,7 +19,7 @@ mapping:
   skip_edges: true      # also (t-2, t) edges from the pose network
   voxel_m: 0.10
   min_depth_m: 1.0
-  max_depth_m: 40.0
+  max_depth_m: 20.0     # metres; farther depth is seen again from closer and is the least accurate
   max_uncertainty: 0.8  # fuse pixels with U (weight of mono depth) up to this
   pixel_stride: 2
   outlier_neighbours: 16  # statistical outlier removal, k nearest neighbours (0 = off)

@@ -3,6 +3,10 @@
 // depth), in metres: no median scaling unless asked.
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <iterator>
+
 #include "movedepth/apps/commands.h"
 #include "movedepth/apps/output_layout.h"
 #include "movedepth/core/depth_metrics.h"
@@ -11,6 +15,38 @@
 #include "movedepth/core/synth_layout.h"
 
 namespace movedepth {
+namespace {
+
+// Where the error is: the scored pixels pooled over all frames by ground-truth distance, with
+// their AbsRel and the median prediction / GT ratio (the band's scale bias; 1 = none).
+struct RangeBand {
+  double lo_m, hi_m;
+  double abs_rel_sum = 0;
+  std::vector<float> ratios;
+};
+
+// Predictions are scaled and clamped as ImageDepthMetrics does.
+void AddToBands(const cv::Mat& gt, const cv::Mat& pred, const cv::Mat& mask, double scale, double max_depth_m,
+                std::vector<RangeBand>* bands) {
+  for (int y = 0; y < gt.rows; ++y) {
+    const float* g = gt.ptr<float>(y);
+    const float* p = pred.ptr<float>(y);
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < gt.cols; ++x) {
+      if (!m[x]) continue;
+      const double pv = std::clamp(p[x] * scale, 1e-3, max_depth_m);
+      for (RangeBand& b : *bands) {
+        if (g[x] >= b.lo_m && g[x] < b.hi_m) {
+          b.abs_rel_sum += std::abs(pv - g[x]) / g[x];
+          b.ratios.push_back(static_cast<float>(pv / g[x]));
+          break;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
 
 Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
   if (o.dir.empty() || o.input.empty()) return InvalidArgument("eval-depth needs a reconstruct output folder and --input");
@@ -23,6 +59,12 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
   std::vector<double> ratios;
   const int n = static_cast<int>(summary.source_indices.size());
   int cropped = 0;
+  std::vector<RangeBand> bands;  // 0-10, 10-20, 20-40, 40-max m, cut at the depth cap
+  const double edges[] = {0.0, 10.0, 20.0, 40.0};
+  for (size_t e = 0; e < std::size(edges) && edges[e] < o.max_depth_m; ++e) {
+    const double hi = e + 1 < std::size(edges) ? std::min(edges[e + 1], o.max_depth_m) : o.max_depth_m;
+    bands.push_back(RangeBand{edges[e], hi, 0.0, {}});
+  }
   for (int j = 0; j < n; j += o.stride) {
     const int idx = summary.source_indices[j];
     cv::Mat gt;
@@ -54,6 +96,7 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
     const DepthMetrics m = ImageDepthMetrics(gt, pred, mask, o.median_scaling, 1e-3, o.max_depth_m, &ratio);
     if (m.count == 0) continue;
     acc.Add(m);
+    AddToBands(gt, pred, mask, ratio, o.max_depth_m, &bands);
     ratios.push_back(ratio);
   }
   if (acc.images() == 0) return NotFound(o.input + ": no frame of " + o.dir + " has ground-truth depth");
@@ -63,6 +106,20 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
                 dense ? "dense GT" : "velodyne GT, Garg crop", o.median_scaling ? "median-scaled" : "metric",
                 acc.images(), m.abs_rel, m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3);
   out << line;
+  size_t pixels = 0;
+  for (const RangeBand& b : bands) pixels += b.ratios.size();
+  nlohmann::json bands_json = nlohmann::json::array();
+  for (RangeBand& b : bands) {
+    if (b.ratios.empty()) continue;
+    std::nth_element(b.ratios.begin(), b.ratios.begin() + b.ratios.size() / 2, b.ratios.end());
+    const double median_ratio = b.ratios[b.ratios.size() / 2], abs_rel = b.abs_rel_sum / b.ratios.size();
+    const double share = static_cast<double>(b.ratios.size()) / pixels;
+    std::snprintf(line, sizeof(line), "  GT %4.0f-%-4.0f m: %5.1f %% of the pixels, AbsRel %.4f, median prediction/GT %.3f\n",
+                  b.lo_m, b.hi_m, 100 * share, abs_rel, median_ratio);
+    out << line;
+    bands_json.push_back({{"from_m", b.lo_m}, {"to_m", b.hi_m}, {"pixel_share", share}, {"abs_rel_pooled", abs_rel},
+                          {"median_prediction_over_gt", median_ratio}});
+  }
   if (cropped > 0) out << "  (" << cropped << " ground-truth frames cropped to the prediction's size, a video codec's even-size crop)\n";
   if (!o.out.empty()) {
     const nlohmann::json j = {{"dir", o.dir}, {"input", o.input}, {"gt", dense ? "dense" : "velodyne"},
@@ -70,7 +127,7 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
                               {"max_depth_m", o.max_depth_m},
                               {"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
                               {"a1", m.a1}, {"a2", m.a2}, {"a3", m.a3}, {"median_scale_ratios", ratios},
-                              {"gt_cropped_to_prediction", cropped}};
+                              {"gt_cropped_to_prediction", cropped}, {"by_range", bands_json}};
     MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(o.out, j.dump(2) + "\n"));
   }
   return Status::Ok();

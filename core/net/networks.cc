@@ -7,8 +7,6 @@
 namespace movedepth::net {
 
 namespace F = torch::nn::functional;
-using torch::indexing::None;
-using torch::indexing::Slice;
 
 namespace {
 int Scaled(int c, double width) { return std::max(4, static_cast<int>(std::lround(c * width))); }
@@ -193,10 +191,11 @@ torch::nn::Sequential Up3d(int in, int out) {
       torch::nn::ConvTranspose3d(torch::nn::ConvTranspose3dOptions(in, out, 3).stride(2).padding(1).output_padding(1).bias(false)),
       SyncBatchNorm(out, 3), torch::nn::ReLU());
 }
+// The transposed convolution always runs in its sub-pixel form (one stride-1 convolution): ATen
+// sends conv_transpose3d to its slow single-threaded kernel, forward and backward, at any batch.
 torch::Tensor RunUp(torch::nn::Sequential s, const torch::Tensor& x, bool fast) {
-  if (!fast) return s->forward(x);
   auto ct = s[0]->as<torch::nn::ConvTranspose3d>();
-  return torch::relu(s[1]->as<SyncBatchNorm>()->forward(FastConvTranspose3dS2(x, ct->weight)));
+  return torch::relu(s[1]->as<SyncBatchNorm>()->forward(SubPixelConvTranspose3dS2(x, ct->weight, fast)));
 }
 }  // namespace
 
@@ -264,26 +263,32 @@ torch::Tensor FastConv3d(const torch::Tensor& x, const torch::Tensor& weight, in
                                 {padding, padding, padding}, {stride, stride, stride}, {1, 1, 1}, 1);
 }
 
-torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight) {
+torch::Tensor SubPixelKernel3d(const torch::Tensor& weight) {
   // Sub-pixel form of ConvTranspose3d(k 3, stride 2, pad 1, output_pad 1): along each axis an even
-  // output 2m takes tap 1 at input m; an odd output 2m+1 takes tap 2 at m and tap 0 at m+1. Each of
-  // the 8 parity classes is a small stride-1 convolution; the results interleave.
-  const int64_t b = x.size(0), d = x.size(2), h = x.size(3), w = x.size(4);
+  // output 2m takes tap 1 at input m; an odd output 2m+1 takes tap 2 at m and tap 0 at m+1. So
+  // every output parity class (pd, ph, pw) is a stride-1 2x2x2 convolution over inputs m, m+1.
+  // taps[p][o][k] = 1 where parity p at input offset o uses kernel tap k.
+  const torch::Tensor taps = torch::tensor({0.f, 1.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 1.f, 1.f, 0.f, 0.f}, weight.options())
+                                 .view({2, 2, 3});
   const torch::Tensor wt = weight.transpose(0, 1);  // out x in x 3 x 3 x 3
-  torch::Tensor out = torch::empty({b, wt.size(0), 2 * d, 2 * h, 2 * w}, x.options());
-  const torch::Tensor taps[2] = {torch::tensor({1}, torch::kLong), torch::tensor({2, 0}, torch::kLong)};
-  for (int pd = 0; pd < 2; ++pd) {
-    for (int ph = 0; ph < 2; ++ph) {
-      for (int pw = 0; pw < 2; ++pw) {
-        torch::Tensor k = wt.index_select(2, taps[pd]).index_select(3, taps[ph]).index_select(4, taps[pw]);
-        torch::Tensor xp = F::pad(x, F::PadFuncOptions({0, pw, 0, ph, 0, pd}));
-        torch::Tensor y = at::mkldnn_convolution(xp.contiguous(), k.contiguous(), c10::nullopt, {0, 0, 0},
-                                                 {1, 1, 1}, {1, 1, 1}, 1);
-        out.index_put_({Slice(), Slice(), Slice(pd, None, 2), Slice(ph, None, 2), Slice(pw, None, 2)}, y);
-      }
-    }
-  }
-  return out;
+  // (pd, ph, pw, out, in, od, oh, ow)
+  const torch::Tensor k = torch::einsum("adx,bey,cfz,oixyz->abcoidef", {taps, taps, taps, wt});
+  return k.reshape({8 * wt.size(0), wt.size(1), 2, 2, 2});
+}
+
+torch::Tensor SubPixelConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight, bool onednn) {
+  const int64_t b = x.size(0), d = x.size(2), h = x.size(3), w = x.size(4), out = weight.size(1);
+  const torch::Tensor xp = F::pad(x, F::PadFuncOptions({0, 1, 0, 1, 0, 1}));
+  const torch::Tensor k = SubPixelKernel3d(weight);
+  const torch::Tensor y = onednn ? at::mkldnn_convolution(xp.contiguous(), k.contiguous(), c10::nullopt, {0, 0, 0},
+                                                          {1, 1, 1}, {1, 1, 1}, 1)
+                                 : torch::conv3d(xp, k);
+  // (b, pd, ph, pw, out, d, h, w) -> (b, out, d, pd, h, ph, w, pw)
+  return y.view({b, 2, 2, 2, out, d, h, w}).permute({0, 4, 5, 1, 6, 2, 7, 3}).reshape({b, out, 2 * d, 2 * h, 2 * w});
+}
+
+torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight) {
+  return SubPixelConvTranspose3dS2(x, weight, true);
 }
 
 }  // namespace movedepth::net

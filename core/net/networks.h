@@ -149,4 +149,10 @@ torch::Tensor FastConv3d(const torch::Tensor& x, const torch::Tensor& weight, in
                          int64_t padding);
 torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight);
 
+// ConvTranspose3d(kernel 3, stride 2, padding 1, output_padding 1, no bias) as one stride-1 2x2x2
+// convolution to 8x the output channels plus an interleave (weight: in x out x 3 x 3 x 3, the
+// ConvTranspose3d layout). Differentiable in x and weight, so training uses it too; `onednn`
+// calls oneDNN directly (batch-1 inference), else torch::conv3d (oneDNN at batch >= 2).
+torch::Tensor SubPixelConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight, bool onednn);
+
 }  // namespace movedepth::net

@@ -806,6 +806,54 @@ TEST(Cli, EvalMapScoresASyntheticDriveAgainstItsDenseDepth) {
   EXPECT_LT(moved["no_alignment"]["precision_within_0.20_m"].get<double>(), 0.5);
 }
 
+// eval-depth scores written depth PNGs against the drive's dense depth and says where the error
+// is: predictions made from the truth with a known error per distance band (exact below 10 m,
+// 20 % short at 10-20 m, 25 % long at 20-40 m, 10 % short beyond) come back band by band.
+TEST(Cli, EvalDepthBreaksTheErrorDownByDistance) {
+  TempDir tmp;
+  const std::string sample = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/sample_drive/synth_sync";
+  const std::string dir = tmp / "run";
+  std::filesystem::create_directories(dir + "/depth");
+  const std::vector<int> indices = {0, 1, 2, 3};
+  for (size_t j = 0; j < indices.size(); ++j) {
+    auto gt = ReadDepthPng(synth_layout::DenseDepthPath(sample, indices[j]));
+    ASSERT_TRUE(gt.ok()) << gt.status().message();
+    cv::Mat pred = gt->clone();
+    const double factor[] = {0.8, 1.25, 0.9}, from[] = {10, 20, 40}, to[] = {20, 40, 1e9};
+    for (int b = 0; b < 3; ++b) {
+      cv::Mat scaled = *gt * factor[b];
+      scaled.copyTo(pred, (*gt >= from[b]) & (*gt < to[b]));
+    }
+    char name[32];
+    std::snprintf(name, sizeof(name), "/depth/%06zu.png", j);
+    ASSERT_TRUE(WriteDepthPng(dir + name, pred).ok());
+  }
+  const nlohmann::json summary = {
+      {"source_indices", indices}, {"fps", 10.0}, {"input", {{"path", sample}, {"kind", "kitti_raw"}, {"camera", 2}}}};
+  WriteText(dir + "/summary.json", summary.dump());
+  CliRun r = Movedepth("eval-depth " + dir + " --input " + sample + " --out " + dir + "/depth_eval.json", tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("GT   10-20   m"), std::string::npos) << r.out;
+  const nlohmann::json j = ReadJsonFile(dir + "/depth_eval.json");
+  ASSERT_EQ(j["by_range"].size(), 4u) << j.dump(2);
+  const double expect_ratio[] = {1.0, 0.8, 1.25, 0.9}, expect_abs_rel[] = {0.0, 0.2, 0.25, 0.1};
+  double share = 0;
+  for (size_t b = 0; b < 4; ++b) {
+    const nlohmann::json& band = j["by_range"][b];
+    // Depth PNGs hold 1/256 m steps: a few parts in a thousand at these distances.
+    EXPECT_NEAR(band["median_prediction_over_gt"].get<double>(), expect_ratio[b], 0.01) << band.dump();
+    EXPECT_NEAR(band["abs_rel_pooled"].get<double>(), expect_abs_rel[b], 0.01) << band.dump();
+    EXPECT_GT(band["pixel_share"].get<double>(), 0.0);
+    share += band["pixel_share"].get<double>();
+  }
+  EXPECT_NEAR(share, 1.0, 1e-9);
+  EXPECT_EQ(j["by_range"][1]["from_m"], 10.0);
+  EXPECT_EQ(j["by_range"][3]["to_m"], 80.0);
+  // The whole-image AbsRel is the pixel-weighted mix of the bands (per frame, then averaged).
+  EXPECT_GT(j["abs_rel"].get<double>(), 0.05);
+  EXPECT_LT(j["abs_rel"].get<double>(), 0.25);
+}
+
 // mapping.consistency_window: depth the neighbouring frames do not reproduce stays out of the map;
 // summary.json counts the pixels checked and kept, and the thinner map is closer to the truth.
 TEST(Cli, ConsistencyCheckKeepsOnlyDepthTheNeighboursReproduce) {

@@ -32,5 +32,23 @@ TEST(FastConv, ConvTranspose3dEqualsAten) {
   EXPECT_LT(RelMax(fast, ref), 1e-5);
 }
 
+// Training runs the sub-pixel form through autograd: outputs and the gradients of input and
+// weight equal ATen's conv_transpose3d at a training batch.
+TEST(FastConv, SubPixelConvTransposeTrainsLikeAten) {
+  torch::manual_seed(3);
+  const torch::Tensor x0 = torch::randn({3, 16, 4, 6, 10}), w0 = torch::randn({16, 8, 3, 3, 3});
+  const torch::Tensor g = torch::randn({3, 8, 8, 12, 20});
+  torch::Tensor x1 = x0.clone().requires_grad_(true), w1 = w0.clone().requires_grad_(true);
+  torch::Tensor x2 = x0.clone().requires_grad_(true), w2 = w0.clone().requires_grad_(true);
+  const torch::Tensor ref = torch::conv_transpose3d(x1, w1, {}, 2, 1, 1);
+  const torch::Tensor sub = net::SubPixelConvTranspose3dS2(x2, w2, false);
+  ASSERT_EQ(sub.sizes(), ref.sizes());
+  EXPECT_LT(RelMax(sub, ref), 1e-5);
+  (ref * g).sum().backward();
+  (sub * g).sum().backward();
+  EXPECT_LT(RelMax(x2.grad(), x1.grad()), 1e-5);
+  EXPECT_LT(RelMax(w2.grad(), w1.grad()), 1e-5);
+}
+
 }  // namespace
 }  // namespace movedepth

@@ -27,7 +27,10 @@ namespace movedepth {
 struct FusionOptions {
   double voxel_m = 0.10;
   double min_depth_m = 1.0;
-  double max_depth_m = 40.0;
+  // Depth beyond this is not fused (metres). 20 m: a forward-moving camera sees most surfaces
+  // again from closer, and far depth is the least accurate (F-score at 0.5 m on held-out synthetic
+  // drives, README "Fusing only the near depth").
+  double max_depth_m = 20.0;
   double max_uncertainty = 0.8;  // skip pixels with U above this (U = weight of mono depth)
   int pixel_stride = 2;
   double flush_distance_m = 60.0;  // metres: voxels this far from the camera are finished
