@@ -155,4 +155,10 @@ torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor&
 // calls oneDNN directly (batch-1 inference), else torch::conv3d (oneDNN at batch >= 2).
 torch::Tensor SubPixelConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight, bool onednn);
 
+// Conv3d (kernel 3, stride 1, padding 1, no bias) with few output channels, as one 2-D convolution
+// over the depth-folded input (C*D -> O*D channels, a banded kernel). oneDNN's 3-D kernels are
+// slow at O = 1 (the 3-D UNet's probability head); the folded form does ~D/3 x the arithmetic
+// through its fast 2-D kernels. Differentiable in x and weight.
+torch::Tensor DepthFoldedConv3d(const torch::Tensor& x, const torch::Tensor& weight);
+
 }  // namespace movedepth::net

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "losses.h"
+#include "networks.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/net/torch_runtime.h"
@@ -120,6 +121,38 @@ void BM_Photometric(benchmark::State& state, bool fused) {
     benchmark::DoNotOptimize(pred.grad().data_ptr<float>());
   }
 }
+
+// The 3-D UNet's probability head (8 -> 1 channels, 3x3x3) at lite's cost volume (16 x 24 x 80):
+// native conv3d (oneDNN) against the depth-folded 2-D convolution. Training: batch 4, forward and
+// backward; inference: batch 1, forward (oneDNN called directly, as the fast path does).
+void BM_ProbHead(benchmark::State& state, bool folded, bool train) {
+  movedepth::ConfigureTorchThreads(static_cast<int>(state.range(0)));
+  torch::manual_seed(1);
+  const int64_t cin = state.range(1), cout = state.range(2), d = state.range(3), h = state.range(4), w = state.range(5);
+  const torch::Tensor x0 = torch::randn({train ? 4 : 1, cin, d, h, w}), w0 = torch::randn({cout, cin, 3, 3, 3});
+  for (auto _ : state) {
+    if (train) {
+      torch::Tensor x = x0.clone().requires_grad_(true), wt = w0.clone().requires_grad_(true);
+      const torch::Tensor y = folded ? movedepth::net::DepthFoldedConv3d(x, wt) : torch::conv3d(x, wt, {}, 1, 1);
+      y.sum().backward();
+      benchmark::DoNotOptimize(x.grad().data_ptr<float>());
+    } else {
+      torch::NoGradGuard ng;
+      const torch::Tensor y = folded ? movedepth::net::DepthFoldedConv3d(x0, w0) : movedepth::net::FastConv3d(x0, w0, 1, 1);
+      benchmark::DoNotOptimize(y.data_ptr<float>());
+    }
+  }
+}
+
+// Args: threads, in, out channels, depth, height, width: the head (8 -> 1 at 16 x 24 x 80) and, for
+// comparison, the UNet's first layer (8 -> 8) and a half-resolution layer (16 -> 16 at 8 x 12 x 40).
+void ProbHeadShapes(benchmark::internal::Benchmark* b) {
+  b->Args({2, 8, 1, 16, 24, 80})->Args({2, 8, 8, 16, 24, 80})->Args({2, 16, 16, 8, 12, 40});
+}
+BENCHMARK_CAPTURE(BM_ProbHead, train_conv3d, false, true)->Apply(ProbHeadShapes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_ProbHead, train_folded, true, true)->Apply(ProbHeadShapes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_ProbHead, infer_onednn, false, false)->Apply(ProbHeadShapes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_ProbHead, infer_folded, true, false)->Apply(ProbHeadShapes)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_CAPTURE(BM_TrainStep, lite, "lite", false, false, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
 BENCHMARK_CAPTURE(BM_TrainStep, lite_mono1, "lite", false, false, 1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
