@@ -17,6 +17,8 @@
 namespace movedepth {
 namespace {
 
+constexpr double kMinDepthM = 1e-3;  // GT and predictions below this are not depth (Eigen protocol)
+
 // Where the error is: the scored pixels pooled over all frames by ground-truth distance, with
 // their AbsRel and the median prediction / GT ratio (the band's scale bias; 1 = none).
 struct RangeBand {
@@ -34,7 +36,7 @@ void AddToBands(const cv::Mat& gt, const cv::Mat& pred, const cv::Mat& mask, dou
     const uint8_t* m = mask.ptr<uint8_t>(y);
     for (int x = 0; x < gt.cols; ++x) {
       if (!m[x]) continue;
-      const double pv = std::clamp(p[x] * scale, 1e-3, max_depth_m);
+      const double pv = std::clamp(p[x] * scale, kMinDepthM, max_depth_m);
       for (RangeBand& b : *bands) {
         if (g[x] >= b.lo_m && g[x] < b.hi_m) {
           b.abs_rel_sum += std::abs(pv - g[x]) / g[x];
@@ -91,9 +93,9 @@ Status RunEvalDepth(const EvalDepthOptions& o, std::ostream& out) {
       return InvalidArgument(layout.DepthPng(j) + ": " + std::to_string(pred.cols) + "x" + std::to_string(pred.rows) +
                              " but the ground truth is " + std::to_string(gt.cols) + "x" + std::to_string(gt.rows));
     }
-    const cv::Mat mask = EvalMask(gt, 1e-3, o.max_depth_m, !dense) & (pred > 0);
+    const cv::Mat mask = EvalMask(gt, kMinDepthM, o.max_depth_m, !dense) & (pred > 0);
     double ratio = 1;
-    const DepthMetrics m = ImageDepthMetrics(gt, pred, mask, o.median_scaling, 1e-3, o.max_depth_m, &ratio);
+    const DepthMetrics m = ImageDepthMetrics(gt, pred, mask, o.median_scaling, kMinDepthM, o.max_depth_m, &ratio);
     if (m.count == 0) continue;
     acc.Add(m);
     AddToBands(gt, pred, mask, ratio, o.max_depth_m, &bands);

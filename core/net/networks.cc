@@ -269,6 +269,7 @@ torch::Tensor FastConv3d(const torch::Tensor& x, const torch::Tensor& weight, in
                                 {padding, padding, padding}, {stride, stride, stride}, {1, 1, 1}, 1);
 }
 
+namespace {
 torch::Tensor SubPixelKernel3d(const torch::Tensor& weight) {
   // Sub-pixel form of ConvTranspose3d(k 3, stride 2, pad 1, output_pad 1): along each axis an even
   // output 2m takes tap 1 at input m; an odd output 2m+1 takes tap 2 at m and tap 0 at m+1. So
@@ -281,6 +282,7 @@ torch::Tensor SubPixelKernel3d(const torch::Tensor& weight) {
   const torch::Tensor k = torch::einsum("adx,bey,cfz,oixyz->abcoidef", {taps, taps, taps, wt});
   return k.reshape({8 * wt.size(0), wt.size(1), 2, 2, 2});
 }
+}  // namespace
 
 torch::Tensor SubPixelConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight, bool onednn) {
   const int64_t b = x.size(0), d = x.size(2), h = x.size(3), w = x.size(4), out = weight.size(1);
@@ -309,10 +311,6 @@ torch::Tensor DepthFoldedConv3d(const torch::Tensor& x, const torch::Tensor& wei
                                .reshape({o * d, c * d, weight.size(3), weight.size(4)});
   const torch::Tensor y = torch::conv2d(x.reshape({b, c * d, h, w}), w2, {}, 1, weight.size(3) / 2);
   return y.view({b, o, d, h, w});
-}
-
-torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight) {
-  return SubPixelConvTranspose3dS2(x, weight, true);
 }
 
 }  // namespace movedepth::net

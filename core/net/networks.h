@@ -143,11 +143,10 @@ struct UncertNetImpl : torch::nn::Module {
 };
 TORCH_MODULE(UncertNet);
 
-// 3-D convolution / transposed convolution through oneDNN at batch 1 (ATen's batch-1 CPU path is
-// single-threaded). Equal to at::conv3d / at::conv_transpose3d up to float rounding.
+// 3-D convolution through oneDNN at batch 1 (ATen's batch-1 CPU path is single-threaded). Equal
+// to at::conv3d up to float rounding.
 torch::Tensor FastConv3d(const torch::Tensor& x, const torch::Tensor& weight, int64_t stride,
                          int64_t padding);
-torch::Tensor FastConvTranspose3dS2(const torch::Tensor& x, const torch::Tensor& weight);
 
 // ConvTranspose3d(kernel 3, stride 2, padding 1, output_padding 1, no bias) as one stride-1 2x2x2
 // convolution to 8x the output channels plus an interleave (weight: in x out x 3 x 3 x 3, the

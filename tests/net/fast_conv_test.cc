@@ -29,7 +29,7 @@ TEST(FastConv, ConvTranspose3dEqualsAten) {
   torch::NoGradGuard g;
   const torch::Tensor x = torch::randn({1, 16, 4, 6, 10}), w = torch::randn({16, 8, 3, 3, 3});  // in x out
   const torch::Tensor ref = torch::conv_transpose3d(x, w, {}, 2, 1, 1);
-  const torch::Tensor fast = net::FastConvTranspose3dS2(x, w);
+  const torch::Tensor fast = net::SubPixelConvTranspose3dS2(x, w, /*onednn=*/true);
   ASSERT_EQ(fast.sizes(), ref.sizes());
   EXPECT_LT(RelMax(fast, ref), 1e-5);
 }
