@@ -123,6 +123,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddBool("adapt.bf16", &a.bf16, "bfloat16 autocast of the convolutions in the training steps");
   t->AddInt("adapt.mono_scales", &a.mono_scales, 1, 4, "decoder scales in the monocular loss (training: 4)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
+  t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
+  t->AddDouble("adapt.color_jitter_prob", &a.color_jitter_prob, 0, 1, "colour jitter of the training triplets");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
   t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
   t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");

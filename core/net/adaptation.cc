@@ -203,6 +203,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
   c.max_frame_gap = o.max_frame_gap;
+  c.flip_prob = o.flip_prob;
+  c.color_jitter_prob = o.color_jitter_prob;
 
   torch::manual_seed(o.seed);
   model->train();

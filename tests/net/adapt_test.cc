@@ -101,6 +101,11 @@ TEST(Adapt, VelocitySupervisionTeachesTheDistanceTravelled) {
   // the same code: logged batches 0.216, 0.117, 0.164 m, held-out 0.267 -> 0.172 m).
   o.steps = 60;
   o.learning_rate = 3e-4;
+  // With the trainer's augmentation, as before session 16: without it this fresh random model's
+  // held-out photometric loss ends above the base's at the one check, so the run is rolled back
+  // (the velocity error it taught is then not kept: 0.267 -> 0.267 m).
+  o.flip_prob = 0.5;
+  o.color_jitter_prob = 0.5;
   o.validate_every = o.steps;  // one check, at the end
   auto src = t.Source();
   auto a = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("with"), false);
@@ -148,6 +153,39 @@ TEST(Adapt, SameSeedSameWeightsAndFilesWritten) {
   ASSERT_EQ(pa.size(), pb.size());
   for (size_t i = 0; i < pa.size(); ++i) ASSERT_TRUE(torch::equal(pa[i], pb[i])) << "parameter " << i;
   EXPECT_DOUBLE_EQ(a->after.loss, b->after.loss);
+}
+
+// adapt.flip_prob / adapt.color_jitter_prob reach the training batches: with both at 0 (the default) the run
+// trains other weights than with the trainer's augmentation (0.5 each), from the same seed (which
+// alone gives the same weights: SameSeedSameWeightsAndFilesWritten).
+TEST(Adapt, AugmentationFollowsTheOptions) {
+  TinySetup t;
+  AdaptOptions o = TinyOptions();
+  o.steps = 3;
+  o.validate_every = 3;
+  o.flip_prob = 0;
+  o.color_jitter_prob = 0;
+  auto src = t.Source();
+  auto plain = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("plain"), false);
+  o.flip_prob = 0.5;
+  o.color_jitter_prob = 0.5;
+  auto augmented = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("augmented"), false);
+  ASSERT_TRUE(plain.ok() && augmented.ok());
+  ASSERT_FALSE(plain->loss_curve.empty() || augmented->loss_curve.empty());
+  EXPECT_NE(plain->loss_curve.back().second, augmented->loss_curve.back().second);  // the last step's loss
+  if (plain->adapted && augmented->adapted) {  // a rollback would keep the base weights in both
+    const auto pa = Parameters(t.Files("plain").checkpoint), pb = Parameters(t.Files("augmented").checkpoint);
+    ASSERT_EQ(pa.size(), pb.size());
+    bool same = true;
+    for (size_t i = 0; i < pa.size(); ++i) same = same && torch::equal(pa[i], pb[i]);
+    EXPECT_FALSE(same);
+  }
+  AdaptOptions bad;
+  bad.flip_prob = 1.5;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.flip_prob"), std::string::npos);
+  bad = AdaptOptions();
+  bad.color_jitter_prob = -0.1;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.color_jitter_prob"), std::string::npos);
 }
 
 TEST(Adapt, AWorseModelIsRolledBack) {

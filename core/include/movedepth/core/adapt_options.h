@@ -33,6 +33,12 @@ struct AdaptOptions {
   // max_frame_gap), its pose velocity-supervised; the photometric losses and the held-out checks
   // keep (t-1, t, t+1). Measured on KITTI 0013 (README): 400 steps leave PoseNet blind to the gap.
   int max_frame_gap = 1;
+  // Augmentation of the training triplets (TrainConfig's flips and colour jitter). Off: adapting
+  // to one video fits that video's own images, and the held-out triplets are not augmented either.
+  // Measured (README, session 16): the held-out loss ends lower on KITTI 0013, the dashcam MP4,
+  // the synthetic sample and held-out seed 2002; depth on seed 2002 0.210 -> 0.202 (0.5 each).
+  double flip_prob = 0.0;
+  double color_jitter_prob = 0.0;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between
