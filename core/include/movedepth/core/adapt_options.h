@@ -36,7 +36,7 @@ struct AdaptOptions {
   // Augmentation of the training triplets (TrainConfig's flips and colour jitter). Off: adapting
   // to one video fits that video's own images, and the held-out triplets are not augmented either.
   // Measured (README, session 16): the held-out loss ends lower on KITTI 0013, the dashcam MP4,
-  // the synthetic sample and held-out seed 2002; depth on seed 2002 0.210 -> 0.202 (0.5 each).
+  // the synthetic sample and held-out seed 2002; metric depth on seed 2002 0.210 (0.5 each) -> 0.200.
   double flip_prob = 0.0;
   double color_jitter_prob = 0.0;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
