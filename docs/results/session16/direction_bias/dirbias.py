@@ -8,7 +8,7 @@ def load(p):
 def rel(a,b):
     Ra,ta=a; Rb,tb=b; d=[tb[i]-ta[i] for i in range(3)]
     return [sum(Ra[k][j]*d[k] for k in range(3)) for j in range(3)]
-e=load(sys.argv[1]); g=load('/tmp/r11/gt/gt_trajectory_kitti.txt')
+e=load(sys.argv[1]); g=load(sys.argv[2])  # movedepth groundtruth --input DRIVE --out GT: GT/gt_trajectory_kitti.txt
 lat=[];ver=[]
 for i in range(1,len(e)):
     te=rel(e[i-1],e[i]); tg=rel(g[i-1],g[i])
