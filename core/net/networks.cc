@@ -222,8 +222,9 @@ torch::Tensor Reg3dImpl::forward(const torch::Tensor& x, bool fast) {
   y = c4 + RunUp(conv7, y, fast);
   y = c2 + RunUp(conv9, y, fast);
   y = c0 + RunUp(conv11, y, fast);
-  // The one-channel head through the depth-folded 2-D convolution when training (3.4x faster,
-  // forward and backward) and in the fast path; the ATen path keeps conv3d (parity baseline).
+  // The one-channel head through the depth-folded 2-D convolution when training (forward and
+  // backward at batch 4 2.5-2.9x faster, net_bench BM_ProbHead) and in the fast path; the ATen path
+  // keeps conv3d (the parity baseline).
   if (fast || torch::GradMode::is_enabled()) {
     y = DepthFoldedConv3d(y, prob->weight);
   } else {
