@@ -146,6 +146,9 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
       ->check(CLI::Range(0.0, 1000.0));
   e->add_flag("--two-sided", ev.two_sided,
               "Ablation: a two-sided cost volume, frames t - gap and t + gap (mean of the correlations)");
+  e->add_flag("--flip-average", ev.flip_average,
+              "Test-time mirroring: the network also runs on the mirrored frames, and the depths are blended in "
+              "inverse depth (Monodepth2's post-processing; about twice the network time)");
   e->add_flag("--wrong-source", ev.wrong_source,
               "Ablation: the cost volume's source image is a frame from elsewhere in the drive (t + N/2), warped "
               "with the true pair's ground-truth pose; PoseNet and the range see the true pair");
@@ -188,6 +191,11 @@ int Main(int argc, char** argv) {
                 "Depth value: lidar_forward (published Eigen GT, default) | camera_z");
   g->add_option("--out", gt.out_dir, "Output folder")->required();
   g->add_flag("--overwrite", gt.overwrite, "Allow writing into a non-empty output folder");
+  g->add_flag("--lidar-heading", gt.lidar_heading,
+              "KITTI raw: register consecutive velodyne scans, compare their direction of travel with the OXTS "
+              "poses', and write gt_trajectory_kitti_lidar_heading.txt (OXTS turned by the median yaw difference)");
+  g->add_option("--lidar-max-pairs", gt.lidar_max_pairs, "Only the first n scan pairs (0 = all)")->check(CLI::Range(0, 1000000));
+  g->add_option("--threads", gt.threads, "CPU threads (scan registration)")->check(CLI::Range(1, 1024));
 
   movedepth::SynthOptions syn;
   int syn_w = -1, syn_h = -1;
@@ -239,6 +247,9 @@ int Main(int argc, char** argv) {
   emc->add_option("--input", em.input, "The KITTI raw (or synthetic) drive it was made from")->required();
   emc->add_option("--max-depth", em.max_depth_m, "Ignore LiDAR points farther than this from the camera (m, default 40)");
   emc->add_option("--voxel", em.voxel_m, "Thin the LiDAR reference to one point per voxel (m, default 0.05)");
+  emc->add_option("--gt-poses", em.gt_poses,
+                  "KITTI-format ground-truth trajectory (one pose per frame of the drive, e.g. groundtruth "
+                  "--lidar-heading's) instead of the drive's own OXTS poses");
   emc->add_option("--threads", em.threads, "CPU threads")->check(CLI::Range(1, 1024));
   emc->add_option("--out", em.out, "JSON report to write");
 

@@ -65,6 +65,8 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   ba_step_sigma: 0.02   # step-length prior (speed x dt, or the network's metric step), fraction
   ba_max_correction_deg: 2.0  # a window turning a step by more is rejected (pairwise poses stay)
   ba_max_rms_px: 2.0
+network:
+  flip_average: false   # test-time mirroring: depth from the plain and the mirrored frames blended (network runs twice)
 adapt:                  # fine-tune the model on this input first (--adapt; movedepth/net/adaptation.h)
   enabled: false
   steps: 400

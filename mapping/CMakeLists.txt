@@ -2,7 +2,7 @@
 # Ceres and PCL stay private: the public headers speak Eigen, OpenCV and std types.
 find_package(Ceres REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d video)
-find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_consensus)
+find_package(PCL REQUIRED COMPONENTS common io filters kdtree search sample_consensus registration)
 
 add_library(movedepth_mapping
   src/alignment.cc
@@ -11,6 +11,7 @@ add_library(movedepth_mapping
   src/consistency.cc
   src/fusion.cc
   src/geometric_refinement.cc
+  src/lidar_registration.cc
   src/map_io.cc
   src/map_metrics.cc
   src/odometry.cc
@@ -29,3 +30,6 @@ if(MOVEDEPTH_SANITIZE)
 endif()
 target_link_libraries(movedepth_mapping PUBLIC movedepth_core opencv_core
                                         PRIVATE Ceres::ceres ${PCL_LIBRARIES} opencv_imgproc opencv_calib3d opencv_video)
+# PCL's GICP templates (Umeyama on Eigen 3-vectors) trip gcc 12's -Warray-bounds, a known false
+# positive on Eigen's unaligned SSE loads; only this file instantiates them.
+set_source_files_properties(src/lidar_registration.cc PROPERTIES COMPILE_OPTIONS -Wno-array-bounds)

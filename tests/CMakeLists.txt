@@ -42,6 +42,7 @@ movedepth_test(mapping_tests
   mapping/cloud_readers_test.cc
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc
+  mapping/lidar_registration_test.cc
   mapping/map_io_test.cc
   mapping/map_metrics_test.cc
   mapping/odometry_test.cc

@@ -1,5 +1,6 @@
 // `movedepth eval-map`: a reconstruct output folder's map against the drive's LiDAR scans.
 #include <cmath>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 #include "format_util.h"
@@ -65,10 +66,14 @@ Result<std::vector<Eigen::Vector3d>> ScanPoints(const KittiRawSource& src, int i
 // per voxel_m cube: the LiDAR scans of the reconstructed frames, or with `dense` (a synthetic
 // drive) every kDenseFrameStride-th frame's exact depth. `cam_from_world` gets the camera pose of
 // every frame used.
-Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const std::vector<int>& indices,
-                                                     bool dense, const EvalMapOptions& o, int* scans,
+// The ground-truth world_from_cam of a frame of the drive (its own, or --gt-poses').
+using GtPoses = std::function<std::optional<Pose3>(int)>;
+
+Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, const GtPoses& gt_pose,
+                                                     const std::vector<int>& indices, bool dense,
+                                                     const EvalMapOptions& o, int* scans,
                                                      std::vector<Pose3>* cam_from_world) {
-  const std::optional<Pose3> first = src.GroundTruthWorldFromCam(indices.front());
+  const std::optional<Pose3> first = gt_pose(indices.front());
   if (!first) return NotFound(src.Describe() + ": no ground-truth poses (OXTS) to place the scans");
   const Pose3 world0_from_gtworld = first->inverse();
   std::vector<MapPoint> seen;
@@ -76,7 +81,7 @@ Result<std::vector<Eigen::Vector3f>> ReferencePoints(const KittiRawSource& src, 
   for (size_t j = 0; j < indices.size(); j += dense ? kDenseFrameStride : 1) {
     const int idx = indices[j];
     if (!dense && !FileExists(src.VelodynePath(idx))) continue;
-    const std::optional<Pose3> pose = src.GroundTruthWorldFromCam(idx);
+    const std::optional<Pose3> pose = gt_pose(idx);
     if (!pose) continue;
     MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3d> pts,
                                dense ? DenseFramePoints(src, idx, o.max_depth_m) : ScanPoints(src, idx, o.max_depth_m));
@@ -171,18 +176,32 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
     }
   }
   const bool dense = DenseReference(*src);
+  GtPoses gt_pose = [&](int idx) { return src->GroundTruthWorldFromCam(idx); };
+  std::vector<Pose3> given;
+  if (!o.gt_poses.empty()) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(given, ReadKittiTrajectory(o.gt_poses));
+    if (static_cast<int>(given.size()) != src->NumFrames()) {
+      return InvalidArgument(o.gt_poses + ": " + std::to_string(given.size()) + " poses but " + o.input + " has " +
+                             std::to_string(src->NumFrames()) + " frames (one pose per frame needed)");
+    }
+    gt_pose = [&](int idx) { return std::optional<Pose3>(given[idx]); };
+  }
   int scans = 0;
   std::vector<Pose3> scan_cams;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> ref,
-                             ReferencePoints(*src, summary.source_indices, dense, o, &scans, &scan_cams));
+                             ReferencePoints(*src, gt_pose, summary.source_indices, dense, o, &scans, &scan_cams));
   MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<MapPoint> map, ReadPly(layout.MapPly()));
   std::vector<Eigen::Vector3f> pts;
   pts.reserve(map.size());
   for (const MapPoint& p : map) pts.push_back(p.position);
   // The trajectory's SE(3) alignment to the ground truth, applied to the map as well.
   std::vector<Pose3> gt;
-  const Pose3 g0 = src->GroundTruthWorldFromCam(summary.source_indices.front())->inverse();
-  for (int idx : summary.source_indices) gt.push_back(g0 * *src->GroundTruthWorldFromCam(idx));
+  const Pose3 g0 = gt_pose(summary.source_indices.front())->inverse();
+  for (int idx : summary.source_indices) {
+    const std::optional<Pose3> p = gt_pose(idx);
+    if (!p) return NotFound(src->Describe() + ": frame " + std::to_string(idx) + " has no ground-truth pose");
+    gt.push_back(g0 * *p);
+  }
   MOVEDEPTH_ASSIGN_OR_RETURN(AteStats se3, ComputeAte(est, gt, AlignmentKind::kSE3));
   std::vector<Eigen::Vector3f> aligned;
   aligned.reserve(pts.size());
@@ -199,6 +218,7 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
   nlohmann::json report = {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
+      {"gt_poses", o.gt_poses.empty() ? nlohmann::json("the input's own (OXTS or synthetic)") : nlohmann::json(o.gt_poses)},
       {"reference", dense
                         ? "the synthetic drive's exact depth (every 5th frame, every 4th pixel, moving cars left out), "
                           "up to max_depth_m, moved to the world (first reconstructed camera) by the true poses, one "

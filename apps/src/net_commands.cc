@@ -92,6 +92,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.truth_pose = o.truth_pose;
   e.wrong_source = o.wrong_source;
   e.two_sided = o.two_sided;
+  e.flip_average = o.flip_average;
   e.min_baseline_m = o.min_baseline_m;
   e.threads = o.threads;
   e.progress = o.progress;

@@ -96,6 +96,9 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("geometry.ba_max_correction_deg", &g.ba_max_correction_deg, 1e-3, 180, "a window turning a step more: rejected");
   t->AddDouble("geometry.ba_max_rms_px", &g.ba_max_rms_px, 1e-3, 100, "a window with a larger final RMS: rejected");
 
+  t->AddBool("network.flip_average", &c->flip_average,
+             "test-time mirroring: depth blended from the plain and the mirrored frames (network runs twice)");
+
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
   t->AddBool("render.flythrough", &r.flythrough, "videos/map_flythrough.mp4");

@@ -186,6 +186,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     Frame& f = *fr;
     if (in.speed_log) f.speed_mps = in.speed_log->At(f.timestamp_s);  // the user's log replaces the input's
     EstimateOptions eopt;
+    eopt.flip_average = config.flip_average;
     eopt.metric_translation_m = odometry->KnownTranslationM(f.timestamp_s, f.speed_mps);
     Result<DepthEstimate> r = in.estimator->Estimate(prev ? &prev->image : nullptr, f.image, k, eopt);
     if (!r.ok()) return r.status().WithContext("frame " + std::to_string(i));

@@ -1,5 +1,6 @@
 #include "movedepth/net/depth_estimator.h"
 
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
@@ -19,6 +20,8 @@ struct DepthEstimator::Impl {
   // The last Estimate's current frame (network input) and its MVS features: in a video the next
   // call's previous frame is that frame, and its features are reused (compared exactly).
   torch::Tensor last_input, last_feat;
+  // The same for the mirrored pass of flip_average (kept apart so that both passes reuse theirs).
+  torch::Tensor last_input_mirrored, last_feat_mirrored;
   int64_t reused_features = 0;
 };
 
@@ -79,6 +82,43 @@ cv::Mat ResizeDepth(const cv::Mat& depth, cv::Size size) {
   cv::divide(1.0, depth, inv);
   cv::resize(inv, out, size, 0, 0, cv::INTER_LINEAR);
   cv::divide(1.0, out, out);
+  return out;
+}
+
+// x -> -x: the pose of the mirrored frames, S T S with S = diag(-1, 1, 1).
+Pose3 MirroredPose(const Pose3& pose) {
+  Eigen::Matrix4d s = Eigen::Matrix4d::Identity();
+  s(0, 0) = -1;
+  return Pose3(s * pose.matrix() * s);
+}
+
+// The blend weight of the plain pass per column (width w): 1 in the rightmost 5 %, 0 in the
+// leftmost 5 %, 0.5 in the middle, linear ramps between (Monodepth2's masks).
+cv::Mat PlainPassWeight(int w) {
+  cv::Mat weight(1, w, CV_32F);
+  for (int x = 0; x < w; ++x) {
+    const double u = w > 1 ? static_cast<double>(x) / (w - 1) : 0.5;
+    const double left = 1.0 - std::clamp(20.0 * (u - 0.05), 0.0, 1.0);           // mirrored pass only
+    const double right = 1.0 - std::clamp(20.0 * ((1.0 - u) - 0.05), 0.0, 1.0);  // plain pass only
+    weight.at<float>(0, x) = static_cast<float>(right + 0.5 * (1.0 - left - right));
+  }
+  return weight;
+}
+
+// plain * a + flip(mirrored) * (1 - a), per column; in inverse depth with `inverse`.
+cv::Mat Blend(const cv::Mat& plain, const cv::Mat& mirrored, const cv::Mat& weight_row, bool inverse) {
+  cv::Mat back, a, b, out;
+  cv::flip(mirrored, back, 1);
+  if (inverse) {
+    cv::divide(1.0, plain, a);
+    cv::divide(1.0, back, b);
+  } else {
+    a = plain;
+    b = back;
+  }
+  const cv::Mat wa = cv::repeat(weight_row, plain.rows, 1);
+  out = a.mul(wa) + b.mul(1.0 - wa);
+  if (inverse) cv::divide(1.0, out, out);
   return out;
 }
 
@@ -153,6 +193,44 @@ Result<Pose3> DepthEstimator::EstimatePoseUnguarded(const cv::Mat& a, const cv::
 
 Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
                                                         const EstimateOptions& eo) {
+  MOVEDEPTH_ASSIGN_OR_RETURN(DepthEstimate plain, EstimateOnce(prev, cur, k, eo));
+  if (!eo.flip_average) return plain;
+  const std::vector<StageTime> plain_stages = impl_->stages;
+  cv::Mat m_prev, m_cur, m_source, m_next;
+  cv::flip(cur, m_cur, 1);
+  if (prev) cv::flip(*prev, m_prev, 1);
+  EstimateOptions mo = eo;
+  mo.flip_average = false;
+  if (eo.cost_volume_source) {
+    cv::flip(*eo.cost_volume_source, m_source, 1);
+    mo.cost_volume_source = &m_source;
+  }
+  if (eo.next) {
+    cv::flip(*eo.next, m_next, 1);
+    mo.next = &m_next;
+  }
+  if (eo.cost_volume_prev_from_cur) mo.cost_volume_prev_from_cur = MirroredPose(*eo.cost_volume_prev_from_cur);
+  if (eo.cost_volume_next_from_cur) mo.cost_volume_next_from_cur = MirroredPose(*eo.cost_volume_next_from_cur);
+  std::swap(impl_->last_input, impl_->last_input_mirrored);
+  std::swap(impl_->last_feat, impl_->last_feat_mirrored);
+  Result<DepthEstimate> mirrored =
+      EstimateOnce(prev ? &m_prev : nullptr, m_cur, FlippedIntrinsics(k, ProfileIntrinsicsRule(profile())), mo);
+  std::swap(impl_->last_input, impl_->last_input_mirrored);
+  std::swap(impl_->last_feat, impl_->last_feat_mirrored);
+  if (!mirrored.ok()) return mirrored.status().WithContext("mirrored pass");
+  const cv::Mat weight = PlainPassWeight(cur.cols);
+  plain.depth_mono = Blend(plain.depth_mono, mirrored->depth_mono, weight, true);
+  plain.depth_mvs = Blend(plain.depth_mvs, mirrored->depth_mvs, weight, true);
+  plain.depth_fused = Blend(plain.depth_fused, mirrored->depth_fused, weight, true);
+  plain.uncertainty = Blend(plain.uncertainty, mirrored->uncertainty, weight, false);
+  if (!plain_stages.empty()) {  // both passes' stage times, summed
+    for (size_t i = 0; i < plain_stages.size() && i < impl_->stages.size(); ++i) impl_->stages[i].ms += plain_stages[i].ms;
+  }
+  return plain;
+}
+
+Result<DepthEstimate> DepthEstimator::EstimateOnce(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                                   const EstimateOptions& eo) {
   if (cur.empty() || cur.type() != CV_8UC3) return InvalidArgument("current frame must be an 8-bit BGR image");
   if (prev && (prev->size() != cur.size() || prev->type() != cur.type())) {
     return InvalidArgument("previous and current frames differ in size or type");

@@ -240,12 +240,14 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       elsewhere = std::move(f);
     }
     EstimateOptions guided_opts;
+    guided_opts.flip_average = o.flip_average;
     if (o.known_speed && prev && cur.speed_mps) {
       guided_opts.metric_translation_m = *cur.speed_mps * (cur.timestamp_s - prev->timestamp_s);
       ++known_speed_frames;
     }
     EstimateOptions fixed;
     fixed.fixed_half_width = o.fixed_half_width;
+    fixed.flip_average = o.flip_average;
     // Ground-truth cam_j_from_cam_i (metres), where the drive has poses for both frames.
     auto truth_from_cur = [&](int j) -> std::optional<Pose3> {
       const std::optional<Pose3> w_from_j = src->GroundTruthWorldFromCam(j);
@@ -364,6 +366,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       {"known_speed_frames", known_speed_frames},
       {"truth_pose_frames", truth_pose_frames},
       {"wrong_source", o.wrong_source},
+      {"flip_average", o.flip_average},
       {"two_sided_frames", two_sided_frames},
       {"source_gap", o.source_gap},
       {"min_baseline_m", o.min_baseline_m},

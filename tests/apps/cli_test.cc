@@ -672,6 +672,51 @@ TEST(Cli, GroundTruthExportOnRealDrive) {
 }
 
 
+// groundtruth --lidar-heading on the real drive, on its first 4 scan pairs (frames 0-20). The
+// LiDAR's direction of travel is compared with the OXTS poses'; the corrected trajectory keeps
+// the OXTS positions' distances and heading changes and turns the direction of travel by the
+// reported yaw. On this drive the LiDAR sees the travel about 0.5 deg left of what the OXTS poses
+// say (all 24 pairs: -0.53 deg; README): a regression guard for that finding, with wide bounds.
+TEST(Cli, LidarHeadingCheckOnRealDrive) {
+  MOVEDEPTH_REQUIRE_SHARED_DATA();
+  TempDir tmp;
+  CliRun r = Movedepth("groundtruth --input " + testing::KittiDriveDir() + " --out " + (tmp / "gt") +
+                           " --lidar-heading --lidar-max-pairs 4 --threads 2",
+                       tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("LiDAR vs OXTS, 4 scan pairs"), std::string::npos) << r.out;
+  const nlohmann::json j = ReadJsonFile(tmp / "gt/groundtruth.json")["lidar_heading"];
+  ASSERT_EQ(j["pairs"].size(), 4u);
+  EXPECT_EQ(j["pairs"][3]["frames"], nlohmann::json({20, 30}));
+  EXPECT_EQ(j["pairs_used"], 4);
+  for (const auto& p : j["pairs"]) {
+    EXPECT_TRUE(p["converged"].get<bool>());
+    EXPECT_GT(p["inlier_fraction"].get<double>(), 0.4);
+    EXPECT_NEAR(p["lidar"]["length_m"].get<double>() / p["oxts"]["length_m"].get<double>(), 1.0, 0.03);
+    EXPECT_NEAR(p["lidar"]["heading_change_deg"].get<double>(), p["oxts"]["heading_change_deg"].get<double>(), 0.2);
+  }
+  const double yaw = j["yaw_correction_deg"].get<double>();
+  EXPECT_LT(yaw, -0.2);
+  EXPECT_GT(yaw, -1.0);
+  auto oxts = ReadKittiTrajectory(tmp / "gt/gt_trajectory_kitti.txt");
+  auto fixed = ReadKittiTrajectory(tmp / "gt/gt_trajectory_kitti_lidar_heading.txt");
+  ASSERT_TRUE(oxts.ok() && fixed.ok());
+  ASSERT_EQ(fixed->size(), 144u);
+  EXPECT_TRUE((*fixed)[0].isApprox(Pose3::Identity(), 1e-6));  // the OXTS file: identity to ~1e-7
+  const int last = 143;
+  EXPECT_NEAR((*fixed)[last].translation().norm(), (*oxts)[last].translation().norm(), 1e-6);
+  const Eigen::Vector3d a = ((*oxts)[4].inverse() * (*oxts)[5]).translation();
+  const Eigen::Vector3d b = ((*fixed)[4].inverse() * (*fixed)[5]).translation();
+  EXPECT_NEAR(std::atan2(b.x(), b.z()) - std::atan2(a.x(), a.z()), yaw * M_PI / 180, 1e-6);
+  // On a synthetic drive (no velodyne scans) the check is refused with the reason.
+  CliRun syn = Movedepth("groundtruth --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
+                             "/data_samples/sample_drive/synth_sync --out " + (tmp / "sgt") + " --lidar-heading",
+                         tmp);
+  EXPECT_NE(syn.code, 0);
+  EXPECT_NE(syn.err.find("--lidar-heading needs at least 4 frames with velodyne scans"), std::string::npos) << syn.err;
+}
+
+
 // The drive's ground-truth world_from_cam of `indices`, in the world of the first of them.
 std::vector<Pose3> GroundTruthTrajectory(const KittiRawSource& src, const std::vector<int>& indices) {
   const Pose3 world0_from_gt = src.GroundTruthWorldFromCam(indices.front())->inverse();
@@ -755,6 +800,24 @@ TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
   // Completeness: the map covers the reference where it is exact.
   EXPECT_GT(exact["no_alignment"]["completeness_within_0.50_m"].get<double>(),
             moved["no_alignment"]["completeness_within_0.20_m"].get<double>());
+  // --gt-poses: the drive's own poses from a file score the same; a file with another number of
+  // poses than the drive has frames is refused, naming it.
+  std::vector<Pose3> all;
+  for (int i = 0; i < (*src)->NumFrames(); ++i) all.push_back(*(*src)->GroundTruthWorldFromCam(i));
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt_all.txt", all).ok());
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt_short.txt", trajectory).ok());
+  CliRun given = Movedepth("eval-map " + (tmp / "exact") + " --input " + drive + " --threads 2 --gt-poses " +
+                               (tmp / "gt_all.txt") + " --out " + (tmp / "given.json"),
+                           tmp);
+  ASSERT_EQ(given.code, 0) << given.err;
+  const nlohmann::json g = ReadJsonFile(tmp / "given.json");
+  EXPECT_NEAR(g["no_alignment"]["median_m"].get<double>(), exact["no_alignment"]["median_m"].get<double>(), 1e-4);  // file precision
+  EXPECT_EQ(g["gt_poses"], tmp / "gt_all.txt");
+  CliRun short_file = Movedepth("eval-map " + (tmp / "exact") + " --input " + drive + " --gt-poses " +
+                                    (tmp / "gt_short.txt"),
+                                tmp);
+  EXPECT_NE(short_file.code, 0);
+  EXPECT_NE(short_file.err.find("gt_short.txt: 11 poses but"), std::string::npos) << short_file.err;
 }
 
 // eval-map on a synthetic drive: the reference is the drive's exact dense depth. A "map" made of

@@ -190,6 +190,69 @@ TEST(Estimator, VideoReusesThePreviousFramesFeaturesWithTheSameResult) {
   EXPECT_EQ(cv::norm(w->depth_mvs, w_fresh->depth_mvs, cv::NORM_INF), 0.0);
 }
 
+// Test-time mirroring is mirror-equivariant by construction: on the mirrored frames (mirrored
+// intrinsics) it gives the mirror image of what it gives on the frames themselves. That holds only
+// if the inner mirrored pass flips the frames, the intrinsics and the result back, and if the two
+// blend weights mirror into each other. Pose and velocity stay the plain pass's; the depth moves.
+TEST(Estimator, FlipAverageIsMirrorEquivariant) {
+  ShippedPair s;
+  ASSERT_NO_FATAL_FAILURE(s.Init());
+  auto& [est, prev, cur, k_centred, base] = s;
+  // The sample's principal point is the image centre, where mirroring does not move it: off-centre
+  // intrinsics make a pass that forgets to mirror them fail the test.
+  Intrinsics k = k_centred;
+  k.cx = 0.42 * k.width;
+  ASSERT_NE(FlippedIntrinsics(k, ProfileIntrinsicsRule(est->profile())).cx, k.cx);
+  auto plain = est->Estimate(&prev, cur, k);
+  ASSERT_TRUE(plain.ok()) << plain.status().message();
+  EstimateOptions flip;
+  flip.flip_average = true;
+  auto avg = est->Estimate(&prev, cur, k, flip);
+  ASSERT_TRUE(avg.ok()) << avg.status().message();
+  cv::Mat m_prev, m_cur;
+  cv::flip(prev, m_prev, 1);
+  cv::flip(cur, m_cur, 1);
+  const Intrinsics mk = FlippedIntrinsics(k, ProfileIntrinsicsRule(est->profile()));
+  auto m_avg = est->Estimate(&m_prev, m_cur, mk, flip);
+  ASSERT_TRUE(m_avg.ok()) << m_avg.status().message();
+  for (auto [a, b] : {std::pair{&avg->depth_mono, &m_avg->depth_mono}, {&avg->depth_mvs, &m_avg->depth_mvs},
+                      {&avg->depth_fused, &m_avg->depth_fused}, {&avg->uncertainty, &m_avg->uncertainty}}) {
+    cv::Mat back;
+    cv::flip(*b, back, 1);
+    EXPECT_LT(cv::norm(*a, back, cv::NORM_INF), 1e-4 * std::max(1.0, cv::norm(*a, cv::NORM_INF)));
+  }
+  EXPECT_TRUE(avg->cam_prev_from_cam_cur.isApprox(plain->cam_prev_from_cam_cur, 1e-9));
+  EXPECT_EQ(avg->velocity, plain->velocity);
+  const DepthEstimate& p = *plain;
+  const double change = cv::norm(avg->depth_fused, p.depth_fused, cv::NORM_L1) / cv::norm(p.depth_fused, cv::NORM_L1);
+  EXPECT_GT(change, 1e-3);  // the mirrored pass is not the plain one
+  EXPECT_LT(change, 0.1);   // but it sees the same scene
+  // The rightmost column is the plain pass's alone, the leftmost the mirrored pass's.
+  const int last = cur.cols - 1;
+  EXPECT_LT(cv::norm(avg->depth_fused.col(last), p.depth_fused.col(last), cv::NORM_INF), 1e-4);
+  EXPECT_GT(cv::norm(avg->depth_fused.col(0), p.depth_fused.col(0), cv::NORM_INF), 1e-3);
+}
+
+// In a video both passes reuse their own previous features, and the result is the fresh one's.
+TEST(Estimator, FlipAverageInAVideoMatchesAFreshEstimator) {
+  auto video = Lite(7), fresh = Lite(7);
+  const cv::Mat f3 = cv::imread(Sample(3)), f4 = cv::imread(Sample(4)), f5 = cv::imread(Sample(5));
+  const Intrinsics k = SampleK(640, 192);
+  EstimateOptions flip;
+  flip.flip_average = true;
+  ASSERT_TRUE(video->Estimate(&f3, f4, k, flip).ok());
+  auto a = video->Estimate(&f4, f5, k, flip);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(video->reused_source_features(), 2);
+  auto b = fresh->Estimate(&f4, f5, k, flip);
+  ASSERT_TRUE(b.ok());
+  EXPECT_EQ(cv::norm(a->depth_fused, b->depth_fused, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a->uncertainty, b->uncertainty, cv::NORM_INF), 0.0);
+  // A plain call after that still reuses the plain pass's features.
+  ASSERT_TRUE(video->Estimate(&f5, f4, k).ok());
+  EXPECT_EQ(video->reused_source_features(), 3);
+}
+
 TEST(Estimator, CheckpointRoundTripAndMismatchErrors) {
   TempDir dir;
   auto est = Lite(5);

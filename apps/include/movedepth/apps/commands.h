@@ -44,10 +44,23 @@ struct GroundTruthOptions {
   std::string out_dir;
   std::string convention = "lidar_forward";  // lidar_forward | camera_z
   bool overwrite = false;
+  // KITTI raw: check the OXTS poses against the drive's own LiDAR. Consecutive velodyne scans are
+  // registered (mapping/lidar_registration.h, from the OXTS relative pose); per pair the
+  // direction of travel in the camera (lateral atan2(x, z), vertical atan2(-y, z), degrees) and
+  // the heading change are compared with the OXTS poses'. The median lateral difference is a
+  // constant yaw between the OXTS orientation and the sensors (an IMU-to-velodyne calibration or
+  // INS heading bias): gt_trajectory_kitti_lidar_heading.txt is the OXTS trajectory with every
+  // camera turned by it about its y axis (positions unchanged, re-anchored at frame 0). The
+  // vertical difference is reported, not corrected (it depends on the velodyne's elevation
+  // calibration). Everything goes into groundtruth.json under "lidar_heading".
+  bool lidar_heading = false;
+  int lidar_max_pairs = 0;  // 0 = every pair of consecutive scans; else the first n (tests)
+  int threads = 2;
 };
 // Writes depth/<frame>.png (uint16, metres*256) for every frame with a velodyne scan,
 // gt_trajectory_kitti.txt / gt_trajectory_tum.txt (world_from_cam, world = camera at frame 0)
-// and groundtruth.json (conventions, counts).
+// and groundtruth.json (conventions, counts). Errors: lidar_heading on an input that is not a
+// KITTI raw drive, or fewer than 3 registered pairs.
 Status RunGroundTruth(const GroundTruthOptions& options);
 
 struct SynthOptions {
@@ -85,6 +98,7 @@ struct EvalCommandOptions {
   bool truth_pose = false;   // the cost volume warps with the ground-truth pose (ablation)
   bool wrong_source = false;  // the cost volume sees a frame from elsewhere (ablation)
   bool two_sided = false;     // cost volume from t - gap and t + gap (ablation)
+  bool flip_average = false;  // test-time mirroring of every estimate
   double min_baseline_m = 0;  // source by travelled distance (0 = t - source_gap)
   int stride = 1;
   int source_gap = 1;  // the multi-view source of frame t is t - source_gap
@@ -164,6 +178,10 @@ struct EvalMapOptions {
   std::string input;        // the KITTI raw drive it was made from (velodyne scans, OXTS poses) or a synthetic one
   double max_depth_m = 40;  // LiDAR points farther from the camera are not used (fusion's limit)
   double voxel_m = 0.05;    // the reference is thinned to one point per voxel
+  // Optional: a KITTI-format trajectory (world_from_cam, one line per frame of the input drive,
+  // e.g. `groundtruth --lidar-heading`'s) that replaces the input's own ground-truth poses, for
+  // placing the scans and for the SE(3) alignment.
+  std::string gt_poses;
   int threads = 2;
   std::string out;          // JSON report (optional)
 };

@@ -55,6 +55,9 @@ struct ReconstructConfig {
   // rotation and direction (at PoseNet's translation length) in its cost volume; the network runs
   // twice for those frames. Off by default (measured in the README).
   bool geometry_cost_volume = false;
+  // Test-time mirroring of the depth network (EstimateOptions::flip_average): every frame's depth
+  // and U are the blend of a plain and a mirrored pass; poses stay the plain pass's.
+  bool flip_average = false;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   // Before fusion, each frame's depth is checked against its neighbours' depth maps
   // (mapping.consistency_*); pixels they do not reproduce are left out of the map. pixel_stride

@@ -65,6 +65,13 @@ struct EstimateOptions {
   // previous frame's). The trained network has only seen one source. Ignored without `prev`.
   const cv::Mat* next = nullptr;
   std::optional<Pose3> cost_volume_next_from_cur;
+  // Test-time mirroring (Monodepth2's post-processing): the network runs a second time on the
+  // frames mirrored left-right (intrinsics and any given poses mirrored too); each depth is the
+  // blend, in inverse depth, of the two passes (the mirrored one flipped back): their mean in the
+  // middle, the mirrored pass alone in the leftmost 5 % of columns and the plain pass alone in the
+  // rightmost 5 %, a linear ramp over the next 5 % on each side. U is blended the same way
+  // (linearly). Pose, velocity and range stay the plain pass's. About twice the network time.
+  bool flip_average = false;
 };
 
 class DepthEstimator {
@@ -115,6 +122,8 @@ class DepthEstimator {
   explicit DepthEstimator(std::unique_ptr<Impl> impl);
   Result<DepthEstimate> EstimateUnguarded(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
                                           const EstimateOptions& options);
+  Result<DepthEstimate> EstimateOnce(const cv::Mat* prev, const cv::Mat& cur, const Intrinsics& k,
+                                     const EstimateOptions& options);
   Result<Pose3> EstimatePoseUnguarded(const cv::Mat& a, const cv::Mat& b);
   std::unique_ptr<Impl> impl_;
 };

@@ -51,6 +51,8 @@ struct EvalOptions {
   // correlations; the range from t - gap). Frames without a later one stay one-sided. With
   // truth_pose the later frame's pose is the ground truth's too.
   bool two_sided = false;
+  // Test-time mirroring of every estimate (EstimateOptions::flip_average; ~2x the network time).
+  bool flip_average = false;
   int threads = 2;
   bool progress = true;
   std::string command_line;  // recorded in the JSON
