@@ -4,10 +4,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <string>
 
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/allocator.h"
 #include "movedepth/core/console.h"
+#include "movedepth/core/thread_wait.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/net/torch_runtime.h"
@@ -194,7 +196,8 @@ int Main(int argc, char** argv) {
   g->add_flag("--lidar-heading", gt.lidar_heading,
               "KITTI raw: register consecutive velodyne scans, compare their direction of travel with the OXTS "
               "poses', and write gt_trajectory_kitti_lidar_heading.txt (OXTS turned by the median yaw difference)");
-  g->add_option("--lidar-max-pairs", gt.lidar_max_pairs, "Only the first n scan pairs (0 = all)")->check(CLI::Range(0, 1000000));
+  g->add_option("--lidar-max-pairs", gt.lidar_max_pairs, "Only the first n scan pairs (0 = all)")
+      ->check(CLI::Range(0, 1000000));
   g->add_option("--threads", gt.threads, "CPU threads (scan registration)")->check(CLI::Range(1, 1024));
 
   movedepth::SynthOptions syn;
@@ -349,6 +352,14 @@ int Main(int argc, char** argv) {
 }
 
 int main(int argc, char** argv) {
+  // The long-running commands start again with libgomp's spin count set (core/thread_wait.h):
+  // beside another busy process, libgomp's default made a training step 40x slower.
+  if (argc > 1) {
+    const std::string command = argv[1];
+    for (const char* heavy : {"reconstruct", "adapt", "train", "eval", "bench"}) {
+      if (command == heavy) movedepth::RestartWithOpenMpSpinCount(argv);
+    }
+  }
   // The error boundary: an exception no command turned into a Status (LibTorch, filesystem,
   // allocation) is reported as one line, never as a crash.
   int rc = 1;

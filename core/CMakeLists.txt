@@ -18,6 +18,7 @@ add_library(movedepth_core
   src/status.cc
   src/synth_layout.cc
   src/text_util.cc
+  src/thread_wait.cc
   src/trajectory_io.cc
   src/warp.cc
   src/yaml_fields.cc

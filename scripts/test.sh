@@ -9,6 +9,9 @@ JOBS=${JOBS:-$(nproc)}
 ./scripts/install_deps.sh
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release "$@"
 cmake --build "$BUILD_DIR" -j "$JOBS"
+# libgomp's spin count as the long-running commands set it themselves (core/thread_wait.h): ctest
+# runs $JOBS tests at once, and the in-process tests do not restart.
+if [ -z "${OMP_WAIT_POLICY:-}" ] && [ -z "${GOMP_SPINCOUNT:-}" ]; then export GOMP_SPINCOUNT=3000; fi
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS"
 if [ "${FUZZ_SMOKE_SECONDS:-15}" != 0 ]; then
   ./scripts/fuzz.sh "${FUZZ_SMOKE_SECONDS:-15}"

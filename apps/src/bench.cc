@@ -13,6 +13,7 @@
 #include "movedepth/core/console.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
+#include "movedepth/core/thread_wait.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/net/depth_estimator.h"
@@ -99,9 +100,10 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
   }
   if (o.progress) {
     std::fprintf(Console(), "[bench] profile %s (%lld parameters), network input %dx%d, frames %dx%d, %d threads, "
-                 "allocator %s; %d warm-up + %d timed pairs\n",
+                 "allocator %s, %s; %d warm-up + %d timed pairs\n",
                  p.name.c_str(), static_cast<long long>(est->num_parameters()), p.width, p.height, cur.cols, cur.rows,
-                 GetTorchRuntimeInfo().intra_op_threads, AllocatorMode().c_str(), o.warmup, o.iterations);
+                 GetTorchRuntimeInfo().intra_op_threads, AllocatorMode().c_str(), OpenMpWaitSetting().c_str(), o.warmup,
+                 o.iterations);
     std::fflush(Console());
   }
   // One pair: (prev, cur) every call. A video: the frames alternate roles, so each call's source
@@ -134,6 +136,7 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
                       {"threads", GetTorchRuntimeInfo().intra_op_threads},
                       {"oneDNN_unet3d", !o.aten},
                       {"allocator", AllocatorMode()},
+                      {"openmp_wait", OpenMpWaitSetting()},
                       {"warmup", o.warmup},
                       {"iterations", o.iterations},
                       {"video", o.video},

@@ -218,7 +218,8 @@ Status RunEvalMap(const EvalMapOptions& o, std::ostream& out) {
   nlohmann::json report = {
       {"map", layout.MapPly()}, {"input", o.input}, {"scans", scans}, {"reference_voxel_m", o.voxel_m},
       {"max_depth_m", o.max_depth_m},
-      {"gt_poses", o.gt_poses.empty() ? nlohmann::json("the input's own (OXTS or synthetic)") : nlohmann::json(o.gt_poses)},
+      {"gt_poses", o.gt_poses.empty() ? nlohmann::json("the input's own (OXTS or synthetic)")
+                                      : nlohmann::json(o.gt_poses)},
       {"reference", dense
                         ? "the synthetic drive's exact depth (every 5th frame, every 4th pixel, moving cars left out), "
                           "up to max_depth_m, moved to the world (first reconstructed camera) by the true poses, one "

@@ -40,14 +40,15 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
   }
   size_t pairs = scans.size() < 2 ? 0 : scans.size() - 1;
   if (o.lidar_max_pairs > 0) pairs = std::min<size_t>(pairs, o.lidar_max_pairs);
-  if (pairs < 3) {
+  if (scans.size() < 4) {
     return InvalidArgument(raw.Describe() + ": --lidar-heading needs at least 4 frames with velodyne scans and OXTS "
                            "poses (found " + std::to_string(scans.size()) + ")");
   }
+  if (pairs < 3) return InvalidArgument("--lidar-max-pairs " + std::to_string(pairs) + ": at least 3 pairs are needed");
   const Pose3 cam_from_velo = raw.calibration().RectFromVelo(raw.camera());
   const Pose3 velo_from_cam = cam_from_velo.inverse();
   std::vector<Result<ScanRegistration>> results(pairs, Internal("not registered"));
-  std::vector<Pose3> truth(pairs);
+  std::vector<Pose3> cam_i_from_cam_j_oxts(pairs);
   Progress progress("lidar-heading", static_cast<int>(pairs), "scan pairs");
   std::mutex progress_mutex;
   int done = 0;
@@ -60,13 +61,13 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
       return out;
     };
     const int i = scans[p], j = scans[p + 1];
-    truth[p] = poses[i].inverse() * poses[j];  // cam_i_from_cam_j
-    Result<std::vector<Eigen::Vector3f>> a = points(i), b = points(j);
-    if (!a.ok() || !b.ok()) {
-      results[p] = (a.ok() ? b : a).status();
-    } else {
-      results[p] = RegisterScans(*a, *b, velo_from_cam * truth[p] * cam_from_velo);
-    }
+    cam_i_from_cam_j_oxts[p] = poses[i].inverse() * poses[j];
+    // ParallelFor's body must not throw: PCL's and allocation errors become this pair's Status.
+    results[p] = GuardExceptions("scan registration", [&]() -> Result<ScanRegistration> {
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> a, points(i));
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> b, points(j));
+      return RegisterScans(a, b, velo_from_cam * cam_i_from_cam_j_oxts[p] * cam_from_velo);
+    });
     std::lock_guard<std::mutex> lock(progress_mutex);
     progress.Update(++done);
   });
@@ -75,21 +76,26 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
   std::vector<double> d_lat, d_ver, d_head, ratio;
   for (size_t p = 0; p < pairs; ++p) {
     const int i = scans[p], j = scans[p + 1];
-    if (!results[p].ok()) return results[p].status().WithContext("scans " + std::to_string(i) + " and " + std::to_string(j));
+    if (!results[p].ok()) {
+      return results[p].status().WithContext("scans " + std::to_string(i) + " and " + std::to_string(j));
+    }
     const ScanRegistration& r = *results[p];
-    const Pose3 lidar = cam_from_velo * r.a_from_b * velo_from_cam;  // cam_i_from_cam_j by the LiDAR
+    const Pose3 cam_i_from_cam_j_lidar = cam_from_velo * r.a_from_b * velo_from_cam;
     const bool used = r.converged && r.inlier_fraction >= 0.3;
-    const Eigen::Vector3d tl = lidar.translation(), tg = truth[p].translation();
+    const Eigen::Vector3d tl = cam_i_from_cam_j_lidar.translation();
+    const Eigen::Vector3d tg = cam_i_from_cam_j_oxts[p].translation();
     rows.push_back({{"frames", {i, j}}, {"converged", r.converged}, {"inlier_fraction", r.inlier_fraction},
                     {"inlier_rms_m", r.inlier_rms_m}, {"used", used},
                     {"lidar", {{"lateral_deg", Lateral(tl)}, {"vertical_deg", Vertical(tl)},
-                               {"heading_change_deg", Heading(lidar.linear())}, {"length_m", tl.norm()}}},
+                               {"heading_change_deg", Heading(cam_i_from_cam_j_lidar.linear())},
+                               {"length_m", tl.norm()}}},
                     {"oxts", {{"lateral_deg", Lateral(tg)}, {"vertical_deg", Vertical(tg)},
-                              {"heading_change_deg", Heading(truth[p].linear())}, {"length_m", tg.norm()}}}});
+                              {"heading_change_deg", Heading(cam_i_from_cam_j_oxts[p].linear())},
+                              {"length_m", tg.norm()}}}});
     if (!used || tg.norm() < 0.5) continue;  // no direction of travel at a stop
     d_lat.push_back(Lateral(tl) - Lateral(tg));
     d_ver.push_back(Vertical(tl) - Vertical(tg));
-    d_head.push_back(Heading(lidar.linear()) - Heading(truth[p].linear()));
+    d_head.push_back(Heading(cam_i_from_cam_j_lidar.linear()) - Heading(cam_i_from_cam_j_oxts[p].linear()));
     ratio.push_back(tl.norm() / tg.norm());
   }
   if (d_lat.size() < 3) {
@@ -99,9 +105,9 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
   const double yaw = Median(d_lat);
   // Turning every camera by R_y(yaw) (C^-1 = R_y(yaw), pose' = C^-1 pose C) adds `yaw` to the
   // lateral angle of every relative translation and keeps the heading changes.
-  const Pose3 c_inv(Eigen::AngleAxisd(yaw / kDeg, Eigen::Vector3d::UnitY()));
+  const Pose3 yaw_turn(Eigen::AngleAxisd(yaw / kDeg, Eigen::Vector3d::UnitY()));
   std::vector<Pose3> corrected;
-  for (const Pose3& pose : poses) corrected.push_back(c_inv * pose * c_inv.inverse());
+  for (const Pose3& pose : poses) corrected.push_back(yaw_turn * pose * yaw_turn.inverse());
   const std::string path = o.out_dir + "/gt_trajectory_kitti_lidar_heading.txt";
   MOVEDEPTH_RETURN_IF_ERROR(WriteKittiTrajectory(path, corrected));
   return nlohmann::json{

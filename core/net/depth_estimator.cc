@@ -209,7 +209,12 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
     cv::flip(*eo.next, m_next, 1);
     mo.next = &m_next;
   }
-  if (eo.cost_volume_prev_from_cur) mo.cost_volume_prev_from_cur = MirroredPose(*eo.cost_volume_prev_from_cur);
+  // Both passes warp with the same geometry: the given pose, else the plain pass's PoseNet pose.
+  if (eo.cost_volume_prev_from_cur) {
+    mo.cost_volume_prev_from_cur = MirroredPose(*eo.cost_volume_prev_from_cur);
+  } else if (prev) {
+    mo.cost_volume_prev_from_cur = MirroredPose(plain.cam_prev_from_cam_cur);
+  }
   if (eo.cost_volume_next_from_cur) mo.cost_volume_next_from_cur = MirroredPose(*eo.cost_volume_next_from_cur);
   std::swap(impl_->last_input, impl_->last_input_mirrored);
   std::swap(impl_->last_feat, impl_->last_feat_mirrored);
@@ -224,7 +229,9 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   plain.depth_fused = Blend(plain.depth_fused, mirrored->depth_fused, weight, true);
   plain.uncertainty = Blend(plain.uncertainty, mirrored->uncertainty, weight, false);
   if (!plain_stages.empty()) {  // both passes' stage times, summed
-    for (size_t i = 0; i < plain_stages.size() && i < impl_->stages.size(); ++i) impl_->stages[i].ms += plain_stages[i].ms;
+    for (size_t i = 0; i < plain_stages.size() && i < impl_->stages.size(); ++i) {
+      impl_->stages[i].ms += plain_stages[i].ms;
+    }
   }
   return plain;
 }

@@ -134,6 +134,26 @@ TEST(Cli, BenchTimesEveryStage) {
     std::ifstream f(tmp / "off.json");
     EXPECT_EQ(nlohmann::json::parse(f)["allocator"], "off");
   }
+  // libgomp's spin count (core/thread_wait.h): set by a restart where the user left it alone, kept
+  // where the user chose it. libgomp itself shows what it read (OMP_DISPLAY_ENV, printed while it
+  // loads): a setenv without the restart would leave it at its default of 300000.
+  struct OmpCase {
+    std::string env, report, libgomp;
+  };
+  for (const OmpCase& c : {OmpCase{"env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY ", "GOMP_SPINCOUNT=3000", "'3000'"},
+                           OmpCase{"env -u OMP_WAIT_POLICY GOMP_SPINCOUNT=77 ", "GOMP_SPINCOUNT=77", "'77'"},
+                           OmpCase{"env -u GOMP_SPINCOUNT OMP_WAIT_POLICY=passive ", "OMP_WAIT_POLICY=passive",
+                                   "'0'"}}) {
+    const std::string cmd = c.env + "OMP_DISPLAY_ENV=VERBOSE " + std::string(MOVEDEPTH_BINARY) + " bench --model " +
+                            model + " --iterations 1 --warmup 0 --threads 1 --no-progress --out " +
+                            (tmp / "omp.json") + " >/dev/null 2>" + (tmp / "omp.err");
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream f(tmp / "omp.json");
+    EXPECT_EQ(nlohmann::json::parse(f)["openmp_wait"], c.report) << cmd;
+    std::ifstream e(tmp / "omp.err");
+    const std::string err((std::istreambuf_iterator<char>(e)), {});
+    EXPECT_NE(err.find("GOMP_SPINCOUNT = " + c.libgomp), std::string::npos) << cmd << "\n" << err;
+  }
   for (const std::string& bad : {std::string("bench --profile lite --iterations 0"),
                                  "bench --profile lite --model " + model, std::string("bench --profile huge")}) {
     const CliRun b = Movedepth(bad, tmp);
@@ -672,11 +692,12 @@ TEST(Cli, GroundTruthExportOnRealDrive) {
 }
 
 
-// groundtruth --lidar-heading on the real drive, on its first 4 scan pairs (frames 0-20). The
+// groundtruth --lidar-heading on the real drive, on its first 4 scan pairs (frames 0-30). The
 // LiDAR's direction of travel is compared with the OXTS poses'; the corrected trajectory keeps
 // the OXTS positions' distances and heading changes and turns the direction of travel by the
 // reported yaw. On this drive the LiDAR sees the travel about 0.5 deg left of what the OXTS poses
-// say (all 24 pairs: -0.53 deg; README): a regression guard for that finding, with wide bounds.
+// say (all pairs: -0.55 deg; README): a loose regression guard for that finding (these 4 pairs
+// include frames 10-30, where the OXTS track also swings sideways).
 TEST(Cli, LidarHeadingCheckOnRealDrive) {
   MOVEDEPTH_REQUIRE_SHARED_DATA();
   TempDir tmp;
@@ -800,18 +821,31 @@ TEST(Cli, EvalMapScoresAMapAgainstTheLidar) {
   // Completeness: the map covers the reference where it is exact.
   EXPECT_GT(exact["no_alignment"]["completeness_within_0.50_m"].get<double>(),
             moved["no_alignment"]["completeness_within_0.20_m"].get<double>());
-  // --gt-poses: the drive's own poses from a file score the same; a file with another number of
-  // poses than the drive has frames is refused, naming it.
-  std::vector<Pose3> all;
-  for (int i = 0; i < (*src)->NumFrames(); ++i) all.push_back(*(*src)->GroundTruthWorldFromCam(i));
+  // --gt-poses: the drive's own poses from a file score the same, the same poses with every camera
+  // turned by 3 deg of yaw do not; a file with another number of poses than the drive has frames
+  // is refused, naming it.
+  std::vector<Pose3> all, turned;
+  const Pose3 yaw_turn(Eigen::AngleAxisd(3 * M_PI / 180, Eigen::Vector3d::UnitY()));
+  for (int i = 0; i < (*src)->NumFrames(); ++i) {
+    all.push_back(*(*src)->GroundTruthWorldFromCam(i));
+    turned.push_back(yaw_turn * all.back() * yaw_turn.inverse());
+  }
   ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt_all.txt", all).ok());
+  ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt_turned.txt", turned).ok());
+  CliRun turned_run = Movedepth("eval-map " + (tmp / "exact") + " --input " + drive + " --threads 2 --gt-poses " +
+                                    (tmp / "gt_turned.txt") + " --out " + (tmp / "turned.json"),
+                                tmp);
+  ASSERT_EQ(turned_run.code, 0) << turned_run.err;
+  EXPECT_GT(ReadJsonFile(tmp / "turned.json")["no_alignment"]["median_m"].get<double>(),
+            exact["no_alignment"]["median_m"].get<double>() + 0.01);  // 0.022 m; the same poses: 0
   ASSERT_TRUE(WriteKittiTrajectory(tmp / "gt_short.txt", trajectory).ok());
   CliRun given = Movedepth("eval-map " + (tmp / "exact") + " --input " + drive + " --threads 2 --gt-poses " +
                                (tmp / "gt_all.txt") + " --out " + (tmp / "given.json"),
                            tmp);
   ASSERT_EQ(given.code, 0) << given.err;
   const nlohmann::json g = ReadJsonFile(tmp / "given.json");
-  EXPECT_NEAR(g["no_alignment"]["median_m"].get<double>(), exact["no_alignment"]["median_m"].get<double>(), 1e-4);  // file precision
+  // Up to the precision of the pose file.
+  EXPECT_NEAR(g["no_alignment"]["median_m"].get<double>(), exact["no_alignment"]["median_m"].get<double>(), 1e-4);
   EXPECT_EQ(g["gt_poses"], tmp / "gt_all.txt");
   CliRun short_file = Movedepth("eval-map " + (tmp / "exact") + " --input " + drive + " --gt-poses " +
                                     (tmp / "gt_short.txt"),

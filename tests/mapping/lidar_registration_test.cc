@@ -19,9 +19,12 @@ std::vector<Eigen::Vector3d> Street(uint32_t seed) {
   std::uniform_real_distribution<double> u(0, 1);
   std::normal_distribution<double> noise(0, 0.02);
   std::vector<Eigen::Vector3d> pts;
-  auto add = [&](const Eigen::Vector3d& p) { pts.push_back(p + Eigen::Vector3d(noise(rng), noise(rng), noise(rng))); };
-  for (int i = 0; i < 20000; ++i) add({-5 + 55 * u(rng), -9 + 18 * u(rng), -1.73});                     // road
-  for (int i = 0; i < 8000; ++i) add({-5 + 55 * u(rng), (i % 2 ? 9.0 : -9.0), -1.73 + 8 * u(rng)});  // facades
+  auto add = [&](const Eigen::Vector3d& p) {
+    pts.push_back(p + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+  };
+  for (int i = 0; i < 20000; ++i) add({-5 + 55 * u(rng), -9 + 18 * u(rng), -1.73});  // road
+  for (int i = 0; i < 8000; ++i)
+    add({-5 + 55 * u(rng), (i % 2 ? 9.0 : -9.0), -1.73 + 8 * u(rng)});  // facades
   for (int c = 0; c < 8; ++c) {  // parked cars: 4.2 x 1.8 x 1.5 m boxes, fronts and sides
     const double x0 = 2 + 6 * c, y0 = c % 2 ? 5.5 : -7.3;
     for (int i = 0; i < 600; ++i) {
@@ -40,7 +43,8 @@ std::vector<Eigen::Vector3d> Street(uint32_t seed) {
   return pts;
 }
 
-std::vector<Eigen::Vector3f> Seen(const std::vector<Eigen::Vector3d>& world, const Pose3& sensor_from_world) {
+std::vector<Eigen::Vector3f> Seen(const std::vector<Eigen::Vector3d>& world,
+                                  const Pose3& sensor_from_world) {
   std::vector<Eigen::Vector3f> out;
   for (const Eigen::Vector3d& p : world) {
     const Eigen::Vector3d q = sensor_from_world * p;
@@ -62,7 +66,8 @@ TEST(LidarRegistration, RecoversAKnownMotion) {
                        Eigen::AngleAxisd(0.2 * kDeg, Eigen::Vector3d::UnitY()))
                           .toRotationMatrix();
   a_from_b.translation() = Eigen::Vector3d(1.2, 0.01, 0.005);
-  const std::vector<Eigen::Vector3f> a = Seen(world, Pose3::Identity()), b = Seen(world, a_from_b.inverse());
+  const std::vector<Eigen::Vector3f> a = Seen(world, Pose3::Identity()),
+                                     b = Seen(world, a_from_b.inverse());
   Pose3 guess = Pose3::Identity();
   guess.translation() = Eigen::Vector3d(1.0, 0, 0);
   auto r = RegisterScans(a, b, guess);
@@ -83,10 +88,12 @@ TEST(LidarRegistration, RecoversAKnownMotion) {
 TEST(LidarRegistration, TooFewPointsIsAnErrorNamingTheScan) {
   const std::vector<Eigen::Vector3f> a = Seen(Street(7), Pose3::Identity());
   std::vector<Eigen::Vector3f> near;
-  for (int i = 0; i < 500; ++i) near.push_back(Eigen::Vector3f(1.0f + 0.001f * i, 0, 0));  // all within 3 m
+  for (int i = 0; i < 500; ++i)
+    near.push_back(Eigen::Vector3f(1.0f + 0.001f * i, 0, 0));  // all within 3 m
   auto r = RegisterScans(a, near, Pose3::Identity());
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("the second scan has"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("the second scan has"), std::string::npos)
+      << r.status().message();
   ScanRegistrationOptions bad;
   bad.voxel_m = 0;
   EXPECT_FALSE(RegisterScans(a, a, Pose3::Identity(), bad).ok());

@@ -190,10 +190,12 @@ TEST(Estimator, VideoReusesThePreviousFramesFeaturesWithTheSameResult) {
   EXPECT_EQ(cv::norm(w->depth_mvs, w_fresh->depth_mvs, cv::NORM_INF), 0.0);
 }
 
-// Test-time mirroring is mirror-equivariant by construction: on the mirrored frames (mirrored
-// intrinsics) it gives the mirror image of what it gives on the frames themselves. That holds only
-// if the inner mirrored pass flips the frames, the intrinsics and the result back, and if the two
-// blend weights mirror into each other. Pose and velocity stay the plain pass's; the depth moves.
+// Test-time mirroring with a given cost-volume pose is mirror-equivariant by construction: on the
+// mirrored frames (mirrored intrinsics, mirrored pose) it gives the mirror image of what it gives
+// on the frames themselves. That holds only if the inner mirrored pass flips the frames, the
+// intrinsics, the pose and the result back, and if the two blend weights mirror into each other.
+// (Without a given pose both passes take PoseNet's on the frames they were given, and PoseNet is
+// not mirror-equivariant.) Pose and velocity stay the plain pass's; the depth moves.
 TEST(Estimator, FlipAverageIsMirrorEquivariant) {
   ShippedPair s;
   ASSERT_NO_FATAL_FAILURE(s.Init());
@@ -205,22 +207,36 @@ TEST(Estimator, FlipAverageIsMirrorEquivariant) {
   ASSERT_NE(FlippedIntrinsics(k, ProfileIntrinsicsRule(est->profile())).cx, k.cx);
   auto plain = est->Estimate(&prev, cur, k);
   ASSERT_TRUE(plain.ok()) << plain.status().message();
-  EstimateOptions flip;
-  flip.flip_average = true;
-  auto avg = est->Estimate(&prev, cur, k, flip);
-  ASSERT_TRUE(avg.ok()) << avg.status().message();
+  // A pose with yaw and a sideways step, so that mirroring it matters.
+  Pose3 prev_from_cur = plain->cam_prev_from_cam_cur;
+  prev_from_cur.linear() = Eigen::AngleAxisd(5.0 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  prev_from_cur.translation() += Eigen::Vector3d(0.3, 0, 0) * prev_from_cur.translation().norm();
+  Eigen::Matrix4d s4 = Eigen::Matrix4d::Identity();
+  s4(0, 0) = -1;
+  EstimateOptions posed;
+  posed.flip_average = true;
+  posed.cost_volume_prev_from_cur = prev_from_cur;
+  EstimateOptions m_posed = posed;
+  m_posed.cost_volume_prev_from_cur = Pose3(s4 * prev_from_cur.matrix() * s4);
+  auto posed_avg = est->Estimate(&prev, cur, k, posed);
+  ASSERT_TRUE(posed_avg.ok()) << posed_avg.status().message();
   cv::Mat m_prev, m_cur;
   cv::flip(prev, m_prev, 1);
   cv::flip(cur, m_cur, 1);
   const Intrinsics mk = FlippedIntrinsics(k, ProfileIntrinsicsRule(est->profile()));
-  auto m_avg = est->Estimate(&m_prev, m_cur, mk, flip);
+  auto m_avg = est->Estimate(&m_prev, m_cur, mk, m_posed);
   ASSERT_TRUE(m_avg.ok()) << m_avg.status().message();
-  for (auto [a, b] : {std::pair{&avg->depth_mono, &m_avg->depth_mono}, {&avg->depth_mvs, &m_avg->depth_mvs},
-                      {&avg->depth_fused, &m_avg->depth_fused}, {&avg->uncertainty, &m_avg->uncertainty}}) {
+  for (auto [a, b] : {std::pair{&posed_avg->depth_mono, &m_avg->depth_mono}, {&posed_avg->depth_mvs, &m_avg->depth_mvs},
+                      {&posed_avg->depth_fused, &m_avg->depth_fused},
+                      {&posed_avg->uncertainty, &m_avg->uncertainty}}) {
     cv::Mat back;
     cv::flip(*b, back, 1);
     EXPECT_LT(cv::norm(*a, back, cv::NORM_INF), 1e-4 * std::max(1.0, cv::norm(*a, cv::NORM_INF)));
   }
+  EstimateOptions flip;
+  flip.flip_average = true;
+  auto avg = est->Estimate(&prev, cur, k, flip);
+  ASSERT_TRUE(avg.ok()) << avg.status().message();
   EXPECT_TRUE(avg->cam_prev_from_cam_cur.isApprox(plain->cam_prev_from_cam_cur, 1e-9));
   EXPECT_EQ(avg->velocity, plain->velocity);
   const DepthEstimate& p = *plain;

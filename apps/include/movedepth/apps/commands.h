@@ -50,7 +50,8 @@ struct GroundTruthOptions {
   // the heading change are compared with the OXTS poses'. The median lateral difference is a
   // constant yaw between the OXTS orientation and the sensors (an IMU-to-velodyne calibration or
   // INS heading bias): gt_trajectory_kitti_lidar_heading.txt is the OXTS trajectory with every
-  // camera turned by it about its y axis (positions unchanged, re-anchored at frame 0). The
+  // camera turned by it about its own y axis: pose' = R pose R^-1 with R = R_y(yaw), so the
+  // cameras keep their places in the OXTS world and the world (camera 0) turns with them. The
   // vertical difference is reported, not corrected (it depends on the velodyne's elevation
   // calibration). Everything goes into groundtruth.json under "lidar_heading".
   bool lidar_heading = false;
@@ -180,7 +181,8 @@ struct EvalMapOptions {
   double voxel_m = 0.05;    // the reference is thinned to one point per voxel
   // Optional: a KITTI-format trajectory (world_from_cam, one line per frame of the input drive,
   // e.g. `groundtruth --lidar-heading`'s) that replaces the input's own ground-truth poses, for
-  // placing the scans and for the SE(3) alignment.
+  // placing the scans and for the SE(3) alignment. Another number of poses than the drive has
+  // frames is an error naming the file.
   std::string gt_poses;
   int threads = 2;
   std::string out;          // JSON report (optional)

@@ -66,7 +66,9 @@ struct EstimateOptions {
   const cv::Mat* next = nullptr;
   std::optional<Pose3> cost_volume_next_from_cur;
   // Test-time mirroring (Monodepth2's post-processing): the network runs a second time on the
-  // frames mirrored left-right (intrinsics and any given poses mirrored too); each depth is the
+  // frames mirrored left-right (intrinsics and any given poses mirrored too; without a given
+  // cost-volume pose, the mirrored pass warps with the plain pass's PoseNet pose, mirrored, so
+  // that both see the same geometry); each depth is the
   // blend, in inverse depth, of the two passes (the mirrored one flipped back): their mean in the
   // middle, the mirrored pass alone in the leftmost 5 % of columns and the plain pass alone in the
   // rightmost 5 %, a linear ramp over the next 5 % on each side. U is blended the same way
@@ -113,7 +115,8 @@ class DepthEstimator {
   // The stages of the last successful Estimate (empty unless EstimatorOptions.time_stages and
   // the device is the CPU).
   const std::vector<StageTime>& last_stage_times() const;
-  // How many Estimate calls so far reused the previous call's features for their source.
+  // How many network passes so far reused the previous call's features for their source (with
+  // flip_average an Estimate makes two passes, each of which can count).
   int64_t reused_source_features() const;
 
   struct Impl;
