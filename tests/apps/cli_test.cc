@@ -154,6 +154,18 @@ TEST(Cli, BenchTimesEveryStage) {
     const std::string err((std::istreambuf_iterator<char>(e)), {});
     EXPECT_NE(err.find("GOMP_SPINCOUNT = " + c.libgomp), std::string::npos) << cmd << "\n" << err;
   }
+  // Started through the dynamic loader, /proc/self/exe is the loader: no restart (it would run the
+  // loader with the program's arguments), libgomp's default stays and the report says so.
+  const char* loader = "/lib64/ld-linux-x86-64.so.2";
+  if (std::filesystem::exists(loader)) {
+    const std::string cmd = "env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY " + std::string(loader) + " " +
+                            std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
+                            " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "ld.json") +
+                            " >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream f(tmp / "ld.json");
+    EXPECT_EQ(nlohmann::json::parse(f)["openmp_wait"], "libgomp default") << cmd;
+  }
   for (const std::string& bad : {std::string("bench --profile lite --iterations 0"),
                                  "bench --profile lite --model " + model, std::string("bench --profile huge")}) {
     const CliRun b = Movedepth(bad, tmp);
