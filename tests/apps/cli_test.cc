@@ -155,10 +155,12 @@ TEST(Cli, BenchTimesEveryStage) {
     EXPECT_NE(err.find("GOMP_SPINCOUNT = " + c.libgomp), std::string::npos) << cmd << "\n" << err;
   }
   // Started through the dynamic loader, /proc/self/exe is the loader: no restart (it would run the
-  // loader with the program's arguments), libgomp's default stays and the report says so.
+  // loader with the program's arguments), libgomp's default stays and the report says so. (Under
+  // LeakSanitizer a loader-started process reports the loader's own dl-open allocation as a leak.)
   const char* loader = "/lib64/ld-linux-x86-64.so.2";
   if (std::filesystem::exists(loader)) {
-    const std::string cmd = "env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY " + std::string(loader) + " " +
+    const std::string cmd = "env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY ASAN_OPTIONS=detect_leaks=0 " +
+                            std::string(loader) + " " +
                             std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
                             " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "ld.json") +
                             " >/dev/null 2>&1";
