@@ -20,9 +20,23 @@ namespace movedepth {
 namespace {
 
 constexpr double kDeg = 180.0 / M_PI;
-double Lateral(const Eigen::Vector3d& t) { return std::atan2(t.x(), t.z()) * kDeg; }
-double Vertical(const Eigen::Vector3d& t) { return std::atan2(-t.y(), t.z()) * kDeg; }
-double Heading(const Eigen::Matrix3d& r) { return std::atan2(r(0, 2), r(2, 2)) * kDeg; }  // about the camera's y
+
+// A relative camera motion cam_i_from_cam_j as the check compares it: the direction of travel in
+// camera i (lateral atan2(x, z), vertical atan2(-y, z)), the heading change about camera i's y
+// axis (degrees) and the step length (metres).
+struct Motion {
+  double lateral_deg, vertical_deg, heading_change_deg, length_m;
+  nlohmann::json Json() const {
+    return {{"lateral_deg", lateral_deg}, {"vertical_deg", vertical_deg}, {"heading_change_deg", heading_change_deg},
+            {"length_m", length_m}};
+  }
+};
+Motion MotionOf(const Pose3& cam_i_from_cam_j) {
+  const Eigen::Vector3d t = cam_i_from_cam_j.translation();
+  const Eigen::Matrix3d r = cam_i_from_cam_j.linear();
+  return {std::atan2(t.x(), t.z()) * kDeg, std::atan2(-t.y(), t.z()) * kDeg, std::atan2(r(0, 2), r(2, 2)) * kDeg,
+          t.norm()};
+}
 double Median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
@@ -38,13 +52,20 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
   for (int i = 0; i < static_cast<int>(poses.size()); ++i) {
     if (FileExists(raw.VelodynePath(i))) scans.push_back(i);
   }
-  size_t pairs = scans.size() < 2 ? 0 : scans.size() - 1;
-  if (o.lidar_max_pairs > 0) pairs = std::min<size_t>(pairs, o.lidar_max_pairs);
   if (scans.size() < 4) {
     return InvalidArgument(raw.Describe() + ": --lidar-heading needs at least 4 frames with velodyne scans and OXTS "
                            "poses (found " + std::to_string(scans.size()) + ")");
   }
+  size_t pairs = scans.size() - 1;
+  if (o.lidar_max_pairs > 0) pairs = std::min<size_t>(pairs, o.lidar_max_pairs);
   if (pairs < 3) return InvalidArgument("--lidar-max-pairs " + std::to_string(pairs) + ": at least 3 pairs are needed");
+  // Every scan a pair uses, read once (the inner ones belong to two pairs).
+  std::vector<std::vector<Eigen::Vector3f>> points(pairs + 1);
+  for (size_t s = 0; s <= pairs; ++s) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(raw.VelodynePath(scans[s])));
+    points[s].reserve(scan.size());
+    for (const Eigen::Vector4f& q : scan) points[s].push_back(q.head<3>());
+  }
   const Pose3 cam_from_velo = raw.calibration().RectFromVelo(raw.camera());
   const Pose3 velo_from_cam = cam_from_velo.inverse();
   std::vector<Result<ScanRegistration>> results(pairs, Internal("not registered"));
@@ -53,20 +74,10 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
   std::mutex progress_mutex;
   int done = 0;
   ParallelFor(pairs, o.threads, [&](size_t p) {
-    auto points = [&](int idx) -> Result<std::vector<Eigen::Vector3f>> {
-      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector4f> scan, ReadVelodyneScan(raw.VelodynePath(idx)));
-      std::vector<Eigen::Vector3f> out;
-      out.reserve(scan.size());
-      for (const Eigen::Vector4f& q : scan) out.push_back(q.head<3>());
-      return out;
-    };
-    const int i = scans[p], j = scans[p + 1];
-    cam_i_from_cam_j_oxts[p] = poses[i].inverse() * poses[j];
+    cam_i_from_cam_j_oxts[p] = poses[scans[p]].inverse() * poses[scans[p + 1]];
     // ParallelFor's body must not throw: PCL's and allocation errors become this pair's Status.
     results[p] = GuardExceptions("scan registration", [&]() -> Result<ScanRegistration> {
-      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> a, points(i));
-      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3f> b, points(j));
-      return RegisterScans(a, b, velo_from_cam * cam_i_from_cam_j_oxts[p] * cam_from_velo);
+      return RegisterScans(points[p], points[p + 1], velo_from_cam * cam_i_from_cam_j_oxts[p] * cam_from_velo);
     });
     std::lock_guard<std::mutex> lock(progress_mutex);
     progress.Update(++done);
@@ -82,21 +93,15 @@ Result<nlohmann::json> LidarHeadingCheck(const KittiRawSource& raw, const std::v
     const ScanRegistration& r = *results[p];
     const Pose3 cam_i_from_cam_j_lidar = cam_from_velo * r.a_from_b * velo_from_cam;
     const bool used = r.converged && r.inlier_fraction >= 0.3;
-    const Eigen::Vector3d tl = cam_i_from_cam_j_lidar.translation();
-    const Eigen::Vector3d tg = cam_i_from_cam_j_oxts[p].translation();
+    const Motion lidar = MotionOf(cam_i_from_cam_j_lidar), oxts = MotionOf(cam_i_from_cam_j_oxts[p]);
     rows.push_back({{"frames", {i, j}}, {"converged", r.converged}, {"inlier_fraction", r.inlier_fraction},
-                    {"inlier_rms_m", r.inlier_rms_m}, {"used", used},
-                    {"lidar", {{"lateral_deg", Lateral(tl)}, {"vertical_deg", Vertical(tl)},
-                               {"heading_change_deg", Heading(cam_i_from_cam_j_lidar.linear())},
-                               {"length_m", tl.norm()}}},
-                    {"oxts", {{"lateral_deg", Lateral(tg)}, {"vertical_deg", Vertical(tg)},
-                              {"heading_change_deg", Heading(cam_i_from_cam_j_oxts[p].linear())},
-                              {"length_m", tg.norm()}}}});
-    if (!used || tg.norm() < 0.5) continue;  // no direction of travel at a stop
-    d_lat.push_back(Lateral(tl) - Lateral(tg));
-    d_ver.push_back(Vertical(tl) - Vertical(tg));
-    d_head.push_back(Heading(cam_i_from_cam_j_lidar.linear()) - Heading(cam_i_from_cam_j_oxts[p].linear()));
-    ratio.push_back(tl.norm() / tg.norm());
+                    {"inlier_rms_m", r.inlier_rms_m}, {"used", used}, {"lidar", lidar.Json()},
+                    {"oxts", oxts.Json()}});
+    if (!used || oxts.length_m < 0.5) continue;  // no direction of travel at a stop
+    d_lat.push_back(lidar.lateral_deg - oxts.lateral_deg);
+    d_ver.push_back(lidar.vertical_deg - oxts.vertical_deg);
+    d_head.push_back(lidar.heading_change_deg - oxts.heading_change_deg);
+    ratio.push_back(lidar.length_m / oxts.length_m);
   }
   if (d_lat.size() < 3) {
     return InvalidArgument(raw.Describe() + ": only " + std::to_string(d_lat.size()) + " of " + std::to_string(pairs) +

@@ -105,8 +105,9 @@ cv::Mat PlainPassWeight(int w) {
   return weight;
 }
 
-// plain * a + flip(mirrored) * (1 - a), per column; in inverse depth with `inverse`.
-cv::Mat Blend(const cv::Mat& plain, const cv::Mat& mirrored, const cv::Mat& weight_row, bool inverse) {
+// plain * a + flip(mirrored) * (1 - a), a the plain pass's weight (image size); in inverse depth
+// with `inverse`.
+cv::Mat Blend(const cv::Mat& plain, const cv::Mat& mirrored, const cv::Mat& wa, bool inverse) {
   cv::Mat back, a, b, out;
   cv::flip(mirrored, back, 1);
   if (inverse) {
@@ -116,7 +117,6 @@ cv::Mat Blend(const cv::Mat& plain, const cv::Mat& mirrored, const cv::Mat& weig
     a = plain;
     b = back;
   }
-  const cv::Mat wa = cv::repeat(weight_row, plain.rows, 1);
   out = a.mul(wa) + b.mul(1.0 - wa);
   if (inverse) cv::divide(1.0, out, out);
   return out;
@@ -223,15 +223,13 @@ Result<DepthEstimate> DepthEstimator::EstimateUnguarded(const cv::Mat* prev, con
   std::swap(impl_->last_input, impl_->last_input_mirrored);
   std::swap(impl_->last_feat, impl_->last_feat_mirrored);
   if (!mirrored.ok()) return mirrored.status().WithContext("mirrored pass");
-  const cv::Mat weight = PlainPassWeight(cur.cols);
+  const cv::Mat weight = cv::repeat(PlainPassWeight(cur.cols), cur.rows, 1);
   plain.depth_mono = Blend(plain.depth_mono, mirrored->depth_mono, weight, true);
   plain.depth_mvs = Blend(plain.depth_mvs, mirrored->depth_mvs, weight, true);
   plain.depth_fused = Blend(plain.depth_fused, mirrored->depth_fused, weight, true);
   plain.uncertainty = Blend(plain.uncertainty, mirrored->uncertainty, weight, false);
-  if (!plain_stages.empty()) {  // both passes' stage times, summed
-    for (size_t i = 0; i < plain_stages.size() && i < impl_->stages.size(); ++i) {
-      impl_->stages[i].ms += plain_stages[i].ms;
-    }
+  for (size_t i = 0; i < plain_stages.size() && i < impl_->stages.size(); ++i) {  // both passes' stage times
+    impl_->stages[i].ms += plain_stages[i].ms;
   }
   return plain;
 }

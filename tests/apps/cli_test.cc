@@ -126,14 +126,16 @@ TEST(Cli, BenchTimesEveryStage) {
   EXPECT_EQ(j["iterations"], 3);
   const std::string mode = j["allocator"];
   EXPECT_TRUE(mode == "retain" || mode == "unsupported") << mode;  // sanitizers bring their own malloc
-  {
-    const std::string cmd = "MOVEDEPTH_MALLOC=off " + std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
-                            " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "off.json") +
-                            " >/dev/null 2>&1";
-    ASSERT_EQ(std::system(cmd.c_str()), 0);
-    std::ifstream f(tmp / "off.json");
-    EXPECT_EQ(nlohmann::json::parse(f)["allocator"], "off");
-  }
+  // One timed pair of `bench` with `env` before the binary (and `launcher` before it); stderr to
+  // `err`. Returns the JSON it wrote.
+  auto bench = [&](const std::string& env, const std::string& err, const std::string& launcher = "") {
+    const std::string cmd = env + launcher + std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
+                            " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "b.json") +
+                            " >/dev/null 2>" + err;
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    return ReadJsonFile(tmp / "b.json");
+  };
+  EXPECT_EQ(bench("MOVEDEPTH_MALLOC=off ", "/dev/null")["allocator"], "off");
   // libgomp's spin count (core/thread_wait.h): set by a restart where the user left it alone, kept
   // where the user chose it. libgomp itself shows what it read (OMP_DISPLAY_ENV, printed while it
   // loads): a setenv without the restart would leave it at its default of 300000.
@@ -144,29 +146,19 @@ TEST(Cli, BenchTimesEveryStage) {
                            OmpCase{"env -u OMP_WAIT_POLICY GOMP_SPINCOUNT=77 ", "GOMP_SPINCOUNT=77", "'77'"},
                            OmpCase{"env -u GOMP_SPINCOUNT OMP_WAIT_POLICY=passive ", "OMP_WAIT_POLICY=passive",
                                    "'0'"}}) {
-    const std::string cmd = c.env + "OMP_DISPLAY_ENV=VERBOSE " + std::string(MOVEDEPTH_BINARY) + " bench --model " +
-                            model + " --iterations 1 --warmup 0 --threads 1 --no-progress --out " +
-                            (tmp / "omp.json") + " >/dev/null 2>" + (tmp / "omp.err");
-    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    std::ifstream f(tmp / "omp.json");
-    EXPECT_EQ(nlohmann::json::parse(f)["openmp_wait"], c.report) << cmd;
+    EXPECT_EQ(bench(c.env + "OMP_DISPLAY_ENV=VERBOSE ", tmp / "omp.err")["openmp_wait"], c.report) << c.env;
     std::ifstream e(tmp / "omp.err");
     const std::string err((std::istreambuf_iterator<char>(e)), {});
-    EXPECT_NE(err.find("GOMP_SPINCOUNT = " + c.libgomp), std::string::npos) << cmd << "\n" << err;
+    EXPECT_NE(err.find("GOMP_SPINCOUNT = " + c.libgomp), std::string::npos) << c.env << "\n" << err;
   }
   // Started through the dynamic loader, /proc/self/exe is the loader: no restart (it would run the
   // loader with the program's arguments), libgomp's default stays and the report says so. (Under
   // LeakSanitizer a loader-started process reports the loader's own dl-open allocation as a leak.)
-  const char* loader = "/lib64/ld-linux-x86-64.so.2";
+  const std::string loader = "/lib64/ld-linux-x86-64.so.2";
   if (std::filesystem::exists(loader)) {
-    const std::string cmd = "env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY ASAN_OPTIONS=detect_leaks=0 " +
-                            std::string(loader) + " " +
-                            std::string(MOVEDEPTH_BINARY) + " bench --model " + model +
-                            " --iterations 1 --warmup 0 --threads 1 --no-progress --out " + (tmp / "ld.json") +
-                            " >/dev/null 2>&1";
-    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    std::ifstream f(tmp / "ld.json");
-    EXPECT_EQ(nlohmann::json::parse(f)["openmp_wait"], "libgomp default") << cmd;
+    EXPECT_EQ(bench("env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY ASAN_OPTIONS=detect_leaks=0 ", "/dev/null",
+                    loader + " ")["openmp_wait"],
+              "libgomp default");
   }
   for (const std::string& bad : {std::string("bench --profile lite --iterations 0"),
                                  "bench --profile lite --model " + model, std::string("bench --profile huge")}) {
