@@ -81,6 +81,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   max_frame_gap: 1      # the cost volume's source in training: t-g, g drawn from 1..this (1 = t-1, the spec)
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
+  ema_decay: 0.95       # moving average of the weights per step, scored beside them at each check (0 = off)
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

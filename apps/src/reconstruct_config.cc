@@ -126,6 +126,7 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddBool("adapt.bf16", &a.bf16, "bfloat16 autocast of the convolutions in the training steps");
   t->AddInt("adapt.mono_scales", &a.mono_scales, 1, 4, "decoder scales in the monocular loss (training: 4)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
+  t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
   t->AddDouble("adapt.color_jitter_prob", &a.color_jitter_prob, 0, 1, "colour jitter of the training triplets");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");

@@ -115,6 +115,12 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
   nlohmann::json curve = nlohmann::json::array();
   for (const auto& [step, loss] : r.held_out_curve) curve.push_back({{"step", step}, {"loss", loss}});
   j["held_out_curve"] = curve;
+  if (!r.held_out_average_curve.empty()) {
+    nlohmann::json avg = nlohmann::json::array();
+    for (const auto& [step, loss] : r.held_out_average_curve) avg.push_back({{"step", step}, {"loss", loss}});
+    j["held_out_average_curve"] = avg;
+    j["best_is_average"] = r.best_is_average;
+  }
   if (r.skipped_reason.empty()) j["files"] = {{"checkpoint", files.checkpoint}, {"log", files.log_csv}, {"loss_curve", files.loss_curve}};
   return j;
 }

@@ -122,6 +122,23 @@ void Restore(net::MoveDepthModelImpl& m, const std::vector<torch::Tensor>& s) {
   for (auto& t : m.buffers()) t.copy_(s[i++]);
 }
 
+// The moving average of Snapshot's tensors: avg = decay avg + (1 - decay) x, floating tensors only
+// (integer buffers such as batch-norm step counts take the current value).
+void UpdateAverage(std::vector<torch::Tensor>& avg, net::MoveDepthModelImpl& m, double decay) {
+  torch::NoGradGuard ng;
+  size_t i = 0;
+  auto update = [&](const torch::Tensor& t) {
+    torch::Tensor& a = avg[i++];
+    if (a.is_floating_point()) {
+      a.mul_(decay).add_(t.detach(), 1.0 - decay);
+    } else {
+      a.copy_(t.detach());
+    }
+  };
+  for (const auto& t : m.parameters()) update(t);
+  for (const auto& t : m.buffers()) update(t);
+}
+
 std::string Fixed(double v, int digits = 4) {
   char b[64];
   std::snprintf(b, sizeof(b), "%.*f", digits, v);
@@ -243,7 +260,9 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     UseConfiguredTorchThreads();
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
-  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,held_out_loss,seconds\n";
+  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,held_out_loss,held_out_average,seconds\n";
+  const bool averaging = o.ema_decay > 0;
+  std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
   const auto t_train = Clock::now();
   std::future<Batch> next;
   int64_t step = 0;
@@ -273,9 +292,10 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     model->set_bf16_autocast(false);  // held-out checks and inference in float32
     opt.step();
     ++step;
+    if (averaging) UpdateAverage(average, *model, std::min(o.ema_decay, (1.0 + step) / (10.0 + step)));
     out_of_time = o.max_minutes > 0 && Seconds(t_train) >= 60.0 * o.max_minutes;
     const bool last = step == o.steps || out_of_time;
-    std::string held = "";
+    std::string held = "", held_average = "";
     if (step % o.validate_every == 0 || last) {
       const HeldOutRaw h = EvaluateHeldOut(*model, seqs, held_out, loss_c);
       rep.held_out_curve.push_back({static_cast<int>(step), h.figures.photometric});
@@ -284,13 +304,30 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         best_loss = h.figures.photometric;
         best = Snapshot(*model);
         rep.best_step = static_cast<int>(step);
+        rep.best_is_average = false;
+      }
+      if (averaging) {
+        // The average in the model for its check, the current weights back afterwards.
+        const std::vector<torch::Tensor> current = Snapshot(*model);
+        Restore(*model, average);
+        const HeldOutRaw ha = EvaluateHeldOut(*model, seqs, held_out, loss_c);
+        Restore(*model, current);
+        rep.held_out_average_curve.push_back({static_cast<int>(step), ha.figures.photometric});
+        held_average = Fixed(ha.figures.photometric, 6);
+        if (ha.figures.photometric < best_loss) {
+          best_loss = ha.figures.photometric;
+          best = average;  // Snapshot's layout; `average` keeps changing in place, so a copy
+          for (torch::Tensor& t : best) t = t.clone();
+          rep.best_step = static_cast<int>(step);
+          rep.best_is_average = true;
+        }
       }
     }
     if (step % 10 == 0 || last || !held.empty()) {
       char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%s,%.1f\n", static_cast<long long>(step), loss,
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%s,%s,%.1f\n", static_cast<long long>(step), loss,
                     L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.velocity.item<double>(),
-                    held.c_str(), Seconds(t_train));
+                    held.c_str(), held_average.c_str(), Seconds(t_train));
       csv += row;
       rep.loss_curve.push_back({static_cast<int>(step), loss});
       if (progress) {

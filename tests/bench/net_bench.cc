@@ -9,6 +9,7 @@
 
 #include "losses.h"
 #include "networks.h"
+#include "movedepth/core/allocator.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/net/torch_runtime.h"
@@ -165,4 +166,14 @@ BENCHMARK_CAPTURE(BM_Photometric, aten, false)->Arg(2)->Unit(benchmark::kMillise
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// The heap as the movedepth program sets it (core/allocator.h; MOVEDEPTH_MALLOC=off for glibc's
+// defaults), so that these figures match what `adapt` and `reconstruct` see.
+int main(int argc, char** argv) {
+  const std::string mode = movedepth::ConfigureAllocator();
+  benchmark::AddCustomContext("allocator", mode);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -188,6 +188,59 @@ TEST(Adapt, AugmentationFollowsTheOptions) {
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.color_jitter_prob"), std::string::npos);
 }
 
+// adapt.ema_decay: the moving average of the weights is scored at every check beside the current
+// weights, without changing the training itself, and the kept checkpoint is whichever scored lowest.
+TEST(Adapt, WeightAverageIsScoredAndTheBestIsKept) {
+  TinySetup t;
+  auto src = t.Source();
+  const auto base = Parameters(t.model);
+  int average_kept = 0;
+  // One step, one check: the average is 2/11 base + 9/11 step 1 (min(0.5, 2 / 11)). Larger steps
+  // overshoot, where the average, nearer the base, scores lower.
+  for (const double lr : {1e-3, 1e-2, 3e-2, 1e-1}) {
+    SCOPED_TRACE("learning rate " + std::to_string(lr));
+    AdaptOptions o = TinyOptions();
+    o.steps = 1;
+    o.validate_every = 1;
+    o.learning_rate = lr;
+    o.ema_decay = 0;  // off: the checks score the current weights only
+    const std::string tag = std::to_string(average_kept) + "_" + std::to_string(static_cast<int>(lr * 1e4));
+    auto plain = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("plain" + tag), false);
+    o.ema_decay = 0.5;
+    auto avg = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("avg" + tag), false);
+    ASSERT_TRUE(plain.ok() && avg.ok()) << plain.status().message() << avg.status().message();
+    // The training path is the same; the average has its own curve.
+    EXPECT_EQ(plain->held_out_curve, avg->held_out_curve);
+    EXPECT_EQ(plain->loss_curve, avg->loss_curve);
+    EXPECT_TRUE(plain->held_out_average_curve.empty());
+    ASSERT_EQ(avg->held_out_average_curve.size(), 1u);
+    EXPECT_EQ(avg->held_out_average_curve[0].first, 1);
+    const double base_loss = avg->held_out_curve.front().second, raw_loss = avg->held_out_curve.back().second,
+                 avg_loss = avg->held_out_average_curve[0].second;
+    EXPECT_NE(raw_loss, avg_loss);
+    const double best = std::min({base_loss, raw_loss, avg_loss});
+    EXPECT_EQ(avg->best_is_average, best == avg_loss && avg_loss < base_loss);
+    EXPECT_EQ(avg->best_step, best < base_loss ? 1 : 0);
+    // The checkpoint holds the weights that scored lowest, and the report re-scores them alike.
+    EXPECT_NEAR(avg->after.photometric, best, 1e-6);
+    const std::vector<double> logged = LogColumn(t.Files("avg" + tag).log_csv, "held_out_average");
+    ASSERT_EQ(logged.size(), 1u);
+    EXPECT_NEAR(logged[0], avg_loss, 1e-6);
+    if (!avg->best_is_average || !plain->adapted) continue;
+    ++average_kept;
+    const auto step1 = Parameters(t.Files("plain" + tag).checkpoint), kept = Parameters(t.Files("avg" + tag).checkpoint);
+    ASSERT_EQ(base.size(), kept.size());
+    const double a = 2.0 / 11;
+    for (size_t i = 0; i < kept.size(); ++i) {
+      ASSERT_TRUE(torch::allclose(kept[i], a * base[i] + (1 - a) * step1[i], 1e-4, 1e-6)) << "parameter " << i;
+    }
+  }
+  EXPECT_GT(average_kept, 0) << "no learning rate made the average the best weights";
+  AdaptOptions bad;
+  bad.ema_decay = 1.0;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.ema_decay"), std::string::npos);
+}
+
 TEST(Adapt, AWorseModelIsRolledBack) {
   TinySetup t;
   AdaptOptions o = TinyOptions();

@@ -39,6 +39,12 @@ struct AdaptOptions {
   // the synthetic sample and held-out seed 2002; metric depth on seed 2002 0.210 (0.5 each) -> 0.200.
   double flip_prob = 0.0;
   double color_jitter_prob = 0.0;
+  // Exponential moving average of the weights (parameters and float buffers), decay per step
+  // min(ema_decay, (1 + t) / (10 + t)) after step t; 0 = off. At each held-out check the average
+  // is scored beside the current weights, and whichever has the lower held-out loss can be kept;
+  // the training itself is unchanged. Measured on KITTI 0013 (README, session 18): held-out loss
+  // 0.28430 -> 0.28101 (0.99: 0.28104, the same schedule until step 440), kept at step 400.
+  double ema_decay = 0.95;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between

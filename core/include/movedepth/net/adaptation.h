@@ -55,6 +55,7 @@ struct AdaptReport {
   std::string rollback_reason;
   int steps = 0;                 // steps run
   int best_step = 0;             // step of the kept weights (0 = base)
+  bool best_is_average = false;  // the kept weights are the moving average at best_step (ema_decay)
   double seconds = 0;            // the whole adaptation (decoding included)
   double train_seconds = 0;      // the optimisation loop alone
   int frames = 0, train_samples = 0, held_out_samples = 0;
@@ -71,6 +72,7 @@ struct AdaptReport {
   std::vector<std::string> notes;  // what a user should know (scale drift, early stop, ...)
   std::vector<std::pair<int, double>> loss_curve;      // training loss per logged step
   std::vector<std::pair<int, double>> held_out_curve;  // held-out photometric loss per check (0 = base)
+  std::vector<std::pair<int, double>> held_out_average_curve;  // the same for the moving average (ema_decay)
 };
 
 // Fine-tunes the model at `base_checkpoint` on frames [first, end) of `source` (any kind) and
