@@ -43,9 +43,10 @@ Status RunAdapt(const AdaptCommandOptions& o) {
   if (!rep.skipped_reason.empty()) return InvalidArgument(o.input + ": adaptation skipped: " + rep.skipped_reason);
   MOVEDEPTH_RETURN_IF_ERROR(
       WriteFileAtomically(stem + "_report.json", reconstruct::AdaptReportToJson(rep, files).dump(2) + "\n"));
-  std::fprintf(Console(), "adapt: %d steps in %.1f s (%.2f s/step); held-out loss %.4f -> %.4f (kept step %d)%s\n",
+  std::fprintf(Console(), "adapt: %d steps in %.1f s (%.2f s/step); held-out loss %.4f -> %.4f (kept step %d%s)%s\n",
                rep.steps, rep.seconds, rep.steps > 0 ? rep.train_seconds / rep.steps : 0.0, rep.before.loss,
-               rep.after.loss, rep.best_step, rep.rolled_back ? "; rolled back: the base weights were kept" : "");
+               rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "",
+               rep.rolled_back ? "; rolled back: the base weights were kept" : "");
   for (const std::string& n : rep.notes) std::fprintf(Console(), "adapt: note: %s\n", n.c_str());
   std::fprintf(Console(), "adapt: wrote %s\n", o.out.c_str());
   return Status::Ok();

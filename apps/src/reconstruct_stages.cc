@@ -137,8 +137,8 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   } else if (rep.rolled_back) {
     log.warn("adaptation rolled back: {}", rep.rollback_reason);
   } else {
-    log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {})", rep.steps, rep.seconds,
-             rep.before.loss, rep.after.loss, rep.best_step);
+    log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {}{})", rep.steps, rep.seconds,
+             rep.before.loss, rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "");
     EstimatorOptions eo;
     eo.threads = config.threads;
     MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(files.checkpoint, eo));
