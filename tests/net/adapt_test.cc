@@ -236,6 +236,23 @@ TEST(Adapt, WeightAverageIsScoredAndTheBestIsKept) {
     }
   }
   EXPECT_GT(average_kept, 0) << "no learning rate made the average the best weights";
+  // Two steps, a check after each: step 2 and its check run after the average was swapped in and
+  // out at the first check, so they see the current weights only if the swap restored them.
+  {
+    AdaptOptions o = TinyOptions();
+    o.steps = 2;
+    o.validate_every = 1;
+    o.learning_rate = 1e-2;
+    o.ema_decay = 0;
+    auto plain = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("plain2"), false);
+    o.ema_decay = 0.5;
+    auto avg = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("avg2"), false);
+    ASSERT_TRUE(plain.ok() && avg.ok());
+    ASSERT_EQ(avg->held_out_curve.size(), 3u);  // base, step 1, step 2
+    EXPECT_EQ(plain->held_out_curve, avg->held_out_curve);
+    EXPECT_EQ(LogColumn(t.Files("plain2").log_csv, "loss"), LogColumn(t.Files("avg2").log_csv, "loss"));
+    EXPECT_EQ(avg->held_out_average_curve.size(), 2u);
+  }
   AdaptOptions bad;
   bad.ema_decay = 1.0;
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.ema_decay"), std::string::npos);

@@ -43,7 +43,8 @@ struct AdaptOptions {
   // min(ema_decay, (1 + t) / (10 + t)) after step t; 0 = off. At each held-out check the average
   // is scored beside the current weights, and whichever has the lower held-out loss can be kept;
   // the training itself is unchanged. Measured on KITTI 0013 (README, session 18): held-out loss
-  // 0.28430 -> 0.28101 (0.99: 0.28104, the same schedule until step 440), kept at step 400.
+  // 0.28430 -> 0.28101 (0.99: 0.28104: over 400 steps both follow (1 + t) / (10 + t), which
+  // stays below 0.99 until t = 890; 0.95 caps it from t = 170), kept at step 400.
   double ema_decay = 0.95;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
