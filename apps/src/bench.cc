@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -26,6 +27,26 @@ namespace {
 struct Spread {
   double median = 0, mean = 0, p10 = 0, p90 = 0, min = 0, max = 0;
 };
+
+// The CPU the figures come from: its name (/proc/cpuinfo; "unknown" elsewhere) and the vector
+// extensions oneDNN's kernels depend on. Timings from different CPUs do not compare.
+nlohmann::json CpuDescription() {
+  std::string model = "unknown";
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("model name", 0) == 0 && line.find(':') != std::string::npos) {
+      model = line.substr(line.find(':') + 1);
+      model.erase(0, model.find_first_not_of(" \t"));
+      break;
+    }
+  }
+#if defined(__x86_64__) || defined(__i386__)
+  return {{"model", model}, {"avx2", __builtin_cpu_supports("avx2") != 0},
+          {"avx512f", __builtin_cpu_supports("avx512f") != 0}, {"avx512_bf16", __builtin_cpu_supports("avx512bf16") != 0}};
+#else
+  return {{"model", model}, {"avx2", false}, {"avx512f", false}, {"avx512_bf16", false}};
+#endif
+}
 
 Spread SpreadOf(std::vector<double> v) {
   Spread s;
@@ -99,11 +120,13 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
     k = {0.58 * p.width, 1.92 * p.height, (p.width - 1) / 2.0, (p.height - 1) / 2.0, p.width, p.height};
   }
   if (o.progress) {
+    const nlohmann::json cpu = CpuDescription();
     std::fprintf(Console(), "[bench] profile %s (%lld parameters), network input %dx%d, frames %dx%d, %d threads, "
-                 "allocator %s, %s; %d warm-up + %d timed pairs\n",
+                 "allocator %s, %s; %d warm-up + %d timed pairs\n[bench] CPU %s (AVX2 %s, AVX-512 %s, AVX512-BF16 %s)\n",
                  p.name.c_str(), static_cast<long long>(est->num_parameters()), p.width, p.height, cur.cols, cur.rows,
                  GetTorchRuntimeInfo().intra_op_threads, AllocatorMode().c_str(), OpenMpWaitSetting().c_str(), o.warmup,
-                 o.iterations);
+                 o.iterations, cpu["model"].get<std::string>().c_str(), cpu["avx2"].get<bool>() ? "yes" : "no",
+                 cpu["avx512f"].get<bool>() ? "yes" : "no", cpu["avx512_bf16"].get<bool>() ? "yes" : "no");
     std::fflush(Console());
   }
   // One pair: (prev, cur) every call. A video: the frames alternate roles, so each call's source
@@ -137,6 +160,7 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
                       {"oneDNN_unet3d", !o.aten},
                       {"allocator", AllocatorMode()},
                       {"openmp_wait", OpenMpWaitSetting()},
+                      {"cpu", CpuDescription()},
                       {"warmup", o.warmup},
                       {"iterations", o.iterations},
                       {"video", o.video},

@@ -126,6 +126,15 @@ TEST(Cli, BenchTimesEveryStage) {
   EXPECT_EQ(j["iterations"], 3);
   const std::string mode = j["allocator"];
   EXPECT_TRUE(mode == "retain" || mode == "unsupported") << mode;  // sanitizers bring their own malloc
+  // The CPU the figures come from, as this process sees it.
+  ASSERT_TRUE(j.contains("cpu")) << j.dump();
+  EXPECT_FALSE(j["cpu"]["model"].get<std::string>().empty());
+#if defined(__x86_64__)
+  EXPECT_EQ(j["cpu"]["avx2"].get<bool>(), __builtin_cpu_supports("avx2") != 0);
+  EXPECT_EQ(j["cpu"]["avx512f"].get<bool>(), __builtin_cpu_supports("avx512f") != 0);
+  EXPECT_EQ(j["cpu"]["avx512_bf16"].get<bool>(), __builtin_cpu_supports("avx512bf16") != 0);
+#endif
+  EXPECT_NE(r.err.find("[bench] CPU "), std::string::npos) << r.err;
   // One timed pair of `bench` with `env` before the binary (and `launcher` before it); stderr to
   // `err`. Returns the JSON it wrote.
   auto bench = [&](const std::string& env, const std::string& err, const std::string& launcher = "") {
