@@ -4,6 +4,7 @@ add_library(movedepth_core
   src/allocator.cc
   src/camera.cc
   src/console.cc
+  src/cpu_info.cc
   src/config.cc
   src/depth_metrics.cc
   src/file_util.cc

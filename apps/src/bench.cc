@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -12,6 +11,7 @@
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/allocator.h"
 #include "movedepth/core/console.h"
+#include "movedepth/core/cpu_info.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/thread_wait.h"
@@ -28,24 +28,10 @@ struct Spread {
   double median = 0, mean = 0, p10 = 0, p90 = 0, min = 0, max = 0;
 };
 
-// The CPU the figures come from: its name (/proc/cpuinfo; "unknown" elsewhere) and the vector
-// extensions oneDNN's kernels depend on. Timings from different CPUs do not compare.
+// The CPU the figures come from (timings from different CPUs do not compare).
 nlohmann::json CpuDescription() {
-  std::string model = "unknown";
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("model name", 0) == 0 && line.find(':') != std::string::npos) {
-      model = line.substr(line.find(':') + 1);
-      model.erase(0, model.find_first_not_of(" \t"));
-      break;
-    }
-  }
-#if defined(__x86_64__) || defined(__i386__)
-  return {{"model", model}, {"avx2", __builtin_cpu_supports("avx2") != 0},
-          {"avx512f", __builtin_cpu_supports("avx512f") != 0}, {"avx512_bf16", __builtin_cpu_supports("avx512bf16") != 0}};
-#else
-  return {{"model", model}, {"avx2", false}, {"avx512f", false}, {"avx512_bf16", false}};
-#endif
+  const CpuInfo c = DescribeCpu();
+  return {{"model", c.model}, {"avx2", c.avx2}, {"avx512f", c.avx512f}, {"avx512_bf16", c.avx512_bf16}};
 }
 
 Spread SpreadOf(std::vector<double> v) {

@@ -9,6 +9,7 @@
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
+#include "movedepth/core/cpu_info.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/kitti.h"
@@ -129,7 +130,7 @@ TEST(Cli, BenchTimesEveryStage) {
   // The CPU the figures come from, as this process sees it.
   ASSERT_TRUE(j.contains("cpu")) << j.dump();
   EXPECT_FALSE(j["cpu"]["model"].get<std::string>().empty());
-#if defined(__x86_64__)
+#if defined(__x86_64__)  // the test's own view of the CPU, not DescribeCpu's
   EXPECT_EQ(j["cpu"]["avx2"].get<bool>(), __builtin_cpu_supports("avx2") != 0);
   EXPECT_EQ(j["cpu"]["avx512f"].get<bool>(), __builtin_cpu_supports("avx512f") != 0);
   EXPECT_EQ(j["cpu"]["avx512_bf16"].get<bool>(), __builtin_cpu_supports("avx512bf16") != 0);
@@ -187,6 +188,11 @@ TEST(Cli, ReconstructImageFolderWritesSummaryAndLog) {
   const nlohmann::json s = nlohmann::json::parse(in);
   EXPECT_EQ(s["frames"], 6);
   EXPECT_EQ(s["input"]["kind"], "image_folder");
+  // The host its timings come from (core/cpu_info.h), as this process sees it.
+  const CpuInfo cpu = DescribeCpu();
+  EXPECT_EQ(s["cpu"]["model"], cpu.model);
+  EXPECT_EQ(s["cpu"]["avx512f"], cpu.avx512f);
+  EXPECT_EQ(s["cpu"]["avx512_bf16"], cpu.avx512_bf16);
   EXPECT_TRUE(std::filesystem::exists(tmp / "out/run.log"));
   EXPECT_FALSE(std::filesystem::exists(tmp / "out/run.log.partial"));
   EXPECT_TRUE(std::filesystem::exists(tmp / "out/config_effective.yaml"));
