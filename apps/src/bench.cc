@@ -11,10 +11,10 @@
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/allocator.h"
 #include "movedepth/core/console.h"
-#include "movedepth/core/cpu_info.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/thread_wait.h"
+#include "summary_schema.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
 #include "movedepth/net/depth_estimator.h"
@@ -27,12 +27,6 @@ namespace {
 struct Spread {
   double median = 0, mean = 0, p10 = 0, p90 = 0, min = 0, max = 0;
 };
-
-// The CPU the figures come from (timings from different CPUs do not compare).
-nlohmann::json CpuDescription() {
-  const CpuInfo c = DescribeCpu();
-  return {{"model", c.model}, {"avx2", c.avx2}, {"avx512f", c.avx512f}, {"avx512_bf16", c.avx512_bf16}};
-}
 
 Spread SpreadOf(std::vector<double> v) {
   Spread s;
@@ -105,14 +99,14 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
     cv::warpAffine(prev, cur, shift, prev.size());
     k = {0.58 * p.width, 1.92 * p.height, (p.width - 1) / 2.0, (p.height - 1) / 2.0, p.width, p.height};
   }
+  const CpuInfo cpu = DescribeCpu();  // the host the figures come from: timings of different CPUs do not compare
   if (o.progress) {
-    const nlohmann::json cpu = CpuDescription();
     std::fprintf(Console(), "[bench] profile %s (%lld parameters), network input %dx%d, frames %dx%d, %d threads, "
                  "allocator %s, %s; %d warm-up + %d timed pairs\n[bench] CPU %s (AVX2 %s, AVX-512 %s, AVX512-BF16 %s)\n",
                  p.name.c_str(), static_cast<long long>(est->num_parameters()), p.width, p.height, cur.cols, cur.rows,
                  GetTorchRuntimeInfo().intra_op_threads, AllocatorMode().c_str(), OpenMpWaitSetting().c_str(), o.warmup,
-                 o.iterations, cpu["model"].get<std::string>().c_str(), cpu["avx2"].get<bool>() ? "yes" : "no",
-                 cpu["avx512f"].get<bool>() ? "yes" : "no", cpu["avx512_bf16"].get<bool>() ? "yes" : "no");
+                 o.iterations, cpu.model.c_str(), cpu.avx2 ? "yes" : "no", cpu.avx512f ? "yes" : "no",
+                 cpu.avx512_bf16 ? "yes" : "no");
     std::fflush(Console());
   }
   // One pair: (prev, cur) every call. A video: the frames alternate roles, so each call's source
@@ -146,7 +140,7 @@ Status RunBench(const BenchOptions& o, std::ostream& out) {
                       {"oneDNN_unet3d", !o.aten},
                       {"allocator", AllocatorMode()},
                       {"openmp_wait", OpenMpWaitSetting()},
-                      {"cpu", CpuDescription()},
+                      {"cpu", CpuToJson(cpu)},
                       {"warmup", o.warmup},
                       {"iterations", o.iterations},
                       {"video", o.video},

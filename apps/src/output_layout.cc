@@ -76,4 +76,8 @@ Result<SummaryInput> ReadSummaryInput(const ReconstructLayout& layout) {
   return out;
 }
 
+nlohmann::json CpuToJson(const CpuInfo& c) {
+  return {{"model", c.model}, {"avx2", c.avx2}, {"avx512f", c.avx512f}, {"avx512_bf16", c.avx512_bf16}};
+}
+
 }  // namespace movedepth

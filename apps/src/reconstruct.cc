@@ -15,7 +15,6 @@
 
 #include "movedepth/apps/commands.h"
 #include "movedepth/core/console.h"
-#include "movedepth/core/cpu_info.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/mapping/alignment.h"
 #include "summary_schema.h"
@@ -140,7 +139,6 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
           {"iterations", od.pose_graph->iterations}, {"seconds", od.pose_graph->seconds},
           {"edges", od.track.edges.size()}, {"skip_edges", od.track.skip_edges}};
   }
-  const CpuInfo cpu = DescribeCpu();
   const nlohmann::json summary = {
       {"input", SummaryInputToJson(input)},
       {"source_indices", input.source_indices},
@@ -168,7 +166,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"total_seconds", total_s},
       {"frames_per_second", total_s > 0 ? n / total_s : 0.0},
       {"threads", config.threads},
-      {"cpu", {{"model", cpu.model}, {"avx2", cpu.avx2}, {"avx512f", cpu.avx512f}, {"avx512_bf16", cpu.avx512_bf16}}},
+      {"cpu", CpuToJson(DescribeCpu())},
       {"units", "metres; depth PNGs uint16 metres*256; uncertainty PNGs uint16 U*65535 (U = weight of mono depth)"},
   };
   MOVEDEPTH_RETURN_IF_ERROR(WriteFileAtomically(layout.Summary(), summary.dump(2) + "\n"));

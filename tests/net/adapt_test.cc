@@ -197,14 +197,16 @@ TEST(Adapt, WeightAverageIsScoredAndTheBestIsKept) {
   int average_kept = 0;
   // One step, one check: the average is 2/11 base + 9/11 step 1 (min(0.5, 2 / 11)). Larger steps
   // overshoot, where the average, nearer the base, scores lower.
-  for (const double lr : {1e-3, 1e-2, 3e-2, 1e-1}) {
+  const double rates[] = {1e-3, 1e-2, 3e-2, 1e-1};
+  for (int r = 0; r < 4; ++r) {
+    const double lr = rates[r];
     SCOPED_TRACE("learning rate " + std::to_string(lr));
     AdaptOptions o = TinyOptions();
     o.steps = 1;
     o.validate_every = 1;
     o.learning_rate = lr;
     o.ema_decay = 0;  // off: the checks score the current weights only
-    const std::string tag = std::to_string(average_kept) + "_" + std::to_string(static_cast<int>(lr * 1e4));
+    const std::string tag = std::to_string(r);
     auto plain = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("plain" + tag), false);
     o.ema_decay = 0.5;
     auto avg = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("avg" + tag), false);
