@@ -65,6 +65,12 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   ba_step_sigma: 0.02   # step-length prior (speed x dt, or the network's metric step), fraction
   ba_max_correction_deg: 2.0  # a window turning a step by more is rejected (pairwise poses stay)
   ba_max_rms_px: 2.0
+  # The tracks triangulated for the adaptation's sparse depth (adapt.sparse_depth_weight): seen in
+  # at least this many frames, rays at least this far apart, reprojection error and depth limits.
+  sparse_min_observations: 3
+  sparse_min_angle_deg: 1.0
+  sparse_max_error_px: 1.0
+  sparse_max_depth_m: 80.0
 network:
   flip_average: false   # test-time mirroring: depth from the plain and the mirrored frames blended (network runs twice)
 adapt:                  # fine-tune the model on this input first (--adapt; movedepth/net/adaptation.h)
@@ -82,6 +88,8 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
   ema_decay: 0.95       # moving average of the weights per step, scored beside them at each check (0 = off)
+  sparse_depth_weight: 0.0  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape
+  sparse_depth_mono: true   # ... of the mono depth too (false: the MVS and fused depths only)
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

@@ -7,6 +7,8 @@
 #include "movedepth/core/file_util.h"
 
 #ifdef MOVEDEPTH_HAVE_TORCH
+#include <spdlog/sinks/stdout_color_sinks.h>
+
 #include "reconstruct_stages.h"
 #endif
 
@@ -38,8 +40,19 @@ Status RunAdapt(const AdaptCommandOptions& o) {
   ao.threads = config.threads;
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
-  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep,
-                             AdaptModel(o.model, *in.source, in.first, in.end, speed_at, ao, files, o.progress));
+  SparseDepthFrames sparse;
+  if (ao.sparse_depth_weight > 0) {
+    // The pre-pass's own log lines stay quiet here (warnings only); one line says what it found.
+    std::shared_ptr<spdlog::logger> log = spdlog::get("adapt");
+    if (!log) log = spdlog::stderr_color_mt("adapt");
+    log->set_level(spdlog::level::warn);
+    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, reconstruct::TriangulateForAdaptation(in, config, o.progress, *log));
+    size_t points = 0;
+    for (const auto& f : sparse) points += f.size();
+    if (o.progress) std::fprintf(Console(), "adapt: %zu triangulated points from the feature tracks\n", points);
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(o.model, *in.source, in.first, in.end, speed_at, ao, files,
+                                                         o.progress, sparse.empty() ? nullptr : &sparse));
   if (!rep.skipped_reason.empty()) return InvalidArgument(o.input + ": adaptation skipped: " + rep.skipped_reason);
   MOVEDEPTH_RETURN_IF_ERROR(
       WriteFileAtomically(stem + "_report.json", reconstruct::AdaptReportToJson(rep, files).dump(2) + "\n"));

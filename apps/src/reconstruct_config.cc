@@ -96,6 +96,13 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("geometry.ba_max_correction_deg", &g.ba_max_correction_deg, 1e-3, 180, "a window turning a step more: rejected");
   t->AddDouble("geometry.ba_max_rms_px", &g.ba_max_rms_px, 1e-3, 100, "a window with a larger final RMS: rejected");
 
+  SparseDepthOptions& sd = c->sparse_depth_options;
+  t->AddInt("geometry.sparse_min_observations", &sd.min_observations, 2, 1000,
+            "triangulated tracks for the adaptation's sparse depth: frames a track must be seen in");
+  t->AddDouble("geometry.sparse_min_angle_deg", &sd.min_angle_deg, 1e-3, 44, "and the widest angle between its rays");
+  t->AddDouble("geometry.sparse_max_error_px", &sd.max_error_px, 1e-3, 100, "and its reprojection error in every frame");
+  t->AddDouble("geometry.sparse_max_depth_m", &sd.max_depth_m, 1.5, 10000, "and its depth in every frame");
+
   t->AddBool("network.flip_average", &c->flip_average,
              "test-time mirroring: depth blended from the plain and the mirrored frames (network runs twice)");
 
@@ -129,6 +136,9 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
   t->AddDouble("adapt.color_jitter_prob", &a.color_jitter_prob, 0, 1, "colour jitter of the training triplets");
+  t->AddDouble("adapt.sparse_depth_weight", &a.sparse_depth_weight, 0, 100,
+               "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
+  t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
   t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
   t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");
@@ -148,6 +158,7 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   if (!s.ok()) return s.WithContext(source);
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry.sparse"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");

@@ -107,6 +107,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
                       {"seconds", r.seconds}, {"train_seconds", r.train_seconds},
                       {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
                       {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
+                      {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
                       {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
                       {"metres_per_unit", r.metres_per_unit},
                       {"held_out_before", HeldOutJson(r.before)}, {"held_out_after", HeldOutJson(r.after)},
@@ -125,13 +126,39 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
   return j;
 }
 
+Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
+                                                   spdlog::logger& log) {
+  if (!config.geometry) {
+    log.warn("adapt.sparse_depth_weight needs geometry.enabled (the feature tracks): the term is off");
+    return SparseDepthFrames();
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  log.info("adaptation pre-pass: poses and feature tracks with the base model");
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, config, ReconstructLayout(""), progress, log,
+                                                             /*write_outputs=*/false));
+  SparseDepthFrames sparse(in.end - in.first);
+  size_t points = 0;
+  for (size_t j = 0; j < pre.source_indices.size() && j < pre.sparse_depth.size(); ++j) {
+    const int f = pre.source_indices[j] - in.first;
+    if (f >= 0 && f < static_cast<int>(sparse.size())) sparse[f] = pre.sparse_depth[j], points += sparse[f].size();
+  }
+  log.info("adaptation pre-pass: {} triangulated points in {} frames ({:.1f} s)", points, sparse.size(),
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  return sparse;
+}
+
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log) {
   AdaptOptions ao = config.adapt_options;
   ao.threads = config.threads;
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
-  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files, progress));
+  SparseDepthFrames sparse;
+  if (ao.sparse_depth_weight > 0) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log));
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,
+                                                         progress, sparse.empty() ? nullptr : &sparse));
   if (!rep.skipped_reason.empty()) {
     log.warn("adaptation skipped: {}; reconstructing with the base model", rep.skipped_reason);
   } else if (rep.rolled_back) {
@@ -148,7 +175,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 }
 
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
-                                   bool progress_on, spdlog::logger& log) {
+                                   bool progress_on, spdlog::logger& log, bool write_outputs) {
   OdometryOptions oo = config.odometry;
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
@@ -220,8 +247,10 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
         ++fe.geometric_cost_volumes;
       }
     }
-    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
-    MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
+    if (write_outputs) {
+      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
+      MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
+    }
     fe.source_indices.push_back(i);
     fe.range_half_width.push_back(r->range_half_width);
     prev2 = std::move(prev);
@@ -241,6 +270,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
     fe.geometry_seconds = geometry->tracking_seconds();
     fe.geometry_frames = used;
+    fe.sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
     log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
              1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
     if (config.geometry_cost_volume) {

@@ -55,6 +55,8 @@ struct FrontEndResult {
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
+  // Per kept frame: the feature tracks triangulated with the final poses (empty without geometry).
+  SparseDepthFrames sparse_depth;
 };
 
 struct MapOutcome {
@@ -69,11 +71,18 @@ Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructCo
 // Fine-tunes the input's model on its frames into layout.AdaptedModel() (config.adapt_options)
 // and, unless skipped or rolled back, replaces in.estimator with the adapted model. Returns the
 // report for summary.json ("adaptation").
+// adapt.sparse_depth_weight's pre-pass: the front end with the input's (base) model, writing
+// nothing; its trajectory triangulates the feature tracks. One list per input frame [first, end)
+// (empty where none, and all empty without geometry, with a warning).
+Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
+                                                   spdlog::logger& log);
 nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
+// write_outputs false: nothing is written (the depth and U PNGs are not), e.g. a pre-pass that
+// only wants the poses and the triangulated tracks.
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
-                                   bool progress, spdlog::logger& log);
+                                   bool progress, spdlog::logger& log, bool write_outputs = true);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

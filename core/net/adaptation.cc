@@ -147,7 +147,7 @@ std::string Fixed(double v, int digits = 4) {
 
 Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                    const SpeedAtTime& speed_at, const AdaptOptions& o, const AdaptFiles& files,
-                                   bool progress) {
+                                   bool progress, const SparseDepthFrames* sparse) {
   const auto t0 = Clock::now();
   MOVEDEPTH_RETURN_IF_ERROR(o.Validate("adapt"));
   if (files.checkpoint.empty()) return InvalidArgument("adapt: no output checkpoint path");
@@ -168,6 +168,13 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
+  if (o.sparse_depth_weight > 0 && sparse) {
+    const SparseDepthFrames part(sparse->begin(), sparse->begin() + std::min<size_t>(sparse->size(), seqs[0].rgb.size()));
+    MOVEDEPTH_RETURN_IF_ERROR(net::training::SetSparseDepth(seqs[0], part, source.intrinsics().width,
+                                                            source.intrinsics().height)
+                                  .WithContext("adapt: sparse depth"));
+    for (const cv::Mat& d : seqs[0].sparse_depth) rep.sparse_depth_points += d.rows, rep.sparse_depth_frames += d.rows > 0;
+  }
   const Sequence& seq = seqs[0];
 
   // What the input can teach.
@@ -222,6 +229,11 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.max_frame_gap = o.max_frame_gap;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
+  if (rep.sparse_depth_points > 0) c.sparse_depth_weight = o.sparse_depth_weight;
+  c.sparse_depth_mono = o.sparse_depth_mono;
+  if (o.sparse_depth_weight > 0 && sparse && rep.sparse_depth_points == 0) {
+    rep.notes.push_back("adapt.sparse_depth_weight is set but no triangulated point reached the frames: the term is off");
+  }
 
   torch::manual_seed(o.seed);
   model->train();
@@ -260,7 +272,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     UseConfiguredTorchThreads();
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
-  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,held_out_loss,held_out_average,seconds\n";
+  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,seconds\n";
   const bool averaging = o.ema_decay > 0;
   std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
   const auto t_train = Clock::now();
@@ -325,9 +337,11 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
     if (step % 10 == 0 || last || !held.empty()) {
       char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%s,%s,%.1f\n", static_cast<long long>(step), loss,
-                    L.mono.item<double>(), L.mvs.item<double>(), L.fuse.item<double>(), L.velocity.item<double>(),
-                    held.c_str(), held_average.c_str(), Seconds(t_train));
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%s,%s,%.1f\n",
+                    static_cast<long long>(step), loss, L.mono.item<double>(), L.mvs.item<double>(),
+                    L.fuse.item<double>(), L.velocity.item<double>(), L.sparse_mono.item<double>(),
+                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(), held.c_str(), held_average.c_str(),
+                    Seconds(t_train));
       csv += row;
       rep.loss_curve.push_back({static_cast<int>(step), loss});
       if (progress) {
@@ -400,9 +414,9 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
 
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
-                               bool progress) {
+                               bool progress, const SparseDepthFrames* sparse_depth) {
   return GuardExceptions("adapt", [&] {
-    return AdaptUnguarded(base_checkpoint, source, first, end, speed_at, options, files, progress);
+    return AdaptUnguarded(base_checkpoint, source, first, end, speed_at, options, files, progress, sparse_depth);
   });
 }
 

@@ -106,6 +106,26 @@ Status AddDenseDepth(Sequence& s, const FrameSource& src) {
   return Status::Ok();
 }
 
+Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, int height) {
+  if (frames.size() < s.rgb.size()) {
+    return InvalidArgument("sparse depth for " + std::to_string(frames.size()) + " frames, the sequence has " +
+                           std::to_string(s.rgb.size()));
+  }
+  if (width <= 0 || height <= 0) return InvalidArgument("sparse depth: no input image size");
+  s.sparse_depth.clear();
+  for (size_t i = 0; i < s.rgb.size(); ++i) {
+    cv::Mat rows(0, 4, CV_32F);
+    for (const SparseDepthPoint& q : frames[i]) {
+      const float x = (q.u + 0.5f) / width * 2 - 1, y = (q.v + 0.5f) / height * 2 - 1;
+      if (!(x > -1 && x < 1 && y > -1 && y < 1) || !(q.depth_m > 0) || !(q.weight > 0)) continue;
+      const float row[4] = {x, y, q.depth_m, q.weight};
+      rows.push_back(cv::Mat(1, 4, CV_32F, const_cast<float*>(row)));
+    }
+    s.sparse_depth.push_back(rows);
+  }
+  return Status::Ok();
+}
+
 uint64_t Mix(uint64_t a, uint64_t b) {
   uint64_t x = a * 0x9E3779B97F4A7C15ULL ^ (b + 0x632BE59BD9B4E019ULL + (a << 6) + (a >> 2));
   x ^= x >> 31;
@@ -194,6 +214,7 @@ struct BatchLists {
   std::vector<float> source_m;
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
   std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
+  std::vector<torch::Tensor> sparse_depth;                  // frame 0's sparse depth and weight
 };
 
 // Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
@@ -234,6 +255,16 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
       l.depth_gt.push_back(torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat).clone());
     }
   }
+  if (c && c->sparse_depth_weight > 0) {
+    if (q.sparse_depth.empty() || q.sparse_depth[index].rows == 0) {
+      l.sparse_depth.push_back(torch::zeros({0, 4}));
+    } else {
+      const cv::Mat& d = q.sparse_depth[index];
+      torch::Tensor t = torch::from_blob(d.data, {d.rows, 4}, torch::kFloat).clone();
+      if (flip) t.select(1, 0).neg_();
+      l.sparse_depth.push_back(t);
+    }
+  }
 }
 
 // One pose-supervision pair (frames ia, ib of q, flipped and jittered like the sample) and its
@@ -271,6 +302,15 @@ Batch Finish(BatchLists& l, torch::Device dev) {
     b.pose_target = torch::stack(l.pose_target).to(dev);
   }
   if (!l.depth_gt.empty()) b.depth_gt = torch::stack(l.depth_gt).to(dev);
+  if (!l.sparse_depth.empty()) {
+    int64_t n = 1;
+    for (const torch::Tensor& t : l.sparse_depth) n = std::max(n, t.size(0));
+    b.sparse_depth = torch::zeros({static_cast<int64_t>(l.sparse_depth.size()), n, 4});
+    for (size_t k = 0; k < l.sparse_depth.size(); ++k) {
+      b.sparse_depth[static_cast<int64_t>(k)].narrow(0, 0, l.sparse_depth[k].size(0)).copy_(l.sparse_depth[k]);
+    }
+    b.sparse_depth = b.sparse_depth.to(dev);
+  }
   return b;
 }
 
@@ -356,6 +396,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.pose_supervision = c.pose_supervision_rotation_weight * rot + tra;
   };
   L.mvs_depth_supervision = L.fuse_depth_supervision = torch::zeros({}, b.raw[1].options());
+  L.sparse_mono = L.sparse_mvs = L.sparse_fuse = torch::zeros({}, b.raw[1].options());
   if (c.pose_only) {  // PoseNet alone: no depth, MVS or photometric terms
     L.total = L.mono = L.mvs = L.fuse = L.mask = L.velocity = L.pose_consistency = torch::zeros({}, b.raw[1].options());
     pose_supervision();
@@ -434,6 +475,37 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       L.mvs_depth_supervision = silog_l1(dmvs);
       L.fuse_depth_supervision = silog_l1(fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.mvs_depth_supervision_weight * (L.mvs_depth_supervision + L.fuse_depth_supervision);
+    }
+  }
+  if (c.sparse_depth_weight > 0 && b.sparse_depth.defined()) {
+    // Weighted scale-invariant log-depth L1 per sample over the points, the depth sampled
+    // bilinearly where each point is.
+    const torch::Tensor grid = b.sparse_depth.narrow(2, 0, 2).unsqueeze(1);  // B x 1 x N x 2
+    const torch::Tensor z = b.sparse_depth.select(2, 2), wgt = b.sparse_depth.select(2, 3) * (z > 0);  // B x N
+    const torch::Tensor log_z = torch::log(z.clamp_min(1e-6));
+    const torch::Tensor n = wgt.sum(1);
+    const torch::Tensor has = (n > 0).to(dmvs.scalar_type());
+    const double n_samples = global_count(has.sum().item<double>());
+    auto silog_l1 = [&](const torch::Tensor& depth) {
+      const torch::Tensor at = F::grid_sample(depth, grid, F::GridSampleFuncOptions()
+                                                               .mode(torch::kBilinear)
+                                                               .padding_mode(torch::kBorder)
+                                                               .align_corners(false))
+                                   .view({bs, -1});
+      const torch::Tensor e = (torch::log(at.clamp_min(1e-6)) - log_z) * (wgt > 0);
+      const torch::Tensor mean_e = ((e * wgt).sum(1) / n.clamp_min(1e-6)).unsqueeze(1);
+      const torch::Tensor per = ((e - mean_e).abs() * wgt).sum(1) / n.clamp_min(1e-6);
+      return (per * has).sum() * ranks / n_samples;
+    };
+    if (n_samples > 0) {
+      if (!c.mvs_only && c.sparse_depth_mono) {
+        const torch::Tensor up = F::interpolate(
+            disp[0], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
+        L.sparse_mono = silog_l1(net::DispToDepth(up, p.min_depth, p.max_depth));
+      }
+      L.sparse_mvs = silog_l1(dmvs);
+      L.sparse_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+      L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);
     }
   }
   L.velocity = torch::zeros({}, L.total.options());

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "movedepth/core/frame_source.h"
+#include "movedepth/core/sparse_depth.h"
 #include "movedepth/net/training.h"
 #include "movedepth_model.h"
 #include "training_forward.h"
@@ -36,6 +37,10 @@ struct Sequence {
   // Dense ground-truth depth per cached frame (CV_32F at the network size, metres, 0 = none; nearest
   // neighbour from the source resolution), where the drive has it and the trainer asked; else empty.
   std::vector<cv::Mat> depth_gt;
+  // Sparse depth per cached frame, from triangulated feature tracks (SetSparseDepth), or empty:
+  // one row per point (CV_32F, N x 4): x, y in normalised image coordinates (-1..1, pixel centres
+  // as grid_sample with align_corners = false), metres, weight > 0.
+  std::vector<cv::Mat> sparse_depth;
 };
 
 struct SampleRef {
@@ -54,6 +59,11 @@ Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const M
 // = source frame i; leaves it empty where the source has none. An unreadable depth PNG is an error
 // naming it.
 Status AddDenseDepth(Sequence& s, const FrameSource& src);
+
+// Fills s.sparse_depth from per-frame points in the pixels of a width x height input image
+// (frames[i] = cached frame i; points outside the image, without depth or weight are left out).
+// Fewer lists than cached frames is an error.
+Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, int height);
 
 // PoseNet's raw 6-vector for the pair (a, b) as ground truth: cam_b_from_cam_a as axis-angle
 // (radians) and translation (metres). With `flip` both images are mirrored left-right, and so is
@@ -74,6 +84,10 @@ struct Batch {
   // With TrainConfig::mvs_depth_supervision_weight > 0: frame 0's dense depth, B x 1 x H x W
   // (metres, 0 = none; flipped with the sample); else undefined.
   torch::Tensor depth_gt;
+  // With TrainConfig::sparse_depth_weight > 0: frame 0's sparse depth, B x N x 4 (Sequence::
+  // sparse_depth's rows, x negated for a flipped sample; N = the batch's most, padded with weight
+  // 0); else undefined.
+  torch::Tensor sparse_depth;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
   int64_t first_sample = 0, global_batch = 0;
@@ -99,6 +113,8 @@ struct Losses {
   // Dense depth supervision (TrainConfig) of the MVS depth and of the fused depth (the latter
   // trains U: both depths are detached in it); 0 if off.
   torch::Tensor mvs_depth_supervision, fuse_depth_supervision;
+  // Sparse depth supervision (TrainConfig) of the mono, MVS and fused depths; 0 if off.
+  torch::Tensor sparse_mono, sparse_mvs, sparse_fuse;
   net::TrainingForwardOutputs forward;
 };
 

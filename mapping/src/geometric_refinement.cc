@@ -576,6 +576,57 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
   return Status::Ok();
 }
 
+Status SparseDepthOptions::Validate(const std::string& ctx) const {
+  if (min_observations < 2) return InvalidArgument(ctx + ".min_observations must be >= 2");
+  if (!(min_angle_deg > 0 && min_angle_deg < 45)) return InvalidArgument(ctx + ".min_angle_deg must be in (0, 45)");
+  if (!(max_error_px > 0)) return InvalidArgument(ctx + ".max_error_px must be > 0");
+  if (!(min_depth_m > 0 && max_depth_m > min_depth_m)) {
+    return InvalidArgument(ctx + ": min_depth_m must be > 0 and max_depth_m above it");
+  }
+  return Status::Ok();
+}
+
+SparseDepthFrames GeometricRefinement::TriangulatedDepth(const std::vector<Pose3>& world_from_cam,
+                                                          const SparseDepthOptions& o) const {
+  const Impl& m = *impl_;
+  const int n = static_cast<int>(m.obs.size());
+  SparseDepthFrames out(n);
+  if (static_cast<int>(world_from_cam.size()) != n) return out;
+  std::map<int, std::vector<BaObservation>> by_id;
+  for (int f = 0; f < n; ++f) {
+    for (const Impl::TrackObs& t : m.obs[f]) by_id[t.id].push_back({f, 0, t.px});
+  }
+  const double s = m.o.image_scale;
+  for (const auto& [id, list] : by_id) {
+    if (static_cast<int>(list.size()) < o.min_observations) continue;
+    Eigen::Vector3d x;
+    if (!TriangulatePoint(m.camera, world_from_cam, list, o.min_depth_m, o.max_error_px, &x)) continue;
+    double angle = 0;
+    for (size_t i = 0; i < list.size(); ++i) {
+      const Eigen::Vector3d a = (x - world_from_cam[list[i].frame].translation()).normalized();
+      for (size_t j = i + 1; j < list.size(); ++j) {
+        const Eigen::Vector3d b = (x - world_from_cam[list[j].frame].translation()).normalized();
+        angle = std::max(angle, std::acos(std::clamp(a.dot(b), -1.0, 1.0)));
+      }
+    }
+    angle *= 180 / M_PI;
+    if (angle < o.min_angle_deg) continue;
+    std::vector<SparseDepthPoint> pts;
+    for (const BaObservation& ob : list) {
+      const Pose3& w = world_from_cam[ob.frame];
+      const double z = (w.linear().transpose() * (x - w.translation())).z();
+      if (!(z >= o.min_depth_m && z <= o.max_depth_m)) {
+        pts.clear();
+        break;
+      }
+      pts.push_back({static_cast<float>((ob.px.x() + 0.5) / s - 0.5), static_cast<float>((ob.px.y() + 0.5) / s - 0.5),
+                     static_cast<float>(z), static_cast<float>(std::min(4.0, angle / o.min_angle_deg))});
+    }
+    for (size_t i = 0; i < pts.size(); ++i) out[list[i].frame].push_back(pts[i]);
+  }
+  return out;
+}
+
 double GeometricRefinement::bundle_adjustment_seconds() const { return impl_->ba_seconds; }
 int GeometricRefinement::bundle_adjustment_windows() const { return impl_->ba_windows; }
 

@@ -23,6 +23,7 @@ namespace movedepth {
 namespace {
 
 using testing::TempDir;
+using testing::ReadText;
 using testing::WriteText;
 
 struct CliRun {
@@ -374,6 +375,47 @@ TEST(Cli, AdaptAloneAndInsideReconstruct) {
   bool listed = false;
   for (const auto& st2 : s["stages"]) listed |= st2["stage"] == "adapt";
   EXPECT_TRUE(listed);
+}
+
+// adapt.sparse_depth_weight: reconstruct --adapt first runs the front end with the base model
+// (writing nothing), triangulates its feature tracks and hands them to the adaptation, whose
+// report counts them and whose log has the three sparse terms; `movedepth adapt` does the same;
+// without the geometry the term is off with a warning.
+TEST(Cli, AdaptWithTriangulatedTracks) {
+  TempDir tmp;
+  const std::string common = ShippedSampleReconstruct(12) +
+                             " --adapt --set adapt.steps=2 --set adapt.batch_size=2 --set adapt.validate_every=1"
+                             " --set adapt.sparse_depth_weight=0.5";
+  CliRun r = Movedepth(common + " --out " + (tmp / "out"), tmp);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json a = ReadJsonFile(tmp / "out/summary.json")["adaptation"];
+  EXPECT_GT(a["sparse_depth_points"].get<int>(), 12 * 20) << a.dump(2);
+  EXPECT_GE(a["sparse_depth_frames"].get<int>(), 8);
+  EXPECT_LE(a["sparse_depth_frames"].get<int>(), 12);
+  std::ifstream log_in(tmp / "out/adapt/log.csv");
+  std::string header, row;
+  std::getline(log_in, header);
+  std::getline(log_in, row);
+  EXPECT_NE(header.find("sparse_mono,sparse_mvs,sparse_fuse"), std::string::npos) << header;
+  const std::string run_log = ReadText(tmp / "out/run.log");
+  EXPECT_NE(run_log.find("adaptation pre-pass"), std::string::npos);
+  // The pre-pass writes nothing: the depth folder holds the final front end's 12 frames only.
+  int pngs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(tmp / "out/depth")) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, 12);
+  // movedepth adapt runs the same pre-pass.
+  CliRun alone = Movedepth("adapt --no-progress --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
+                               "/data_samples/sample_drive/synth_sync --model " + std::string(MOVEDEPTH_SOURCE_DIR) +
+                               "/data_samples/model_lite.ckpt --out " + (tmp / "alone/m.ckpt") +
+                               " --steps 2 --set input.max_frames=12 --set adapt.batch_size=2"
+                               " --set adapt.validate_every=1 --set adapt.sparse_depth_weight=0.5",
+                           tmp);
+  ASSERT_EQ(alone.code, 0) << alone.err;
+  EXPECT_EQ(ReadJsonFile(tmp / "alone/m_report.json")["sparse_depth_points"], a["sparse_depth_points"]);
+  CliRun off = Movedepth(common + " --set geometry.enabled=false --out " + (tmp / "off"), tmp);
+  ASSERT_EQ(off.code, 0) << off.err;
+  EXPECT_EQ(ReadJsonFile(tmp / "off/summary.json")["adaptation"]["sparse_depth_points"], 0);
+  EXPECT_NE(ReadText(tmp / "off/run.log").find("needs geometry.enabled"), std::string::npos);
 }
 
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no

@@ -23,6 +23,8 @@ struct SampleRun {
   std::vector<double> rotation_error_deg;  // per frame first+1..end-1, against the truth
   std::vector<Pose3> gt;
   int ba_windows = 0;
+  SparseDepthFrames sparse, sparse_true_poses;  // TriangulatedDepth with the result's / the true poses
+  SparseDepthFrames sparse_wrong_size;          // with one pose too few
 };
 
 double Median(std::vector<double> v) {
@@ -30,9 +32,10 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
-                      const GeometricRefinementOptions& go = GeometricRefinementOptions{}) {
+                      const GeometricRefinementOptions& go = GeometricRefinementOptions{},
+                      const std::string& drive = SampleDrive()) {
   FrameSourceOptions so;
-  so.path = SampleDrive();
+  so.path = drive;
   auto src = OpenFrameSource(so);
   EXPECT_TRUE(src.ok()) << src.status().message();
   OdometryOptions oo;
@@ -76,6 +79,9 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
   run.ba_windows = g->bundle_adjustment_windows();
   run.gt = gt;
   run.result = std::move(r).value();
+  run.sparse = g->TriangulatedDepth(run.result.track.world_from_cam, SparseDepthOptions{});
+  run.sparse_true_poses = g->TriangulatedDepth(gt, SparseDepthOptions{});
+  run.sparse_wrong_size = g->TriangulatedDepth(std::vector<Pose3>(gt.begin() + 1, gt.end()), SparseDepthOptions{});
   for (size_t i = 1; i < gt.size(); ++i) {
     const auto& w = run.result.track.world_from_cam;
     run.rotation_error_deg.push_back(AngleDeg(w[i - 1].inverse() * w[i], gt[i - 1].inverse() * gt[i]));
@@ -98,6 +104,96 @@ TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
   std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
   EXPECT_LT(err[err.size() / 2], 0.05) << "median per-frame rotation error, degrees";
   EXPECT_EQ(run.result.track.skip_edges, 0);
+}
+
+// The smallest ground-truth depth within 1 px of q's pixel (corners sit on depth edges); 0: none.
+float NearestDepthWithin1Px(const cv::Mat& gt, const SparseDepthPoint& q) {
+  const int x = static_cast<int>(std::lround(q.u)), y = static_cast<int>(std::lround(q.v));
+  float z = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int xx = std::clamp(x + dx, 0, gt.cols - 1), yy = std::clamp(y + dy, 0, gt.rows - 1);
+      const float g = gt.at<float>(yy, xx);
+      if (g > 0 && (z == 0 || g < z)) z = g;
+    }
+  }
+  return z;
+}
+
+// The tracks the geometry used, triangulated with the refined trajectory, give the scene's depth
+// where they were seen: against the dense ground truth (the smallest depth within 1 px, as corners
+// sit on depth edges) half the points are within 3 %, and with the true poses as well; the weights
+// follow the ray angle; poses of the wrong count give nothing.
+TEST(GeometricRefinement, TriangulatedTracksGiveTheSceneDepth) {
+  const int first = 0, n = 24;
+  const SampleRun run = RunOnSample(first, n, true, 0.3);
+  ASSERT_EQ(run.sparse.size(), static_cast<size_t>(n));
+  for (const auto* frames : {&run.sparse, &run.sparse_true_poses}) {
+    std::vector<double> rel;
+    int frames_with_points = 0;
+    for (int i = 0; i < n; ++i) {
+      const std::vector<SparseDepthPoint>& pts = (*frames)[i];
+      frames_with_points += !pts.empty();
+      if (pts.empty()) continue;
+      Result<cv::Mat> gt = SampleGtDepth(first + i);
+      ASSERT_TRUE(gt.ok()) << gt.status().message();
+      for (const SparseDepthPoint& q : pts) {
+        EXPECT_GE(q.weight, 1.0f);
+        EXPECT_LE(q.weight, 4.0f);
+        EXPECT_GE(q.depth_m, 1.0f);
+        EXPECT_LE(q.depth_m, 80.0f);
+        const int x = static_cast<int>(std::lround(q.u)), y = static_cast<int>(std::lround(q.v));
+        ASSERT_TRUE(x >= 0 && y >= 0 && x < gt->cols && y < gt->rows) << "frame " << i << " pixel " << q.u << "," << q.v;
+        const float z = NearestDepthWithin1Px(*gt, q);
+        if (z > 0) rel.push_back(std::abs(q.depth_m / z - 1));
+      }
+    }
+    EXPECT_GE(frames_with_points, n - 4) << "a textured street: tracks in (nearly) every frame";
+    ASSERT_GE(rel.size(), static_cast<size_t>(20 * n)) << "points with ground truth";
+    std::sort(rel.begin(), rel.end());
+    const double median = rel[rel.size() / 2], p75 = rel[rel.size() * 3 / 4];
+    std::printf("triangulated depth: %zu points, relative error median %.4f, 75th percentile %.4f\n", rel.size(), median,
+                p75);
+    EXPECT_LT(median, 0.03);  // measured: 0.023 with the refined poses, 0.021 with the true ones
+    EXPECT_LT(p75, 0.08);     // 0.057, 0.055
+  }
+  for (const auto& pts : run.sparse_wrong_size) EXPECT_TRUE(pts.empty());
+  SparseDepthOptions bad;
+  bad.min_angle_deg = 0;
+  EXPECT_NE(bad.Validate().message().find("sparse_depth.min_angle_deg"), std::string::npos);
+}
+
+// The real drive: 60 frames posed from noisy OXTS poses, the tracks triangulated with the refined
+// trajectory, against the velodyne depth (Eigen protocol, within 1 px): half the points within
+// 4 %, three quarters within 10 % (measured: 196 points in 9 scanned frames, median 0.030, 75th
+// percentile 0.046).
+TEST(GeometricRefinement, TriangulatedTracksAgreeWithTheLidarOnKitti) {
+  MOVEDEPTH_REQUIRE_SHARED_DATA();
+  const std::string drive = testing::KittiDriveDir();
+  const int first = 0, n = 60;
+  const SampleRun run = RunOnSample(first, first + n, false, 0.3, GeometricRefinementOptions{}, drive);
+  auto src = KittiRawSource::Open(drive, 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  std::vector<double> rel;
+  int scans = 0;
+  for (int i = 0; i < n; ++i) {
+    if (run.sparse[i].empty()) continue;
+    Result<cv::Mat> gt = (*src)->GroundTruthDepth(first + i);
+    if (!gt.ok()) continue;  // frames without a scan
+    ++scans;
+    for (const SparseDepthPoint& q : run.sparse[i]) {
+      const float z = NearestDepthWithin1Px(*gt, q);
+      if (z > 0) rel.push_back(std::abs(q.depth_m / z - 1));
+    }
+  }
+  ASSERT_GE(scans, 5) << "the drive has a scan every ~6 frames";
+  ASSERT_GE(rel.size(), 100u) << "points on LiDAR pixels";
+  std::sort(rel.begin(), rel.end());
+  const double median = rel[rel.size() / 2], p75 = rel[rel.size() * 3 / 4];
+  std::printf("KITTI: %zu points on LiDAR pixels in %d frames, relative error median %.4f, 75th percentile %.4f\n",
+              rel.size(), scans, median, p75);
+  EXPECT_LT(median, 0.04);
+  EXPECT_LT(p75, 0.10);
 }
 
 // Frames 15-20 of the sample have a moving car filling up to 13 % of the image: RANSAC keeps it

@@ -298,6 +298,32 @@ double Optimise(net::MoveDepthModelImpl& model, const net::training::Batch& b, c
   return last;
 }
 
+// Batches of 3 flipped half the time, no colour jitter, no auto-mask: what the supervision tests
+// take batches with.
+TrainConfig FlippingBatchConfig() {
+  TrainConfig c;
+  c.batch_size = 3;
+  c.flip_prob = 0.5;
+  c.color_jitter_prob = 0;
+  c.mask_loss = false;
+  return c;
+}
+
+// Whether batch sample k is some cached sample of t, as it is or mirrored, for which
+// check(sample, mirrored) holds.
+template <typename Check>
+bool SomeSampleMatches(const TinyCache& t, const net::training::Batch& b, int64_t k, Check check) {
+  const torch::Tensor img = (b.raw[1][k] * 255).round();
+  for (const net::training::SampleRef& s : t.samples) {
+    const cv::Mat& rgb = t.seqs[s.seq].rgb[s.index];
+    const torch::Tensor rgb_t =
+        torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat);
+    const bool plain = torch::equal(img, rgb_t), mirrored = !plain && torch::equal(img, rgb_t.flip(2));
+    if ((plain || mirrored) && check(s, mirrored)) return true;
+  }
+  return false;
+}
+
 // pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +
 // (-1, 0)|, in degrees and metres; it adds weight x term to the loss, and optimising it alone
 // drives it down (zero motion everywhere also does: README session 11).
@@ -462,32 +488,18 @@ TEST(Train, MvsDepthSupervisionTerm) {
   torch::manual_seed(6);
   net::MoveDepthModel model(p);
   model->train();
-  TrainConfig c;
-  c.batch_size = 3;
-  c.flip_prob = 0.5;
-  c.color_jitter_prob = 0;
-  c.mask_loss = false;
+  TrainConfig c = FlippingBatchConfig();
   c.mvs_depth_supervision_weight = 2.0;
   const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 1, torch::kCPU, ProfileIntrinsicsRule(p));
   ASSERT_TRUE(b.depth_gt.defined());
   ASSERT_EQ(b.depth_gt.sizes(), (std::vector<int64_t>{3, 1, p.height, p.width}));
   // Each sample's depth is its cached frame's, mirrored where the image was.
   for (int64_t k = 0; k < 3; ++k) {
-    bool found = false;
-    for (const tr::SampleRef& s : t.samples) {
+    EXPECT_TRUE(SomeSampleMatches(t, b, k, [&](const tr::SampleRef& s, bool mirrored) {
       const cv::Mat& d = t.seqs[s.seq].depth_gt[s.index];
       const torch::Tensor cached = torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat);
-      const torch::Tensor img = (b.raw[1][k] * 255).round();
-      const cv::Mat& rgb = t.seqs[s.seq].rgb[s.index];
-      const torch::Tensor rgb_t = torch::from_blob(rgb.data, {rgb.rows, rgb.cols, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat);
-      if (torch::equal(img, rgb_t)) {
-        found = torch::equal(b.depth_gt[k], cached);
-      } else if (torch::equal(img, rgb_t.flip(2))) {
-        found = torch::equal(b.depth_gt[k], cached.flip(2));
-      }
-      if (found) break;
-    }
-    EXPECT_TRUE(found) << "sample " << k;
+      return torch::equal(b.depth_gt[k], mirrored ? cached.flip(2) : cached);
+    })) << "sample " << k;
   }
   const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
   const double term = L.mvs_depth_supervision.item<double>();
@@ -548,6 +560,118 @@ TEST(Train, MvsDepthSupervisionTerm) {
   torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(3e-3));
   const double last = Optimise(*model, b, c, opt, 40, [](const net::training::Losses& L) { return L.mvs_depth_supervision; });
   EXPECT_LT(last, 0.9 * term) << "from " << term;
+}
+
+// sparse_depth_weight (adaptation's triangulated tracks): SetSparseDepth keeps the points inside
+// the image with depth and weight, in normalised coordinates, and refuses too few frames; frame 0's
+// points come with the batch (x mirrored with a flipped sample, padded with weight 0); the term is
+// the weighted per-sample mean |e - mean e| of e = log D - log z, D sampled bilinearly at each
+// point, on the full-resolution mono depth, the MVS depth and the fused depth; it does not change
+// when the points are scaled; the loss adds weight x the three; optimising it lowers the mono term.
+TEST(Train, SparseDepthTerm) {
+  namespace tr = net::training;
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false, true));
+  const ModelProfile& p = t.p;
+  // Points from the dense truth on a sparse lattice, in the pixels of an input twice the network
+  // size, 0.3 network pixels right of the pixel centres; weights 1..3; two that must be left out.
+  const int in_w = 2 * p.width, in_h = 2 * p.height;
+  size_t kept_in_frame1 = 0;
+  for (tr::Sequence& q : t.seqs) {
+    SparseDepthFrames frames(q.rgb.size());
+    for (size_t i = 0; i < q.rgb.size(); ++i) {
+      for (int y = 0; y < p.height; y += 3) {
+        for (int x = (y / 3) % 5; x + 1 < p.width; x += 5) {
+          const float z = q.depth_gt[i].at<float>(y, x);
+          if (z <= 0) continue;
+          // Network pixel (x, y)'s centre is input pixel (2x + 0.5, 2y + 0.5).
+          frames[i].push_back({2.0f * x + 0.5f + 0.6f, 2.0f * y + 0.5f, z, 1.0f + x % 3});
+        }
+      }
+      if (&q == &t.seqs[0] && i == 1) kept_in_frame1 = frames[i].size();
+      frames[i].push_back({-5.0f, 3.0f, 10.0f, 1.0f});  // outside the image
+      frames[i].push_back({5.0f, 3.0f, 10.0f, 0.0f});   // no weight
+    }
+    EXPECT_NE(tr::SetSparseDepth(q, SparseDepthFrames(2), in_w, in_h).message().find("sparse depth for 2 frames"),
+              std::string::npos);
+    ASSERT_TRUE(tr::SetSparseDepth(q, frames, in_w, in_h).ok());
+    ASSERT_EQ(q.sparse_depth.size(), q.rgb.size());
+    ASSERT_EQ(static_cast<size_t>(q.sparse_depth[1].rows) + 2, frames[1].size());
+    const cv::Mat& r = q.sparse_depth[1];
+    EXPECT_FLOAT_EQ(r.at<float>(0, 0), (frames[1][0].u + 0.5f) / in_w * 2 - 1);
+    EXPECT_FLOAT_EQ(r.at<float>(0, 1), (frames[1][0].v + 0.5f) / in_h * 2 - 1);
+    EXPECT_EQ(r.at<float>(0, 2), frames[1][0].depth_m);
+    EXPECT_EQ(r.at<float>(0, 3), frames[1][0].weight);
+  }
+  ASSERT_GT(kept_in_frame1, 20u);
+  torch::manual_seed(8);
+  net::MoveDepthModel model(p);
+  model->train();
+  TrainConfig c = FlippingBatchConfig();
+  c.sparse_depth_weight = 0.5;
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 1, torch::kCPU, ProfileIntrinsicsRule(p));
+  ASSERT_TRUE(b.sparse_depth.defined());
+  ASSERT_EQ(b.sparse_depth.dim(), 3);
+  ASSERT_EQ(b.sparse_depth.size(0), 3);
+  ASSERT_EQ(b.sparse_depth.size(2), 4);
+  for (int64_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(SomeSampleMatches(t, b, k, [&](const tr::SampleRef& s, bool mirrored) {
+      const cv::Mat& d = t.seqs[s.seq].sparse_depth[s.index];
+      torch::Tensor cached = torch::from_blob(d.data, {d.rows, 4}, torch::kFloat).clone();
+      if (mirrored) cached.select(1, 0).neg_();
+      return torch::equal(b.sparse_depth[k].narrow(0, 0, d.rows), cached) &&
+             b.sparse_depth[k].narrow(0, d.rows, b.sparse_depth.size(1) - d.rows).abs().sum().item<double>() == 0;
+    })) << "sample " << k;
+  }
+  const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
+  auto by_hand = [&](const torch::Tensor& depth) {  // B x 1 x H x W; bilinear, border-clamped
+    const torch::Tensor d = depth.detach().to(torch::kDouble).contiguous();
+    const torch::Tensor pts = b.sparse_depth.to(torch::kDouble).contiguous();
+    auto dk = d.accessor<double, 4>();
+    auto pk = pts.accessor<double, 3>();
+    const int64_t W = d.size(3), H = d.size(2);
+    double expect = 0;
+    for (int64_t k = 0; k < 3; ++k) {
+      std::vector<double> e, w;
+      for (int64_t i = 0; i < pts.size(1); ++i) {
+        if (!(pk[k][i][2] > 0 && pk[k][i][3] > 0)) continue;
+        const double px = std::clamp(((pk[k][i][0] + 1) * W - 1) / 2, 0.0, W - 1.0);
+        const double py = std::clamp(((pk[k][i][1] + 1) * H - 1) / 2, 0.0, H - 1.0);
+        const int64_t x0 = static_cast<int64_t>(std::floor(px)), y0 = static_cast<int64_t>(std::floor(py));
+        const int64_t x1 = std::min(x0 + 1, W - 1), y1 = std::min(y0 + 1, H - 1);
+        const double fx = px - x0, fy = py - y0;
+        const double v = (1 - fy) * ((1 - fx) * dk[k][0][y0][x0] + fx * dk[k][0][y0][x1]) +
+                         fy * ((1 - fx) * dk[k][0][y1][x0] + fx * dk[k][0][y1][x1]);
+        e.push_back(std::log(v) - std::log(pk[k][i][2]));
+        w.push_back(pk[k][i][3]);
+      }
+      double mean = 0, sw = 0, sum = 0;
+      for (size_t i = 0; i < e.size(); ++i) mean += w[i] * e[i], sw += w[i];
+      mean /= sw;
+      for (size_t i = 0; i < e.size(); ++i) sum += w[i] * std::abs(e[i] - mean);
+      expect += sum / sw / 3;
+    }
+    return expect;
+  };
+  const torch::Tensor mono_depth = net::DispToDepth(L.forward.disp[0], p.min_depth, p.max_depth);
+  ASSERT_EQ(mono_depth.size(3), p.width) << "disp[0] is at full resolution";
+  const double mono = L.sparse_mono.item<double>(), mvs = L.sparse_mvs.item<double>(), fuse = L.sparse_fuse.item<double>();
+  EXPECT_NEAR(mono, by_hand(mono_depth), 1e-4 * (1 + mono));
+  EXPECT_NEAR(mvs, by_hand(L.forward.mvs.depth.unsqueeze(1)), 1e-4 * (1 + mvs));
+  EXPECT_NEAR(fuse, by_hand(L.forward.depth_fuse), 1e-4 * (1 + fuse));
+  EXPECT_GT(mono, 0.0);
+  tr::Batch scaled = b;
+  scaled.sparse_depth = b.sparse_depth.clone();
+  scaled.sparse_depth.select(2, 2).mul_(7.5);
+  EXPECT_NEAR(tr::TrainingLosses(*model, scaled, c, 0).sparse_mono.item<double>(), mono, 1e-4 * (1 + mono));
+  TrainConfig off = c;
+  off.sparse_depth_weight = 0;
+  const tr::Losses without = tr::TrainingLosses(*model, b, off, 0);
+  EXPECT_EQ(without.sparse_mono.item<double>(), 0.0);
+  EXPECT_NEAR(L.total.item<double>() - without.total.item<double>(), 0.5 * (mono + mvs + fuse), 1e-4 * (1 + mono));
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  const double last = Optimise(*model, b, c, opt, 30, [](const net::training::Losses& L) { return L.sparse_mono; });
+  EXPECT_LT(last, 0.7 * mono) << "from " << mono;
 }
 
 TEST(Train, BadInputsAreClearErrors) {

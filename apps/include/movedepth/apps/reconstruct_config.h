@@ -51,6 +51,8 @@ struct ReconstructConfig {
   OdometryOptions odometry;   // fallback_metres_per_unit comes from the model profile at run time
   bool geometry = true;       // feature tracks + two-view geometry refine the network's poses
   GeometricRefinementOptions geometry_options;
+  // Which triangulated tracks become the adaptation's sparse depth (adapt.sparse_depth_weight).
+  SparseDepthOptions sparse_depth_options;
   // The multi-view depth of a frame the geometry posed is computed again with the geometric
   // rotation and direction (at PoseNet's translation length) in its cost volume; the network runs
   // twice for those frames. Off by default (measured in the README).

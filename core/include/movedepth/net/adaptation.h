@@ -22,6 +22,7 @@
 
 #include "movedepth/core/adapt_options.h"
 #include "movedepth/core/frame_source.h"
+#include "movedepth/core/sparse_depth.h"
 #include "movedepth/core/status.h"
 
 namespace movedepth {
@@ -59,6 +60,8 @@ struct AdaptReport {
   double seconds = 0;            // the whole adaptation (decoding included)
   double train_seconds = 0;      // the optimisation loop alone
   int frames = 0, train_samples = 0, held_out_samples = 0;
+  // Sparse depth (options.sparse_depth_weight): triangulated points given, and frames with any.
+  int sparse_depth_points = 0, sparse_depth_frames = 0;
   double speed_coverage = 0;     // fraction of frames with a known speed
   bool velocity_supervised = false;
   // Where the speed is known: the metres per unit that velocity_error_m of `before` and `after` is
@@ -78,8 +81,10 @@ struct AdaptReport {
 // Fine-tunes the model at `base_checkpoint` on frames [first, end) of `source` (any kind) and
 // writes `files` unless skipped. Errors: unreadable checkpoint or frame, bad options, non-finite
 // loss at the first step. `progress` prints to stderr.
+// `sparse_depth` (optional, not owned): per frame of [first, end), triangulated points in the
+// source's image pixels; used where options.sparse_depth_weight > 0.
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
-                               bool progress = true);
+                               bool progress = true, const SparseDepthFrames* sparse_depth = nullptr);
 
 }  // namespace movedepth

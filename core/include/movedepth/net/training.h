@@ -105,6 +105,13 @@ struct TrainConfig {
   // on synthetic data. 0 = off (the spec). Needs dense depth in at least one sequence; never used
   // by adaptation.
   double mvs_depth_supervision_weight = 0.0;
+  // Sparse depth supervision (not in the spec; adaptation only, not a train key): where a sample's
+  // centre frame has triangulated feature tracks (Sequence::sparse_depth), the loss adds this
+  // weight x a weighted scale-invariant log-depth L1 (as above, over the tracked pixels) of the
+  // monocular depth at full resolution, of the MVS depth, and of the fused depth (which trains U).
+  // 0 = off.
+  double sparse_depth_weight = 0.0;
+  bool sparse_depth_mono = true;  // false: the term on the MVS and fused depths only
   // Train only the multi-view branch and the uncertainty (FPN, 3-D UNet, upsampler, UncertNet):
   // DepthNet and PoseNet run frozen (no gradients, batch norm in eval mode) and their terms
   // (L_mono, velocity, pose consistency and supervision) are left out.

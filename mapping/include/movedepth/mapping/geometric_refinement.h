@@ -39,6 +39,7 @@
 #include <string>
 #include <vector>
 
+#include "movedepth/core/sparse_depth.h"
 #include "movedepth/mapping/odometry.h"
 
 namespace movedepth {
@@ -87,6 +88,16 @@ struct GeometricFrameInfo {
   std::string reason;  // why the network pose was kept ("" where geometry was used)
 };
 
+// Which tracks TriangulatedDepth keeps.
+struct SparseDepthOptions {
+  int min_observations = 3;     // frames a track was seen in (the pairs the geometry used)
+  double min_angle_deg = 1.0;   // largest angle between its rays: below, the depth is too uncertain
+  double max_error_px = 1.0;    // reprojection error in every frame (tracking resolution)
+  double min_depth_m = 1.0, max_depth_m = 80.0;
+
+  Status Validate(const std::string& context = "sparse_depth") const;
+};
+
 class GeometricRefinement : public OdometryRefinement {
  public:
   // `options` must be valid (Validate).
@@ -104,6 +115,12 @@ class GeometricRefinement : public OdometryRefinement {
   // network's for kGeometryRotation); std::nullopt otherwise. Set by Observe(frame), before any
   // bundle adjustment.
   std::optional<Pose3> PairwisePose(int frame) const;
+  // Every track seen in at least o.min_observations frames, triangulated (linear, from all its
+  // observations) with `world_from_cam` (one per observed frame, metres: e.g. the pose graph's
+  // result), kept where it passes o's checks, and listed in each frame that saw it: its pixel in
+  // the input image and its depth there. The weight is the ray angle over o.min_angle_deg, at most
+  // 4. One list per observed frame; a world_from_cam of the wrong size gives empty lists.
+  SparseDepthFrames TriangulatedDepth(const std::vector<Pose3>& world_from_cam, const SparseDepthOptions& o) const;
   double tracking_seconds() const;  // total time spent in Observe
   double bundle_adjustment_seconds() const;  // total time spent adjusting windows in Refine
   int bundle_adjustment_windows() const;     // windows solved and accepted
