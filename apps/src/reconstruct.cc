@@ -116,7 +116,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
     times.Add("adapt", Seconds(t));
     t = Clock::now();
   }
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, layout, o.progress, log));
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, &layout, o.progress, log));
   times.Add("depth_and_odometry", Seconds(t));
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));
   t = Clock::now();

@@ -100,7 +100,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddInt("geometry.sparse_min_observations", &sd.min_observations, 2, 1000,
             "triangulated tracks for the adaptation's sparse depth: frames a track must be seen in");
   t->AddDouble("geometry.sparse_min_angle_deg", &sd.min_angle_deg, 1e-3, 44, "and the widest angle between its rays");
-  t->AddDouble("geometry.sparse_max_error_px", &sd.max_error_px, 1e-3, 100, "and its reprojection error in every frame");
+  t->AddDouble("geometry.sparse_max_error_px", &sd.max_error_px, 1e-3, 100,
+               "and its reprojection error in every frame");
   t->AddDouble("geometry.sparse_max_depth_m", &sd.max_depth_m, 1.5, 10000, "and its depth in every frame");
 
   t->AddBool("network.flip_average", &c->flip_average,
@@ -158,7 +159,7 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   if (!s.ok()) return s.WithContext(source);
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
-  MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry.sparse"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");

@@ -134,15 +134,17 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   }
   const auto t0 = std::chrono::steady_clock::now();
   log.info("adaptation pre-pass: poses and feature tracks with the base model");
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, config, ReconstructLayout(""), progress, log,
-                                                             /*write_outputs=*/false));
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, config, /*layout=*/nullptr, progress, log));
   SparseDepthFrames sparse(in.end - in.first);
-  size_t points = 0;
+  size_t points = 0, frames = 0;
   for (size_t j = 0; j < pre.source_indices.size() && j < pre.sparse_depth.size(); ++j) {
     const int f = pre.source_indices[j] - in.first;
-    if (f >= 0 && f < static_cast<int>(sparse.size())) sparse[f] = pre.sparse_depth[j], points += sparse[f].size();
+    if (f < 0 || f >= static_cast<int>(sparse.size())) continue;
+    sparse[f] = pre.sparse_depth[j];
+    points += sparse[f].size();
+    frames += !sparse[f].empty();
   }
-  log.info("adaptation pre-pass: {} triangulated points in {} frames ({:.1f} s)", points, sparse.size(),
+  log.info("adaptation pre-pass: {} triangulated points in {} of {} frames ({:.1f} s)", points, frames, sparse.size(),
            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   return sparse;
 }
@@ -174,8 +176,8 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   return AdaptReportToJson(rep, files);
 }
 
-Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
-                                   bool progress_on, spdlog::logger& log, bool write_outputs) {
+Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
+                                   bool progress_on, spdlog::logger& log) {
   OdometryOptions oo = config.odometry;
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
@@ -191,6 +193,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   Progress progress("depth", in.end - in.first);
   progress.set_enabled(progress_on);
   FrontEndResult fe;
+  const int64_t reused_before = in.estimator->reused_source_features();  // a pre-pass may have counted some
   std::optional<Frame> prev, prev2;
   for (int i = in.first; i < in.end; ++i) {
     Result<Frame> fr = source.Read(i);
@@ -247,9 +250,9 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
         ++fe.geometric_cost_volumes;
       }
     }
-    if (write_outputs) {
-      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
-      MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout.UncertaintyPng(n), r->uncertainty));
+    if (layout) {
+      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
+      MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
     }
     fe.source_indices.push_back(i);
     fe.range_half_width.push_back(r->range_half_width);
@@ -285,7 +288,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     }
   }
   log.info("front end: {} frames took the previous frame's multi-view features from its own step",
-           in.estimator->reused_source_features());
+           in.estimator->reused_source_features() - reused_before);
   log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
            od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
            od.track.skip_edges);

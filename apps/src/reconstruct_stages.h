@@ -79,10 +79,10 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
 nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
-// write_outputs false: nothing is written (the depth and U PNGs are not), e.g. a pre-pass that
-// only wants the poses and the triangulated tracks.
-Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout& layout,
-                                   bool progress, spdlog::logger& log, bool write_outputs = true);
+// The depth and U PNGs go into `layout`; with nullptr nothing is written (a pre-pass that only
+// wants the poses and the triangulated tracks).
+Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
+                                   bool progress, spdlog::logger& log);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

@@ -169,11 +169,15 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
   if (o.sparse_depth_weight > 0 && sparse) {
-    const SparseDepthFrames part(sparse->begin(), sparse->begin() + std::min<size_t>(sparse->size(), seqs[0].rgb.size()));
+    const size_t n_lists = std::min<size_t>(sparse->size(), seqs[0].rgb.size());
+    const SparseDepthFrames part(sparse->begin(), sparse->begin() + n_lists);
     MOVEDEPTH_RETURN_IF_ERROR(net::training::SetSparseDepth(seqs[0], part, source.intrinsics().width,
                                                             source.intrinsics().height)
                                   .WithContext("adapt: sparse depth"));
-    for (const cv::Mat& d : seqs[0].sparse_depth) rep.sparse_depth_points += d.rows, rep.sparse_depth_frames += d.rows > 0;
+    for (const cv::Mat& d : seqs[0].sparse_depth) {
+      rep.sparse_depth_points += d.rows;
+      rep.sparse_depth_frames += d.rows > 0;
+    }
   }
   const Sequence& seq = seqs[0];
 
@@ -232,7 +236,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (rep.sparse_depth_points > 0) c.sparse_depth_weight = o.sparse_depth_weight;
   c.sparse_depth_mono = o.sparse_depth_mono;
   if (o.sparse_depth_weight > 0 && sparse && rep.sparse_depth_points == 0) {
-    rep.notes.push_back("adapt.sparse_depth_weight is set but no triangulated point reached the frames: the term is off");
+    rep.notes.push_back(
+        "adapt.sparse_depth_weight is set but no triangulated point reached the frames: the term is off");
   }
 
   torch::manual_seed(o.seed);
@@ -272,7 +277,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     UseConfiguredTorchThreads();
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
-  std::string csv = "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,seconds\n";
+  std::string csv =
+      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,seconds\n";
   const bool averaging = o.ema_decay > 0;
   std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
   const auto t_train = Clock::now();

@@ -117,7 +117,8 @@ Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, i
     cv::Mat rows(0, 4, CV_32F);
     for (const SparseDepthPoint& q : frames[i]) {
       const float x = (q.u + 0.5f) / width * 2 - 1, y = (q.v + 0.5f) / height * 2 - 1;
-      if (!(x > -1 && x < 1 && y > -1 && y < 1) || !(q.depth_m > 0) || !(q.weight > 0)) continue;
+      const bool usable = std::isfinite(q.depth_m) && q.depth_m > 0 && std::isfinite(q.weight) && q.weight > 0;
+      if (!(x > -1 && x < 1 && y > -1 && y < 1) || !usable) continue;
       const float row[4] = {x, y, q.depth_m, q.weight};
       rows.push_back(cv::Mat(1, 4, CV_32F, const_cast<float*>(row)));
     }
@@ -499,8 +500,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     };
     if (n_samples > 0) {
       if (!c.mvs_only && c.sparse_depth_mono) {
-        const torch::Tensor up = F::interpolate(
-            disp[0], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
+        const torch::Tensor up = F::interpolate(disp[0], F::InterpolateFuncOptions()
+                                                             .size(std::vector<int64_t>{h, w})
+                                                             .mode(torch::kBilinear)
+                                                             .align_corners(false));
         L.sparse_mono = silog_l1(net::DispToDepth(up, p.min_depth, p.max_depth));
       }
       L.sparse_mvs = silog_l1(dmvs);

@@ -61,7 +61,8 @@ Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const M
 Status AddDenseDepth(Sequence& s, const FrameSource& src);
 
 // Fills s.sparse_depth from per-frame points in the pixels of a width x height input image
-// (frames[i] = cached frame i; points outside the image, without depth or weight are left out).
+// (frames[i] = cached frame i; points outside the image, or without a finite positive depth and
+// weight, are left out).
 // Fewer lists than cached frames is an error.
 Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, int height);
 

@@ -19,7 +19,9 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(flip_prob >= 0) || flip_prob > 1) return bad("flip_prob", "must be in [0, 1]");
   if (!(color_jitter_prob >= 0) || color_jitter_prob > 1) return bad("color_jitter_prob", "must be in [0, 1]");
   if (!(ema_decay >= 0) || ema_decay >= 1) return bad("ema_decay", "must be in [0, 1) (0 = off)");
-  if (!(sparse_depth_weight >= 0) || sparse_depth_weight > 100) return bad("sparse_depth_weight", "must be in [0, 100]");
+  if (!(sparse_depth_weight >= 0) || sparse_depth_weight > 100) {
+    return bad("sparse_depth_weight", "must be in [0, 100]");
+  }
   if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");
   if (validate_every < 1) return bad("validate_every", "must be >= 1");
   if (!(min_image_change >= 0) || min_image_change > 1) return bad("min_image_change", "must be in [0, 1]");

@@ -577,11 +577,14 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
 }
 
 Status SparseDepthOptions::Validate(const std::string& ctx) const {
-  if (min_observations < 2) return InvalidArgument(ctx + ".min_observations must be >= 2");
-  if (!(min_angle_deg > 0 && min_angle_deg < 45)) return InvalidArgument(ctx + ".min_angle_deg must be in (0, 45)");
-  if (!(max_error_px > 0)) return InvalidArgument(ctx + ".max_error_px must be > 0");
+  if (min_observations < 2) return InvalidArgument(ctx + ".sparse_min_observations must be >= 2");
+  if (!(min_angle_deg > 0 && min_angle_deg < 45)) {
+    return InvalidArgument(ctx + ".sparse_min_angle_deg must be in (0, 45)");
+  }
+  if (!(max_error_px > 0)) return InvalidArgument(ctx + ".sparse_max_error_px must be > 0");
   if (!(min_depth_m > 0 && max_depth_m > min_depth_m)) {
-    return InvalidArgument(ctx + ": min_depth_m must be > 0 and max_depth_m above it");
+    return InvalidArgument(ctx + ".sparse_max_depth_m must be above the minimum depth (" + std::to_string(min_depth_m) +
+                           " m)");
   }
   return Status::Ok();
 }

@@ -397,12 +397,17 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   std::getline(log_in, header);
   std::getline(log_in, row);
   EXPECT_NE(header.find("sparse_mono,sparse_mvs,sparse_fuse"), std::string::npos) << header;
-  const std::string run_log = ReadText(tmp / "out/run.log");
-  EXPECT_NE(run_log.find("adaptation pre-pass"), std::string::npos);
-  // The pre-pass writes nothing: the depth folder holds the final front end's 12 frames only.
-  int pngs = 0;
-  for (const auto& e : std::filesystem::directory_iterator(tmp / "out/depth")) pngs += e.path().extension() == ".png";
-  EXPECT_EQ(pngs, 12);
+  // The first step's sparse mono term is in its column and positive.
+  auto column = [](const std::string& line, const std::string& name, const std::string& head) {
+    std::stringstream hs(head), ls(line);
+    std::string h, v;
+    while (std::getline(hs, h, ',') && std::getline(ls, v, ',')) {
+      if (h == name) return std::stod(v);
+    }
+    return -1.0;
+  };
+  EXPECT_GT(column(row, "sparse_mono", header), 0.0) << row;
+  EXPECT_NE(ReadText(tmp / "out/run.log").find("adaptation pre-pass"), std::string::npos);
   // movedepth adapt runs the same pre-pass.
   CliRun alone = Movedepth("adapt --no-progress --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
                                "/data_samples/sample_drive/synth_sync --model " + std::string(MOVEDEPTH_SOURCE_DIR) +

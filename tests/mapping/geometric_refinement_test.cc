@@ -128,7 +128,19 @@ TEST(GeometricRefinement, TriangulatedTracksGiveTheSceneDepth) {
   const int first = 0, n = 24;
   const SampleRun run = RunOnSample(first, n, true, 0.3);
   ASSERT_EQ(run.sparse.size(), static_cast<size_t>(n));
-  for (const auto* frames : {&run.sparse, &run.sparse_true_poses}) {
+  // Tracking at half the resolution: the points come back in the input image's pixels.
+  GeometricRefinementOptions half;
+  half.image_scale = 0.5;
+  const SampleRun run_half = RunOnSample(first, n, true, 0.3, half);
+  // Bounds per run: measured 0.023 / 0.057 with the refined poses, 0.021 / 0.055 with the true ones,
+  // 0.088 / 0.228 tracking at half size (coarser tracks; left at tracking pixels, unconverted, the
+  // points landed on other surfaces: median 0.61).
+  const struct {
+    const SparseDepthFrames* frames;
+    double median, p75;
+  } runs[] = {{&run.sparse, 0.03, 0.08}, {&run.sparse_true_poses, 0.03, 0.08}, {&run_half.sparse, 0.15, 0.35}};
+  for (const auto& r : runs) {
+    const SparseDepthFrames* frames = r.frames;
     std::vector<double> rel;
     int frames_with_points = 0;
     for (int i = 0; i < n; ++i) {
@@ -143,7 +155,7 @@ TEST(GeometricRefinement, TriangulatedTracksGiveTheSceneDepth) {
         EXPECT_GE(q.depth_m, 1.0f);
         EXPECT_LE(q.depth_m, 80.0f);
         const int x = static_cast<int>(std::lround(q.u)), y = static_cast<int>(std::lround(q.v));
-        ASSERT_TRUE(x >= 0 && y >= 0 && x < gt->cols && y < gt->rows) << "frame " << i << " pixel " << q.u << "," << q.v;
+        ASSERT_TRUE(x >= 0 && y >= 0 && x < gt->cols && y < gt->rows) << "frame " << i << ": " << q.u << "," << q.v;
         const float z = NearestDepthWithin1Px(*gt, q);
         if (z > 0) rel.push_back(std::abs(q.depth_m / z - 1));
       }
@@ -152,15 +164,15 @@ TEST(GeometricRefinement, TriangulatedTracksGiveTheSceneDepth) {
     ASSERT_GE(rel.size(), static_cast<size_t>(20 * n)) << "points with ground truth";
     std::sort(rel.begin(), rel.end());
     const double median = rel[rel.size() / 2], p75 = rel[rel.size() * 3 / 4];
-    std::printf("triangulated depth: %zu points, relative error median %.4f, 75th percentile %.4f\n", rel.size(), median,
-                p75);
-    EXPECT_LT(median, 0.03);  // measured: 0.023 with the refined poses, 0.021 with the true ones
-    EXPECT_LT(p75, 0.08);     // 0.057, 0.055
+    std::printf("triangulated depth: %zu points, relative error median %.4f, 75th percentile %.4f\n", rel.size(),
+                median, p75);
+    EXPECT_LT(median, r.median);
+    EXPECT_LT(p75, r.p75);
   }
   for (const auto& pts : run.sparse_wrong_size) EXPECT_TRUE(pts.empty());
   SparseDepthOptions bad;
   bad.min_angle_deg = 0;
-  EXPECT_NE(bad.Validate().message().find("sparse_depth.min_angle_deg"), std::string::npos);
+  EXPECT_NE(bad.Validate().message().find("geometry.sparse_min_angle_deg"), std::string::npos);
 }
 
 // The real drive: 60 frames posed from noisy OXTS poses, the tracks triangulated with the refined

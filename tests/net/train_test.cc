@@ -598,8 +598,12 @@ TEST(Train, SparseDepthTerm) {
     ASSERT_EQ(q.sparse_depth.size(), q.rgb.size());
     ASSERT_EQ(static_cast<size_t>(q.sparse_depth[1].rows) + 2, frames[1].size());
     const cv::Mat& r = q.sparse_depth[1];
-    EXPECT_FLOAT_EQ(r.at<float>(0, 0), (frames[1][0].u + 0.5f) / in_w * 2 - 1);
-    EXPECT_FLOAT_EQ(r.at<float>(0, 1), (frames[1][0].v + 0.5f) / in_h * 2 - 1);
+    // Back in network pixels (grid_sample, align_corners = false): 0.3 right of a lattice centre.
+    const float net_x = ((r.at<float>(0, 0) + 1) * p.width - 1) / 2, net_y = ((r.at<float>(0, 1) + 1) * p.height - 1) / 2;
+    const float lattice_x = (frames[1][0].u - 0.5f - 0.6f) / 2, lattice_y = (frames[1][0].v - 0.5f) / 2;
+    EXPECT_NEAR(net_x, lattice_x + 0.3f, 1e-4);
+    EXPECT_NEAR(net_y, lattice_y, 1e-4);
+    EXPECT_FLOAT_EQ(lattice_x, std::round(lattice_x));
     EXPECT_EQ(r.at<float>(0, 2), frames[1][0].depth_m);
     EXPECT_EQ(r.at<float>(0, 3), frames[1][0].weight);
   }
@@ -622,6 +626,19 @@ TEST(Train, SparseDepthTerm) {
       return torch::equal(b.sparse_depth[k].narrow(0, 0, d.rows), cached) &&
              b.sparse_depth[k].narrow(0, d.rows, b.sparse_depth.size(1) - d.rows).abs().sum().item<double>() == 0;
     })) << "sample " << k;
+  }
+  {  // Every sample mirrored: the points' x is negated.
+    TrainConfig all_flipped = c;
+    all_flipped.flip_prob = 1.0;
+    const tr::Batch m = tr::MakeBatch(t.seqs, t.samples, all_flipped, 1, torch::kCPU, ProfileIntrinsicsRule(p));
+    for (int64_t k = 0; k < 3; ++k) {
+      EXPECT_TRUE(SomeSampleMatches(t, m, k, [&](const tr::SampleRef& s, bool mirrored) {
+        const cv::Mat& d = t.seqs[s.seq].sparse_depth[s.index];
+        const torch::Tensor cached = torch::from_blob(d.data, {d.rows, 4}, torch::kFloat);
+        return mirrored && torch::equal(m.sparse_depth[k].narrow(0, 0, d.rows).select(1, 0), -cached.select(1, 0)) &&
+               torch::equal(m.sparse_depth[k].narrow(0, 0, d.rows).narrow(1, 1, 3), cached.narrow(1, 1, 3));
+      })) << "mirrored sample " << k;
+    }
   }
   const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
   auto by_hand = [&](const torch::Tensor& depth) {  // B x 1 x H x W; bilinear, border-clamped
@@ -655,7 +672,8 @@ TEST(Train, SparseDepthTerm) {
   };
   const torch::Tensor mono_depth = net::DispToDepth(L.forward.disp[0], p.min_depth, p.max_depth);
   ASSERT_EQ(mono_depth.size(3), p.width) << "disp[0] is at full resolution";
-  const double mono = L.sparse_mono.item<double>(), mvs = L.sparse_mvs.item<double>(), fuse = L.sparse_fuse.item<double>();
+  const double mono = L.sparse_mono.item<double>(), mvs = L.sparse_mvs.item<double>();
+  const double fuse = L.sparse_fuse.item<double>();
   EXPECT_NEAR(mono, by_hand(mono_depth), 1e-4 * (1 + mono));
   EXPECT_NEAR(mvs, by_hand(L.forward.mvs.depth.unsqueeze(1)), 1e-4 * (1 + mvs));
   EXPECT_NEAR(fuse, by_hand(L.forward.depth_fuse), 1e-4 * (1 + fuse));

@@ -82,7 +82,8 @@ struct AdaptReport {
 // writes `files` unless skipped. Errors: unreadable checkpoint or frame, bad options, non-finite
 // loss at the first step. `progress` prints to stderr.
 // `sparse_depth` (optional, not owned): per frame of [first, end), triangulated points in the
-// source's image pixels; used where options.sparse_depth_weight > 0.
+// source's image pixels (movedepth/core/sparse_depth.h); used where options.sparse_depth_weight
+// > 0. Fewer lists than decoded frames is an error naming it.
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
                                bool progress = true, const SparseDepthFrames* sparse_depth = nullptr);

@@ -95,7 +95,8 @@ struct SparseDepthOptions {
   double max_error_px = 1.0;    // reprojection error in every frame (tracking resolution)
   double min_depth_m = 1.0, max_depth_m = 80.0;
 
-  Status Validate(const std::string& context = "sparse_depth") const;
+  // Ranges; messages name `context`.sparse_<key> (the reconstruct YAML's geometry.sparse_* keys).
+  Status Validate(const std::string& context = "geometry") const;
 };
 
 class GeometricRefinement : public OdometryRefinement {
