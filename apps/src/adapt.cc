@@ -47,9 +47,6 @@ Status RunAdapt(const AdaptCommandOptions& o) {
     if (!log) log = spdlog::stderr_color_mt("adapt");
     log->set_level(spdlog::level::warn);
     MOVEDEPTH_ASSIGN_OR_RETURN(sparse, reconstruct::TriangulateForAdaptation(in, config, o.progress, *log));
-    size_t points = 0;
-    for (const auto& f : sparse) points += f.size();
-    if (o.progress) std::fprintf(Console(), "adapt: %zu triangulated points from the feature tracks\n", points);
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(o.model, *in.source, in.first, in.end, speed_at, ao, files,
                                                          o.progress, sparse.empty() ? nullptr : &sparse));
@@ -60,6 +57,10 @@ Status RunAdapt(const AdaptCommandOptions& o) {
                rep.steps, rep.seconds, rep.steps > 0 ? rep.train_seconds / rep.steps : 0.0, rep.before.loss,
                rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "",
                rep.rolled_back ? "; rolled back: the base weights were kept" : "");
+  if (ao.sparse_depth_weight > 0) {
+    std::fprintf(Console(), "adapt: %d triangulated points from the feature tracks in %d frames\n",
+                 rep.sparse_depth_points, rep.sparse_depth_frames);
+  }
   for (const std::string& n : rep.notes) std::fprintf(Console(), "adapt: note: %s\n", n.c_str());
   std::fprintf(Console(), "adapt: wrote %s\n", o.out.c_str());
   return Status::Ok();

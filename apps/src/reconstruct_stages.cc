@@ -134,13 +134,15 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   }
   const auto t0 = std::chrono::steady_clock::now();
   log.info("adaptation pre-pass: poses and feature tracks with the base model");
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, config, /*layout=*/nullptr, progress, log));
+  SparseDepthFrames per_kept_frame;
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
+                             RunFrontEnd(in, config, /*layout=*/nullptr, progress, log, &per_kept_frame));
   SparseDepthFrames sparse(in.end - in.first);
   size_t points = 0, frames = 0;
-  for (size_t j = 0; j < pre.source_indices.size() && j < pre.sparse_depth.size(); ++j) {
+  for (size_t j = 0; j < pre.source_indices.size() && j < per_kept_frame.size(); ++j) {
     const int f = pre.source_indices[j] - in.first;
     if (f < 0 || f >= static_cast<int>(sparse.size())) continue;
-    sparse[f] = pre.sparse_depth[j];
+    sparse[f] = std::move(per_kept_frame[j]);
     points += sparse[f].size();
     frames += !sparse[f].empty();
   }
@@ -177,7 +179,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 }
 
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress_on, spdlog::logger& log) {
+                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth) {
   OdometryOptions oo = config.odometry;
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
@@ -273,7 +275,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
     fe.geometry_seconds = geometry->tracking_seconds();
     fe.geometry_frames = used;
-    fe.sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
+    if (sparse_depth) *sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
     log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
              1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
     if (config.geometry_cost_volume) {

@@ -55,8 +55,6 @@ struct FrontEndResult {
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
-  // Per kept frame: the feature tracks triangulated with the final poses (empty without geometry).
-  SparseDepthFrames sparse_depth;
 };
 
 struct MapOutcome {
@@ -80,9 +78,11 @@ nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& fi
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
 // The depth and U PNGs go into `layout`; with nullptr nothing is written (a pre-pass that only
-// wants the poses and the triangulated tracks).
+// wants the poses and the triangulated tracks). With `sparse_depth`, it receives per kept frame the
+// feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists
+// without geometry).
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress, spdlog::logger& log);
+                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

@@ -422,10 +422,12 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   const int scales = std::clamp(c.mono_loss_scales, 1, 4);
+  torch::Tensor depth_full;  // the monocular depth at scale 0 (full resolution), for the sparse term
   for (int s = 0; s < (c.mvs_only ? 0 : scales); ++s) {  // mvs_only: DepthNet is frozen
     const torch::Tensor up = F::interpolate(
         disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
+    if (s == 0) depth_full = depth;
     torch::Tensor r;
     for (int k = 0; k < 2; ++k) {
       const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
@@ -499,13 +501,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       return (per * has).sum() * ranks / n_samples;
     };
     if (n_samples > 0) {
-      if (!c.mvs_only && c.sparse_depth_mono) {
-        const torch::Tensor up = F::interpolate(disp[0], F::InterpolateFuncOptions()
-                                                             .size(std::vector<int64_t>{h, w})
-                                                             .mode(torch::kBilinear)
-                                                             .align_corners(false));
-        L.sparse_mono = silog_l1(net::DispToDepth(up, p.min_depth, p.max_depth));
-      }
+      if (c.sparse_depth_mono && depth_full.defined()) L.sparse_mono = silog_l1(depth_full);
       L.sparse_mvs = silog_l1(dmvs);
       L.sparse_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);

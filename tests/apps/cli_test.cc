@@ -23,7 +23,6 @@ namespace movedepth {
 namespace {
 
 using testing::TempDir;
-using testing::ReadText;
 using testing::WriteText;
 
 struct CliRun {
@@ -407,7 +406,9 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
     return -1.0;
   };
   EXPECT_GT(column(row, "sparse_mono", header), 0.0) << row;
-  EXPECT_NE(ReadText(tmp / "out/run.log").find("adaptation pre-pass"), std::string::npos);
+  const Result<std::string> run_log = ReadFileBytes(tmp / "out/run.log");
+  ASSERT_TRUE(run_log.ok()) << run_log.status().message();
+  EXPECT_NE(run_log->find("adaptation pre-pass"), std::string::npos);
   // movedepth adapt runs the same pre-pass.
   CliRun alone = Movedepth("adapt --no-progress --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
                                "/data_samples/sample_drive/synth_sync --model " + std::string(MOVEDEPTH_SOURCE_DIR) +
@@ -420,7 +421,9 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   CliRun off = Movedepth(common + " --set geometry.enabled=false --out " + (tmp / "off"), tmp);
   ASSERT_EQ(off.code, 0) << off.err;
   EXPECT_EQ(ReadJsonFile(tmp / "off/summary.json")["adaptation"]["sparse_depth_points"], 0);
-  EXPECT_NE(ReadText(tmp / "off/run.log").find("needs geometry.enabled"), std::string::npos);
+  const Result<std::string> off_log = ReadFileBytes(tmp / "off/run.log");
+  ASSERT_TRUE(off_log.ok()) << off_log.status().message();
+  EXPECT_NE(off_log->find("needs geometry.enabled"), std::string::npos);
 }
 
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no
