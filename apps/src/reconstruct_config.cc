@@ -140,6 +140,10 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.sparse_depth_weight", &a.sparse_depth_weight, 0, 100,
                "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
+  t->AddBool("adapt.track_check", &a.track_check,
+             "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");
+  t->AddDouble("adapt.track_tolerance", &a.track_tolerance, 0, 10,
+               "kept weights: held-out track error at most (1 + this) x the base model's");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
   t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
   t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");

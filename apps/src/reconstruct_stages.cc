@@ -96,7 +96,11 @@ nlohmann::json HeldOutJson(const HeldOutFigures& f) {
           {"translation_units", f.translation},
           {"metres_per_unit", f.metres_per_unit ? nlohmann::json(*f.metres_per_unit) : nullptr},
           {"metres_per_unit_spread", f.metres_per_unit_spread ? nlohmann::json(*f.metres_per_unit_spread) : nullptr},
-          {"velocity_error_m", f.velocity_error_m ? nlohmann::json(*f.velocity_error_m) : nullptr}};
+          {"velocity_error_m", f.velocity_error_m ? nlohmann::json(*f.velocity_error_m) : nullptr},
+          {"track_points", f.track_points},
+          {"track_error_fused", f.track_error_fused ? nlohmann::json(*f.track_error_fused) : nullptr},
+          {"track_error_mono", f.track_error_mono ? nlohmann::json(*f.track_error_mono) : nullptr},
+          {"track_scale", f.track_scale ? nlohmann::json(*f.track_scale) : nullptr}};
 }
 
 }  // namespace
@@ -108,6 +112,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
                       {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
                       {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
                       {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
+                      {"track_rejected_checks", r.track_rejected_checks},
                       {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
                       {"metres_per_unit", r.metres_per_unit},
                       {"held_out_before", HeldOutJson(r.before)}, {"held_out_after", HeldOutJson(r.after)},
@@ -129,7 +134,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
                                                    spdlog::logger& log) {
   if (!config.geometry) {
-    log.warn("adapt.sparse_depth_weight needs geometry.enabled (the feature tracks): the term is off");
+    log.warn("adapt.sparse_depth_weight and adapt.track_check need geometry.enabled (the feature tracks): both off");
     return SparseDepthFrames();
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -158,7 +163,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
-  if (ao.sparse_depth_weight > 0) {
+  if (ao.sparse_depth_weight > 0 || ao.track_check) {
     MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,
@@ -170,6 +175,10 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   } else {
     log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {}{})", rep.steps, rep.seconds,
              rep.before.loss, rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "");
+    if (rep.before.track_error_fused && rep.after.track_error_fused) {
+      log.info("held-out tracks ({} points): fused depth error {:.4f} -> {:.4f}", rep.after.track_points,
+               *rep.before.track_error_fused, *rep.after.track_error_fused);
+    }
     EstimatorOptions eo;
     eo.threads = config.threads;
     MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(files.checkpoint, eo));

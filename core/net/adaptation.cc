@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <future>
 #include <opencv2/imgproc.hpp>
+#include <torch/nn/functional.h>
 
 #include "checkpoint.h"
 #include "movedepth/core/console.h"
@@ -30,6 +31,12 @@ double Median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? std::nan("") : s / v.size();
 }
 
 // Median over consecutive pairs of the mean absolute grey difference (0..1).
@@ -71,7 +78,7 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
   const ModelProfile& p = model.profile();
   HeldOutRaw r;
   double loss = 0, photo = 0;
-  std::vector<double> mpu;
+  std::vector<double> mpu, track_fused, track_mono, track_log_scale;
   const size_t chunk = 4;
   for (size_t a = 0; a < held_out.size(); a += chunk) {
     const std::vector<SampleRef> part(held_out.begin() + a, held_out.begin() + std::min(held_out.size(), a + chunk));
@@ -89,6 +96,25 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
       r.steps_m.push_back(m);
       if (std::isfinite(m) && m > 0.05 && r.translations.back() > 0) mpu.push_back(m / r.translations.back());
     }
+    if (b.sparse_depth.defined()) {  // the held-out frames' triangulated points
+      namespace F = torch::nn::functional;
+      const torch::Tensor mono = net::DispToDepth(
+          F::interpolate(L.forward.disp[0], F::InterpolateFuncOptions()
+                                                .size(std::vector<int64_t>{p.height, p.width})
+                                                .mode(torch::kBilinear)
+                                                .align_corners(false)),
+          p.min_depth, p.max_depth);
+      const net::training::SparseDepthFit ff = net::training::FitSparseDepth(L.forward.depth_fuse, b.sparse_depth);
+      const net::training::SparseDepthFit fm = net::training::FitSparseDepth(mono, b.sparse_depth);
+      const torch::Tensor counts = (b.sparse_depth.select(2, 3) > 0).sum(1);
+      for (int64_t i = 0; i < counts.size(0); ++i) {
+        if (ff.points[i].item<double>() <= 0) continue;
+        r.figures.track_points += static_cast<int>(counts[i].item<int64_t>());
+        track_fused.push_back(ff.shape[i].item<double>());
+        track_mono.push_back(fm.shape[i].item<double>());
+        track_log_scale.push_back(ff.log_scale[i].item<double>());
+      }
+    }
   }
   model.train();
   const double n = static_cast<double>(held_out.size());
@@ -102,6 +128,13 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
     for (double v : mpu) dev.push_back(std::abs(v - med));
     r.figures.metres_per_unit = med;
     r.figures.metres_per_unit_spread = Median(dev) / med;
+  }
+  if (!track_fused.empty()) {
+    r.figures.track_error_fused = Mean(track_fused);
+    r.figures.track_error_mono = Mean(track_mono);
+    if (r.figures.metres_per_unit) {
+      r.figures.track_scale = *r.figures.metres_per_unit * std::exp(Median(track_log_scale));
+    }
   }
   return r;
 }
@@ -168,7 +201,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
-  if (o.sparse_depth_weight > 0 && sparse) {
+  if ((o.sparse_depth_weight > 0 || o.track_check) && sparse) {
     const size_t n_lists = std::min<size_t>(sparse->size(), seqs[0].rgb.size());
     const SparseDepthFrames part(sparse->begin(), sparse->begin() + n_lists);
     MOVEDEPTH_RETURN_IF_ERROR(net::training::SetSparseDepth(seqs[0], part, source.intrinsics().width,
@@ -264,11 +297,22 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   HeldOutRaw base = EvaluateHeldOut(*model, seqs, held_out, loss_c);
   rep.held_out_curve.push_back({0, base.figures.photometric});
   std::vector<torch::Tensor> best = Snapshot(*model);
-  double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss
+  double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss ...
+  // ... among the checks whose depth agrees with the held-out tracks about as well as the base's
+  const std::optional<double> base_track = o.track_check ? base.figures.track_error_fused : std::nullopt;
+  int track_rejected = 0;
+  auto tracks_agree = [&](const HeldOutFigures& f) {
+    if (!base_track || !f.track_error_fused) return true;
+    return *f.track_error_fused <= (1.0 + o.track_tolerance) * *base_track;
+  };
   if (progress) {
     const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);
     std::fprintf(Console(), "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
                  rep.train_samples, rep.held_out_samples, vs.c_str(), best_loss);
+    if (base.figures.track_error_fused) {
+      std::fprintf(Console(), "[adapt] held-out tracks: %d points, fused depth error %.4f (scale-invariant log)\n",
+                   base.figures.track_points, *base.figures.track_error_fused);
+    }
   }
 
   torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
@@ -278,7 +322,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
   std::string csv =
-      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,seconds\n";
+      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,"
+      "held_out_track,held_out_average_track,seconds\n";
   const bool averaging = o.ema_decay > 0;
   std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
   const auto t_train = Clock::now();
@@ -313,12 +358,15 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     if (averaging) UpdateAverage(average, *model, std::min(o.ema_decay, (1.0 + step) / (10.0 + step)));
     out_of_time = o.max_minutes > 0 && Seconds(t_train) >= 60.0 * o.max_minutes;
     const bool last = step == o.steps || out_of_time;
-    std::string held = "", held_average = "";
+    std::string held = "", held_average = "", held_track = "", held_average_track = "";
+    auto track_text = [](const HeldOutFigures& f) { return f.track_error_fused ? Fixed(*f.track_error_fused, 5) : ""; };
     if (step % o.validate_every == 0 || last) {
       const HeldOutRaw h = EvaluateHeldOut(*model, seqs, held_out, loss_c);
       rep.held_out_curve.push_back({static_cast<int>(step), h.figures.photometric});
       held = Fixed(h.figures.photometric, 6);
-      if (h.figures.photometric < best_loss) {
+      held_track = track_text(h.figures);
+      if (h.figures.photometric < best_loss && !tracks_agree(h.figures)) ++track_rejected;
+      if (h.figures.photometric < best_loss && tracks_agree(h.figures)) {
         best_loss = h.figures.photometric;
         best = Snapshot(*model);
         rep.best_step = static_cast<int>(step);
@@ -332,7 +380,9 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         Restore(*model, current);
         rep.held_out_average_curve.push_back({static_cast<int>(step), ha.figures.photometric});
         held_average = Fixed(ha.figures.photometric, 6);
-        if (ha.figures.photometric < best_loss) {
+        held_average_track = track_text(ha.figures);
+        if (ha.figures.photometric < best_loss && !tracks_agree(ha.figures)) ++track_rejected;
+        if (ha.figures.photometric < best_loss && tracks_agree(ha.figures)) {
           best_loss = ha.figures.photometric;
           best = average;  // Snapshot's layout; `average` keeps changing in place, so a copy
           for (torch::Tensor& t : best) t = t.clone();
@@ -342,12 +392,12 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       }
     }
     if (step % 10 == 0 || last || !held.empty()) {
-      char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%s,%s,%.1f\n",
+      char row[320];
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
                     static_cast<long long>(step), loss, L.mono.item<double>(), L.mvs.item<double>(),
                     L.fuse.item<double>(), L.velocity.item<double>(), L.sparse_mono.item<double>(),
                     L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(), held.c_str(), held_average.c_str(),
-                    Seconds(t_train));
+                    held_track.c_str(), held_average_track.c_str(), Seconds(t_train));
       csv += row;
       rep.loss_curve.push_back({static_cast<int>(step), loss});
       if (progress) {
@@ -384,8 +434,19 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   rep.after = kept.figures;
   if (rep.best_step == 0) {
     rep.rolled_back = true;
-    rep.rollback_reason = "no check beat the base model's held-out photometric loss " + Fixed(base.figures.photometric) +
-                          ": the base weights are kept";
+    rep.rollback_reason = track_rejected > 0 ? "every check that beat the base model's held-out photometric loss " +
+                                                   Fixed(base.figures.photometric) +
+                                                   " agreed worse with the held-out tracks (fused depth error above " +
+                                                   Fixed((1.0 + o.track_tolerance) * base_track.value_or(0.0)) +
+                                                   "): the base weights are kept"
+                                             : "no check beat the base model's held-out photometric loss " +
+                                                   Fixed(base.figures.photometric) + ": the base weights are kept";
+  }
+  if (track_rejected > 0) {
+    rep.track_rejected_checks = track_rejected;
+    rep.notes.push_back(std::to_string(track_rejected) +
+                        " check(s) had a lower held-out photometric loss but agreed worse with the held-out tracks "
+                        "than the base model (beyond adapt.track_tolerance): not kept");
   }
   rep.adapted = !rep.rolled_back;
   std::vector<double> dr, tr;

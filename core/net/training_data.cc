@@ -256,7 +256,7 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
       l.depth_gt.push_back(torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat).clone());
     }
   }
-  if (c && c->sparse_depth_weight > 0) {
+  if (c ? c->sparse_depth_weight > 0 : !q.sparse_depth.empty()) {  // plain batches: whenever there are points
     if (q.sparse_depth.empty() || q.sparse_depth[index].rows == 0) {
       l.sparse_depth.push_back(torch::zeros({0, 4}));
     } else {
@@ -366,6 +366,23 @@ Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>
     AddSample(l, seqs[s.seq], s.index, 0, false, Jitter{}, nullptr, nullptr, rule);
   }
   return Finish(l, dev);
+}
+
+SparseDepthFit FitSparseDepth(const torch::Tensor& depth, const torch::Tensor& sparse_depth) {
+  const int64_t bs = depth.size(0);
+  const torch::Tensor grid = sparse_depth.narrow(2, 0, 2).unsqueeze(1);  // B x 1 x N x 2
+  const torch::Tensor z = sparse_depth.select(2, 2), wgt = sparse_depth.select(2, 3) * (z > 0);  // B x N
+  const torch::Tensor log_z = torch::log(z.clamp_min(1e-6));
+  const torch::Tensor n = wgt.sum(1);
+  const torch::Tensor at = F::grid_sample(depth, grid, F::GridSampleFuncOptions()
+                                                           .mode(torch::kBilinear)
+                                                           .padding_mode(torch::kBorder)
+                                                           .align_corners(false))
+                               .view({bs, -1});
+  const torch::Tensor e = (torch::log(at.clamp_min(1e-6)) - log_z) * (wgt > 0);
+  const torch::Tensor mean_e = (e * wgt).sum(1) / n.clamp_min(1e-6);
+  const torch::Tensor shape = ((e - mean_e.unsqueeze(1)).abs() * wgt).sum(1) / n.clamp_min(1e-6);
+  return {shape, mean_e, n};
 }
 
 Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainConfig& c, int64_t step,
@@ -483,22 +500,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   if (c.sparse_depth_weight > 0 && b.sparse_depth.defined()) {
     // Weighted scale-invariant log-depth L1 per sample over the points, the depth sampled
     // bilinearly where each point is.
-    const torch::Tensor grid = b.sparse_depth.narrow(2, 0, 2).unsqueeze(1);  // B x 1 x N x 2
-    const torch::Tensor z = b.sparse_depth.select(2, 2), wgt = b.sparse_depth.select(2, 3) * (z > 0);  // B x N
-    const torch::Tensor log_z = torch::log(z.clamp_min(1e-6));
-    const torch::Tensor n = wgt.sum(1);
-    const torch::Tensor has = (n > 0).to(dmvs.scalar_type());
+    const torch::Tensor has = (b.sparse_depth.select(2, 3) * (b.sparse_depth.select(2, 2) > 0)).sum(1) > 0;
     const double n_samples = global_count(has.sum().item<double>());
     auto silog_l1 = [&](const torch::Tensor& depth) {
-      const torch::Tensor at = F::grid_sample(depth, grid, F::GridSampleFuncOptions()
-                                                               .mode(torch::kBilinear)
-                                                               .padding_mode(torch::kBorder)
-                                                               .align_corners(false))
-                                   .view({bs, -1});
-      const torch::Tensor e = (torch::log(at.clamp_min(1e-6)) - log_z) * (wgt > 0);
-      const torch::Tensor mean_e = ((e * wgt).sum(1) / n.clamp_min(1e-6)).unsqueeze(1);
-      const torch::Tensor per = ((e - mean_e).abs() * wgt).sum(1) / n.clamp_min(1e-6);
-      return (per * has).sum() * ranks / n_samples;
+      return (FitSparseDepth(depth, b.sparse_depth).shape * has.to(depth.scalar_type())).sum() * ranks / n_samples;
     };
     if (n_samples > 0) {
       if (c.sparse_depth_mono && depth_full.defined()) L.sparse_mono = silog_l1(depth_full);

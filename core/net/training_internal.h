@@ -85,9 +85,9 @@ struct Batch {
   // With TrainConfig::mvs_depth_supervision_weight > 0: frame 0's dense depth, B x 1 x H x W
   // (metres, 0 = none; flipped with the sample); else undefined.
   torch::Tensor depth_gt;
-  // With TrainConfig::sparse_depth_weight > 0: frame 0's sparse depth, B x N x 4 (Sequence::
-  // sparse_depth's rows, x negated for a flipped sample; N = the batch's most, padded with weight
-  // 0); else undefined.
+  // With TrainConfig::sparse_depth_weight > 0 (PlainBatch: whenever the sequence has points):
+  // frame 0's sparse depth, B x N x 4 (Sequence::sparse_depth's rows, x negated for a flipped
+  // sample; N = the batch's most, padded with weight 0); else undefined.
   torch::Tensor sparse_depth;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
@@ -118,6 +118,17 @@ struct Losses {
   torch::Tensor sparse_mono, sparse_mvs, sparse_fuse;
   net::TrainingForwardOutputs forward;
 };
+
+// How a depth map agrees with sparse points (Batch::sparse_depth, B x N x 4), per sample: with
+// e = log D - log z at each point (D sampled bilinearly from depth, B x 1 x H x W, where the point
+// is), `shape` is the weighted mean |e - mean e| (the scale-invariant log-depth L1: 0.01 is about
+// 1 % relative error after the best scale), `log_scale` the weighted mean e (log of the depth's
+// scale against the points), `points` the weight summed (0: the sample has no point; its
+// figures are then 0).
+struct SparseDepthFit {
+  torch::Tensor shape, log_scale, points;  // B each
+};
+SparseDepthFit FitSparseDepth(const torch::Tensor& depth, const torch::Tensor& sparse_depth);
 
 // The sum of a per-rank count over every rank (data-parallel training); empty = one process.
 using SumOverRanks = std::function<double(double)>;

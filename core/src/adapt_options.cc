@@ -22,6 +22,7 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(sparse_depth_weight >= 0) || sparse_depth_weight > 100) {
     return bad("sparse_depth_weight", "must be in [0, 100]");
   }
+  if (!(track_tolerance >= 0) || track_tolerance > 10) return bad("track_tolerance", "must be in [0, 10]");
   if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");
   if (validate_every < 1) return bad("validate_every", "must be >= 1");
   if (!(min_image_change >= 0) || min_image_change > 1) return bad("min_image_change", "must be in [0, 1]");

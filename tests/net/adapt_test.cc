@@ -12,6 +12,7 @@
 #include "movedepth/net/adaptation.h"
 #include "movedepth/viz/synthetic_world.h"
 #include "test_util.h"
+#include "training_internal.h"
 
 namespace movedepth {
 namespace {
@@ -278,6 +279,85 @@ TEST(Adapt, AWorseModelIsRolledBack) {
   const auto base = Parameters(t.model), kept = Parameters(t.Files("bad").checkpoint);
   ASSERT_EQ(base.size(), kept.size());
   for (size_t i = 0; i < base.size(); ++i) ASSERT_TRUE(torch::equal(base[i], kept[i])) << "parameter " << i;
+}
+
+// adapt.track_check: points that the base model's own fused depth fits exactly (its depth at
+// network pixel centres, in network units) make any change of the depth's shape a worse fit, so
+// every check that lowers the held-out photometric loss is turned down and the base is kept;
+// without the check the same run keeps trained weights. The held-out figures count the points of
+// the held-out frames and score the base at ~0.
+TEST(Adapt, TrackCheckKeepsWeightsThatAgreeWithTheTracks) {
+  TinySetup t;
+  auto src = t.Source();
+  const int n = src->NumFrames();
+  auto model = net::LoadCheckpoint(t.model);
+  ASSERT_TRUE(model.ok()) << model.status().message();
+  const ModelProfile& p = (*model)->profile();
+  ASSERT_EQ(src->intrinsics().width, p.width);  // source pixels = network pixels
+  ASSERT_EQ(src->intrinsics().height, p.height);
+  auto seq = net::training::DecodeSequence(*src, 0, n, p);
+  ASSERT_TRUE(seq.ok()) << seq.status().message();
+  std::vector<net::training::Sequence> seqs;
+  seqs.push_back(std::move(seq).value());
+  std::vector<net::training::SampleRef> all;
+  for (int i = 1; i + 1 < n; ++i) all.push_back({0, i});
+  torch::Tensor depth;
+  {
+    torch::NoGradGuard ng;
+    (*model)->eval();
+    TrainConfig c;
+    c.profile = p.name;
+    const auto b = net::training::PlainBatch(seqs, all, torch::kCPU, ProfileIntrinsicsRule(p));
+    depth = net::training::TrainingLosses(**model, b, c, 1 << 30).forward.depth_fuse.squeeze(1);  // B x H x W
+  }
+  SparseDepthFrames tracks(n);
+  const AdaptOptions base_options = TinyOptions();
+  int held_out_points = 0;
+  for (int i = 1; i + 1 < n; ++i) {
+    for (int y = 4; y < p.height; y += 8) {
+      for (int x = 4; x < p.width; x += 8) {
+        const float z = depth[i - 1][y][x].item<float>();
+        tracks[i].push_back({static_cast<float>(x), static_cast<float>(y), z, 1.0f});
+      }
+    }
+    if (i % base_options.holdout_every == base_options.holdout_every / 2) held_out_points += tracks[i].size();
+  }
+  int compared = 0;
+  for (const double lr : {1e-3, 3e-3, 1e-2}) {
+    SCOPED_TRACE("learning rate " + std::to_string(lr));
+    AdaptOptions o = base_options;
+    o.steps = 6;
+    o.validate_every = 3;
+    o.learning_rate = lr;
+    o.track_check = false;
+    const std::string tag = std::to_string(compared) + std::to_string(static_cast<int>(lr * 1e4));
+    auto off = AdaptModel(t.model, *src, 0, n, {}, o, t.Files("off" + tag), false, &tracks);
+    o.track_check = true;
+    auto on = AdaptModel(t.model, *src, 0, n, {}, o, t.Files("on" + tag), false, &tracks);
+    ASSERT_TRUE(off.ok() && on.ok()) << off.status().message() << on.status().message();
+    EXPECT_FALSE(off->before.track_error_fused);  // no check: no figures
+    EXPECT_EQ(off->track_rejected_checks, 0);
+    ASSERT_TRUE(on->before.track_error_fused && on->after.track_error_fused);
+    EXPECT_EQ(on->before.track_points, held_out_points);
+    EXPECT_LT(*on->before.track_error_fused, 1e-4);
+    EXPECT_EQ(on->held_out_curve, off->held_out_curve);  // the check does not change the training
+    const std::vector<double> logged = LogColumn(t.Files("on" + tag).log_csv, "held_out_track");
+    ASSERT_EQ(logged.size(), 2u);  // steps 3 and 6
+    if (!off->adapted) continue;
+    ++compared;
+    for (double e : logged) EXPECT_GT(e, 1.05 * *on->before.track_error_fused);
+    EXPECT_TRUE(on->rolled_back);
+    EXPECT_EQ(on->best_step, 0);
+    EXPECT_GT(on->track_rejected_checks, 0);
+    EXPECT_NE(on->rollback_reason.find("held-out tracks"), std::string::npos) << on->rollback_reason;
+    const auto base = Parameters(t.model), kept = Parameters(t.Files("on" + tag).checkpoint);
+    ASSERT_EQ(base.size(), kept.size());
+    for (size_t i = 0; i < base.size(); ++i) ASSERT_TRUE(torch::equal(base[i], kept[i])) << "parameter " << i;
+  }
+  EXPECT_GT(compared, 0) << "no learning rate adapted the tiny model";
+  AdaptOptions bad;
+  bad.track_tolerance = -1;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.track_tolerance"), std::string::npos);
 }
 
 TEST(Adapt, InputsThatCannotTeachAreSkipped) {

@@ -49,13 +49,20 @@ struct AdaptOptions {
   // Weight of the sparse depth term (TrainConfig::sparse_depth_weight): feature tracks triangulated
   // with the trajectory of a pre-pass with the base model (reconstruct --adapt and movedepth adapt
   // run one; AdaptModel takes the points) supervise the shape of the mono, MVS and fused depth.
-  // 0 = off, and no pre-pass. Measured (README, session 19): on three synthetic drives 0.1 and 0.5
+  // 0 = off (the pre-pass then runs for track_check only). Measured (README, session 19): on three synthetic drives 0.1 and 0.5
   // both lower AbsRel by 10-25 % (0.5 the most); on KITTI 0013 with its speed 0.1 lowers it
   // (metric 0.1411 -> 0.1345) and 0.5 raises it (0.1495); on the same drive as a dashcam video
   // without speed 0.1 worsens the metric depth and the trajectory (t_err 1.85 -> 4.99 %). Off by
   // default: no weight is better everywhere, and the real drive's ground truth may not choose one.
   double sparse_depth_weight = 0.0;
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
+  // The track check: the same pre-pass's points in the held-out frames score the fused depth at
+  // every check (scale-invariant log error; HeldOutFigures::track_error_fused). The kept weights
+  // are the lowest held-out photometric loss among the checks whose track error is at most
+  // (1 + track_tolerance) x the base model's; none: the base is kept (rolled back). false = no
+  // pre-pass for it (the sparse term still runs one).
+  bool track_check = true;
+  double track_tolerance = 0.05;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between

@@ -47,6 +47,16 @@ struct HeldOutFigures {
   std::optional<double> metres_per_unit, metres_per_unit_spread;
   // Mean | metres_per_unit(report) x |t| - v dt | (m): PoseNet's translation error against the speed.
   std::optional<double> velocity_error_m;
+  // Where triangulated points (AdaptModel's sparse_depth) fall in held-out frames: how the depth
+  // agrees with them, which the photometric loss does not see. Per frame the scale-invariant
+  // log-depth L1 over its points (0.05: about 5 % relative error once the frame's scale is
+  // best); the mean over the frames with points, of the fused and of the mono depth.
+  std::optional<double> track_error_fused, track_error_mono;
+  int track_points = 0;  // points in the held-out frames
+  // With metres_per_unit: the fused depth in metres (x metres_per_unit) against the points (metres
+  // when the trajectory was speed-scaled), median over the frames of exp(mean log ratio); 1 =
+  // the depth's metric scale agrees with the tracks'.
+  std::optional<double> track_scale;
 };
 
 struct AdaptReport {
@@ -60,8 +70,12 @@ struct AdaptReport {
   double seconds = 0;            // the whole adaptation (decoding included)
   double train_seconds = 0;      // the optimisation loop alone
   int frames = 0, train_samples = 0, held_out_samples = 0;
-  // Sparse depth (options.sparse_depth_weight): triangulated points given, and frames with any.
+  // Triangulated points given (AdaptModel's sparse_depth; used by the sparse term and the track
+  // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
+  // Checks whose held-out photometric loss beat the kept one's but whose track error exceeded the
+  // tolerance (options.track_tolerance): what the track check turned down.
+  int track_rejected_checks = 0;
   double speed_coverage = 0;     // fraction of frames with a known speed
   bool velocity_supervised = false;
   // Where the speed is known: the metres per unit that velocity_error_m of `before` and `after` is
@@ -82,8 +96,10 @@ struct AdaptReport {
 // writes `files` unless skipped. Errors: unreadable checkpoint or frame, bad options, non-finite
 // loss at the first step. `progress` prints to stderr.
 // `sparse_depth` (optional, not owned): per frame of [first, end), triangulated points in the
-// source's image pixels (movedepth/core/sparse_depth.h); used where options.sparse_depth_weight
-// > 0. Fewer lists than decoded frames is an error naming it.
+// source's image pixels (movedepth/core/sparse_depth.h). The held-out frames' points score every
+// check (HeldOutFigures::track_*; options.track_tolerance); with options.sparse_depth_weight > 0
+// the training frames' points supervise the depth. Fewer lists than decoded frames is an error
+// naming it.
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
                                bool progress = true, const SparseDepthFrames* sparse_depth = nullptr);
