@@ -91,7 +91,8 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   sparse_depth_weight: 0.0  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape
   sparse_depth_mono: true   # ... of the mono depth too (false: the MVS and fused depths only)
   track_check: true         # the pre-pass's tracks in the held-out frames score the fused depth at each check
-  track_tolerance: 0.05     # kept weights: held-out track error at most (1 + this) x the base model's
+  track_tolerance: 0.25     # kept weights: held-out track error at most (1 + this) x the base model's
+  select_by: photometric    # photometric | tracks: what picks the kept weights among the checks
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

@@ -144,6 +144,9 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
              "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");
   t->AddDouble("adapt.track_tolerance", &a.track_tolerance, 0, 10,
                "kept weights: held-out track error at most (1 + this) x the base model's");
+  t->AddEnum("adapt.select_by", &a.select_by,
+             {{"photometric", AdaptSelection::kPhotometric}, {"tracks", AdaptSelection::kTracks}},
+             "kept weights: lowest held-out photometric loss, or lowest held-out track error (track_check)");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
   t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
   t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");

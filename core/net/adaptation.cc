@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <future>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <torch/nn/functional.h>
 
@@ -305,6 +306,22 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     if (!base_track || !f.track_error_fused) return true;
     return *f.track_error_fused <= (1.0 + o.track_tolerance) * *base_track;
   };
+  // adapt.select_by tracks: among the checks that beat the base's photometric loss and pass the
+  // track check, the lowest track error wins.
+  const bool by_tracks = o.select_by == AdaptSelection::kTracks && base.figures.track_error_fused;
+  double best_track = std::numeric_limits<double>::infinity();
+  auto better = [&](const HeldOutFigures& f) {
+    if (!(f.photometric < (by_tracks ? base.figures.photometric : best_loss)) || !tracks_agree(f)) return false;
+    return !by_tracks || (f.track_error_fused && *f.track_error_fused < best_track);
+  };
+  auto take = [&](const HeldOutFigures& f) {
+    if (!by_tracks) best_loss = f.photometric;
+    if (by_tracks) best_track = *f.track_error_fused;
+  };
+  if (o.select_by == AdaptSelection::kTracks && !by_tracks) {
+    rep.notes.push_back("adapt.select_by tracks: no triangulated point in the held-out frames; chosen by the "
+                        "photometric loss");
+  }
   if (progress) {
     const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);
     std::fprintf(Console(), "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
@@ -366,8 +383,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       held = Fixed(h.figures.photometric, 6);
       held_track = track_text(h.figures);
       if (h.figures.photometric < best_loss && !tracks_agree(h.figures)) ++track_rejected;
-      if (h.figures.photometric < best_loss && tracks_agree(h.figures)) {
-        best_loss = h.figures.photometric;
+      if (better(h.figures)) {
+        take(h.figures);
         best = Snapshot(*model);
         rep.best_step = static_cast<int>(step);
         rep.best_is_average = false;
@@ -382,8 +399,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         held_average = Fixed(ha.figures.photometric, 6);
         held_average_track = track_text(ha.figures);
         if (ha.figures.photometric < best_loss && !tracks_agree(ha.figures)) ++track_rejected;
-        if (ha.figures.photometric < best_loss && tracks_agree(ha.figures)) {
-          best_loss = ha.figures.photometric;
+        if (better(ha.figures)) {
+          take(ha.figures);
           best = average;  // Snapshot's layout; `average` keeps changing in place, so a copy
           for (torch::Tensor& t : best) t = t.clone();
           rep.best_step = static_cast<int>(step);
@@ -419,11 +436,14 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   }
 
   Restore(*model, best);
-  if (rep.best_step < velocity_from || rep.best_step == 0) model->set_velocity_ratio(p0_velocity_ratio);
-  HeldOutRaw kept = rep.best_step == 0 ? base : EvaluateHeldOut(*model, seqs, held_out, loss_c);
+  // Weights from a check at or before the velocity term's start were trained and scored without
+  // it (the term switches on at the start of the step after that check): re-scored the same way.
+  const bool kept_unsupervised = rep.best_step <= velocity_from || rep.best_step == 0;
+  if (kept_unsupervised) model->set_velocity_ratio(p0_velocity_ratio);
+  HeldOutRaw kept = rep.best_step == 0 ? base : EvaluateHeldOut(*model, seqs, held_out, kept_unsupervised ? c : loss_c);
   if (with_speed > 0) {
     // Both against one scale: the kept model's where it was supervised, else the base model's.
-    if (!(rep.velocity_supervised && rep.best_step >= velocity_from && rep.best_step > 0)) {
+    if (!(rep.velocity_supervised && !kept_unsupervised)) {
       const HeldOutRaw pr = EvaluateHeldOut(*model, seqs, probe, c);
       if (pr.figures.metres_per_unit) rep.metres_per_unit = *pr.figures.metres_per_unit;
     }

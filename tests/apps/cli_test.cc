@@ -423,7 +423,25 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   EXPECT_EQ(ReadJsonFile(tmp / "off/summary.json")["adaptation"]["sparse_depth_points"], 0);
   const Result<std::string> off_log = ReadFileBytes(tmp / "off/run.log");
   ASSERT_TRUE(off_log.ok()) << off_log.status().message();
-  EXPECT_NE(off_log->find("needs geometry.enabled"), std::string::npos);
+  EXPECT_NE(off_log->find("need geometry.enabled"), std::string::npos);
+  // The track check (on by default) scores the held-out frames with the same points; with it and
+  // the sparse term off there is no pre-pass.
+  const nlohmann::json before = a["held_out_before"], after = a["held_out_after"];
+  EXPECT_GT(before["track_points"].get<int>(), 0) << a.dump(2);
+  EXPECT_GT(before["track_error_fused"].get<double>(), 0.0);
+  EXPECT_GT(after["track_error_mono"].get<double>(), 0.0);
+  EXPECT_NE(header.find("held_out_track,held_out_average_track"), std::string::npos) << header;
+  CliRun plain = Movedepth(ShippedSampleReconstruct(12) +
+                               " --adapt --set adapt.steps=2 --set adapt.batch_size=2 --set adapt.validate_every=1"
+                               " --set adapt.track_check=false --out " + (tmp / "plain"),
+                           tmp);
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  const nlohmann::json p = ReadJsonFile(tmp / "plain/summary.json")["adaptation"];
+  EXPECT_EQ(p["sparse_depth_points"], 0);
+  EXPECT_TRUE(p["held_out_before"]["track_error_fused"].is_null());
+  const Result<std::string> plain_log = ReadFileBytes(tmp / "plain/run.log");
+  ASSERT_TRUE(plain_log.ok());
+  EXPECT_EQ(plain_log->find("adaptation pre-pass"), std::string::npos);
 }
 
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no

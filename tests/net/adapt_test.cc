@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 #include "checkpoint.h"
@@ -345,7 +346,7 @@ TEST(Adapt, TrackCheckKeepsWeightsThatAgreeWithTheTracks) {
     ASSERT_EQ(logged.size(), 2u);  // steps 3 and 6
     if (!off->adapted) continue;
     ++compared;
-    for (double e : logged) EXPECT_GT(e, 1.05 * *on->before.track_error_fused);
+    for (double e : logged) EXPECT_GT(e, (1 + o.track_tolerance) * *on->before.track_error_fused);
     EXPECT_TRUE(on->rolled_back);
     EXPECT_EQ(on->best_step, 0);
     EXPECT_GT(on->track_rejected_checks, 0);
@@ -355,6 +356,44 @@ TEST(Adapt, TrackCheckKeepsWeightsThatAgreeWithTheTracks) {
     for (size_t i = 0; i < base.size(); ++i) ASSERT_TRUE(torch::equal(base[i], kept[i])) << "parameter " << i;
   }
   EXPECT_GT(compared, 0) << "no learning rate adapted the tiny model";
+  // adapt.select_by tracks, with points the base fits only roughly (its depth x a log-normal
+  // factor per point) and a tolerance that admits every check: the kept weights are the check,
+  // current or averaged, with the lowest logged track error among those that beat the base's
+  // held-out photometric loss.
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 0.2f);
+  for (auto& frame : tracks) {
+    for (SparseDepthPoint& q : frame) q.depth_m *= std::exp(noise(rng));
+  }
+  AdaptOptions o = base_options;
+  o.steps = 8;
+  o.validate_every = 2;
+  o.learning_rate = 3e-3;
+  o.track_tolerance = 10;
+  o.select_by = AdaptSelection::kTracks;
+  auto sel = AdaptModel(t.model, *src, 0, n, {}, o, t.Files("select"), false, &tracks);
+  ASSERT_TRUE(sel.ok()) << sel.status().message();
+  ASSERT_TRUE(sel->before.track_error_fused);
+  EXPECT_GT(*sel->before.track_error_fused, 0.05);
+  const std::string log = t.Files("select").log_csv;
+  const std::vector<double> steps = LogColumn(log, "step"), photo = LogColumn(log, "held_out_loss"),
+                            track = LogColumn(log, "held_out_track"), photo_avg = LogColumn(log, "held_out_average"),
+                            track_avg = LogColumn(log, "held_out_average_track");
+  ASSERT_EQ(steps.size(), 4u);
+  ASSERT_EQ(track_avg.size(), 4u);
+  const double base_photo = sel->held_out_curve.front().second;
+  int want_step = 0;
+  bool want_average = false;
+  double want_track = 1e9;
+  for (size_t i = 0; i < steps.size(); ++i) {
+    if (photo[i] < base_photo && track[i] < want_track) want_track = track[i], want_step = steps[i], want_average = false;
+    if (photo_avg[i] < base_photo && track_avg[i] < want_track) {
+      want_track = track_avg[i], want_step = steps[i], want_average = true;
+    }
+  }
+  EXPECT_EQ(sel->best_step, want_step);
+  EXPECT_EQ(sel->best_is_average, want_average);
+  if (want_step > 0) EXPECT_NEAR(*sel->after.track_error_fused, want_track, 1e-4);
   AdaptOptions bad;
   bad.track_tolerance = -1;
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.track_tolerance"), std::string::npos);

@@ -9,6 +9,14 @@
 
 namespace movedepth {
 
+// What chooses the kept weights among the held-out checks (every one must beat the base model's
+// held-out photometric loss and pass the track check).
+enum class AdaptSelection {
+  kPhotometric,  // the lowest held-out photometric loss
+  kTracks,       // the lowest held-out track error (AdaptOptions::track_check's points; without
+                 // points: as kPhotometric)
+};
+
 struct AdaptOptions {
   int steps = 400;           // optimiser steps (the first of `steps` and `max_minutes` ends the run)
   double max_minutes = 0.0;  // wall-clock budget in minutes; 0 = none
@@ -58,11 +66,18 @@ struct AdaptOptions {
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
   // The track check: the same pre-pass's points in the held-out frames score the fused depth at
   // every check (scale-invariant log error; HeldOutFigures::track_error_fused). The kept weights
-  // are the lowest held-out photometric loss among the checks whose track error is at most
-  // (1 + track_tolerance) x the base model's; none: the base is kept (rolled back). false = no
-  // pre-pass for it (the sparse term still runs one).
+  // are chosen among the checks whose track error is at most (1 + track_tolerance) x the base
+  // model's; none: the base is kept (rolled back). false = no pre-pass for it (the sparse term
+  // still runs one). A guard against damage, not a yardstick: measured (README, session 20) on
+  // KITTI 0013 and its dashcam video the track error halves (0.35 -> 0.15, 0.37 -> 0.19) as the
+  // depth improves, but on synthetic seed 2002 it rises by up to 8.7 % while AbsRel falls from
+  // 0.30 to 0.21 (moving traffic carries tracks); 0.25 leaves such runs alone.
   bool track_check = true;
-  double track_tolerance = 0.05;
+  double track_tolerance = 0.25;
+  // Measured (README, session 20): tracks instead of photometric keeps other weights on 3 of 4
+  // drives: dashcam metric AbsRel 0.1535 -> 0.1458 but t_err 1.85 -> 3.19 %; KITTI 0.1411 ->
+  // 0.1420; synthetic seeds 2002 / 2003 (1242 x 375) 0.203 -> 0.230 and 0.180 -> 0.216.
+  AdaptSelection select_by = AdaptSelection::kPhotometric;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between
