@@ -134,7 +134,12 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
                                                    spdlog::logger& log) {
   if (!config.geometry) {
-    log.warn("adapt.sparse_depth_weight and adapt.track_check need geometry.enabled (the feature tracks): both off");
+    const std::string m = "adapt.sparse_depth_weight and adapt.track_check need geometry.enabled (the feature tracks)";
+    if (config.adapt_options.sparse_depth_weight > 0) {
+      log.warn("{}: both off", m);
+    } else {
+      log.info("{}: the track check is off", m);
+    }
     return SparseDepthFrames();
   }
   const auto t0 = std::chrono::steady_clock::now();

@@ -69,7 +69,7 @@ Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructCo
 // Fine-tunes the input's model on its frames into layout.AdaptedModel() (config.adapt_options)
 // and, unless skipped or rolled back, replaces in.estimator with the adapted model. Returns the
 // report for summary.json ("adaptation").
-// adapt.sparse_depth_weight's pre-pass: the front end with the input's (base) model, writing
+// The pre-pass of adapt.sparse_depth_weight and adapt.track_check: the front end with the input's (base) model, writing
 // nothing; its trajectory triangulates the feature tracks. One list per input frame [first, end)
 // (empty where none, and all empty without geometry, with a warning).
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,

@@ -75,6 +75,7 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
   torch::NoGradGuard ng;
   TrainConfig c = train_c;
   c.mono_loss_scales = 4;  // one yardstick, whatever the training steps use
+  c.sparse_depth_weight = 0;  // the held-out points are scored apart (track_*), not in the loss
   model.eval();
   const ModelProfile& p = model.profile();
   HeldOutRaw r;
@@ -109,7 +110,7 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
       const net::training::SparseDepthFit fm = net::training::FitSparseDepth(mono, b.sparse_depth);
       const torch::Tensor counts = (b.sparse_depth.select(2, 3) > 0).sum(1);
       for (int64_t i = 0; i < counts.size(0); ++i) {
-        if (ff.points[i].item<double>() <= 0) continue;
+        if (counts[i].item<int64_t>() < 3) continue;  // the error after the best scale needs a few points
         r.figures.track_points += static_cast<int>(counts[i].item<int64_t>());
         track_fused.push_back(ff.shape[i].item<double>());
         track_mono.push_back(fm.shape[i].item<double>());
@@ -300,7 +301,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   std::vector<torch::Tensor> best = Snapshot(*model);
   double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss ...
   // ... among the checks whose depth agrees with the held-out tracks about as well as the base's
-  const std::optional<double> base_track = o.track_check ? base.figures.track_error_fused : std::nullopt;
+  std::optional<double> base_track = o.track_check ? base.figures.track_error_fused : std::nullopt;
+  if (base_track && !std::isfinite(*base_track)) base_track.reset();
   int track_rejected = 0;
   auto tracks_agree = [&](const HeldOutFigures& f) {
     if (!base_track || !f.track_error_fused) return true;
@@ -308,7 +310,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   };
   // adapt.select_by tracks: among the checks that beat the base's photometric loss and pass the
   // track check, the lowest track error wins.
-  const bool by_tracks = o.select_by == AdaptSelection::kTracks && base.figures.track_error_fused;
+  const bool by_tracks = o.select_by == AdaptSelection::kTracks && o.track_check && base_track;
   double best_track = std::numeric_limits<double>::infinity();
   auto better = [&](const HeldOutFigures& f) {
     if (!(f.photometric < (by_tracks ? base.figures.photometric : best_loss)) || !tracks_agree(f)) return false;
@@ -319,8 +321,9 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     if (by_tracks) best_track = *f.track_error_fused;
   };
   if (o.select_by == AdaptSelection::kTracks && !by_tracks) {
-    rep.notes.push_back("adapt.select_by tracks: no triangulated point in the held-out frames; chosen by the "
-                        "photometric loss");
+    rep.notes.push_back(!o.track_check ? "adapt.select_by tracks needs adapt.track_check; chosen by the photometric loss"
+                                       : "adapt.select_by tracks: no usable triangulated points in the held-out "
+                                         "frames; chosen by the photometric loss");
   }
   if (progress) {
     const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);

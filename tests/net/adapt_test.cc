@@ -386,14 +386,18 @@ TEST(Adapt, TrackCheckKeepsWeightsThatAgreeWithTheTracks) {
   bool want_average = false;
   double want_track = 1e9;
   for (size_t i = 0; i < steps.size(); ++i) {
-    if (photo[i] < base_photo && track[i] < want_track) want_track = track[i], want_step = steps[i], want_average = false;
+    if (photo[i] < base_photo && track[i] < want_track) {
+      want_track = track[i], want_step = steps[i], want_average = false;
+    }
     if (photo_avg[i] < base_photo && track_avg[i] < want_track) {
       want_track = track_avg[i], want_step = steps[i], want_average = true;
     }
   }
+  ASSERT_GT(want_step, 0) << "no check beat the base: nothing chosen";
   EXPECT_EQ(sel->best_step, want_step);
   EXPECT_EQ(sel->best_is_average, want_average);
-  if (want_step > 0) EXPECT_NEAR(*sel->after.track_error_fused, want_track, 1e-4);
+  // Re-scored as it was checked (at step 2, the velocity term's start, too).
+  EXPECT_NEAR(*sel->after.track_error_fused, want_track, 1e-4);
   AdaptOptions bad;
   bad.track_tolerance = -1;
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.track_tolerance"), std::string::npos);

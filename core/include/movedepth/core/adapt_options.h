@@ -57,8 +57,9 @@ struct AdaptOptions {
   // Weight of the sparse depth term (TrainConfig::sparse_depth_weight): feature tracks triangulated
   // with the trajectory of a pre-pass with the base model (reconstruct --adapt and movedepth adapt
   // run one; AdaptModel takes the points) supervise the shape of the mono, MVS and fused depth.
-  // 0 = off (the pre-pass then runs for track_check only). Measured (README, session 19): on three synthetic drives 0.1 and 0.5
-  // both lower AbsRel by 10-25 % (0.5 the most); on KITTI 0013 with its speed 0.1 lowers it
+  // 0 = off (the pre-pass then runs for track_check only). Measured (README, session 19): on
+  // three synthetic drives 0.1 and 0.5 both lower AbsRel by 10-25 % (0.5 the most); on KITTI
+  // 0013 with its speed 0.1 lowers it
   // (metric 0.1411 -> 0.1345) and 0.5 raises it (0.1495); on the same drive as a dashcam video
   // without speed 0.1 worsens the metric depth and the trajectory (t_err 1.85 -> 4.99 %). Off by
   // default: no weight is better everywhere, and the real drive's ground truth may not choose one.

@@ -50,7 +50,7 @@ struct HeldOutFigures {
   // Where triangulated points (AdaptModel's sparse_depth) fall in held-out frames: how the depth
   // agrees with them, which the photometric loss does not see. Per frame the scale-invariant
   // log-depth L1 over its points (0.05: about 5 % relative error once the frame's scale is
-  // best); the mean over the frames with points, of the fused and of the mono depth.
+  // best); the mean over the frames with at least 3 points, of the fused and of the mono depth.
   std::optional<double> track_error_fused, track_error_mono;
   int track_points = 0;  // points in the held-out frames
   // With metres_per_unit: the fused depth in metres (x metres_per_unit) against the points (metres
@@ -73,8 +73,9 @@ struct AdaptReport {
   // Triangulated points given (AdaptModel's sparse_depth; used by the sparse term and the track
   // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
-  // Checks whose held-out photometric loss beat the kept one's but whose track error exceeded the
-  // tolerance (options.track_tolerance): what the track check turned down.
+  // Checks whose held-out photometric loss beat the best kept so far (select_by tracks: the
+  // base's) but whose track error exceeded the tolerance (options.track_tolerance): what the
+  // track check turned down.
   int track_rejected_checks = 0;
   double speed_coverage = 0;     // fraction of frames with a known speed
   bool velocity_supervised = false;
