@@ -168,7 +168,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
-  if (ao.sparse_depth_weight > 0 || ao.track_check) {
+  if (ao.UsesTracks()) {
     MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,

@@ -9,7 +9,6 @@
 #include <future>
 #include <limits>
 #include <opencv2/imgproc.hpp>
-#include <torch/nn/functional.h>
 
 #include "checkpoint.h"
 #include "movedepth/core/console.h"
@@ -99,15 +98,8 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
       if (std::isfinite(m) && m > 0.05 && r.translations.back() > 0) mpu.push_back(m / r.translations.back());
     }
     if (b.sparse_depth.defined()) {  // the held-out frames' triangulated points
-      namespace F = torch::nn::functional;
-      const torch::Tensor mono = net::DispToDepth(
-          F::interpolate(L.forward.disp[0], F::InterpolateFuncOptions()
-                                                .size(std::vector<int64_t>{p.height, p.width})
-                                                .mode(torch::kBilinear)
-                                                .align_corners(false)),
-          p.min_depth, p.max_depth);
       const net::training::SparseDepthFit ff = net::training::FitSparseDepth(L.forward.depth_fuse, b.sparse_depth);
-      const net::training::SparseDepthFit fm = net::training::FitSparseDepth(mono, b.sparse_depth);
+      const net::training::SparseDepthFit fm = net::training::FitSparseDepth(L.depth_mono, b.sparse_depth);
       const torch::Tensor counts = (b.sparse_depth.select(2, 3) > 0).sum(1);
       for (int64_t i = 0; i < counts.size(0); ++i) {
         if (counts[i].item<int64_t>() < 3) continue;  // the error after the best scale needs a few points
@@ -203,7 +195,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
-  if ((o.sparse_depth_weight > 0 || o.track_check) && sparse) {
+  if (o.UsesTracks() && sparse) {
     const size_t n_lists = std::min<size_t>(sparse->size(), seqs[0].rgb.size());
     const SparseDepthFrames part(sparse->begin(), sparse->begin() + n_lists);
     MOVEDEPTH_RETURN_IF_ERROR(net::training::SetSparseDepth(seqs[0], part, source.intrinsics().width,
@@ -299,26 +291,25 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   HeldOutRaw base = EvaluateHeldOut(*model, seqs, held_out, loss_c);
   rep.held_out_curve.push_back({0, base.figures.photometric});
   std::vector<torch::Tensor> best = Snapshot(*model);
-  double best_loss = base.figures.photometric;  // kept weights: the lowest held-out photometric loss ...
-  // ... among the checks whose depth agrees with the held-out tracks about as well as the base's
+  // The kept weights: the lowest score (the held-out photometric loss; with select_by tracks the
+  // track error) among the checks that beat the base's photometric loss and agree with the held-out
+  // tracks within track_tolerance of the base (track_check).
   std::optional<double> base_track = o.track_check ? base.figures.track_error_fused : std::nullopt;
   if (base_track && !std::isfinite(*base_track)) base_track.reset();
+  const bool by_tracks = o.select_by == AdaptSelection::kTracks && base_track;
+  const double inf = std::numeric_limits<double>::infinity();
+  auto score = [&](const HeldOutFigures& f) { return by_tracks ? f.track_error_fused.value_or(inf) : f.photometric; };
+  double best_score = by_tracks ? inf : base.figures.photometric;
   int track_rejected = 0;
-  auto tracks_agree = [&](const HeldOutFigures& f) {
-    if (!base_track || !f.track_error_fused) return true;
-    return *f.track_error_fused <= (1.0 + o.track_tolerance) * *base_track;
-  };
-  // adapt.select_by tracks: among the checks that beat the base's photometric loss and pass the
-  // track check, the lowest track error wins.
-  const bool by_tracks = o.select_by == AdaptSelection::kTracks && o.track_check && base_track;
-  double best_track = std::numeric_limits<double>::infinity();
-  auto better = [&](const HeldOutFigures& f) {
-    if (!(f.photometric < (by_tracks ? base.figures.photometric : best_loss)) || !tracks_agree(f)) return false;
-    return !by_tracks || (f.track_error_fused && *f.track_error_fused < best_track);
-  };
-  auto take = [&](const HeldOutFigures& f) {
-    if (!by_tracks) best_loss = f.photometric;
-    if (by_tracks) best_track = *f.track_error_fused;
+  // Whether the check's weights become the kept ones (the caller stores them).
+  auto keep = [&](const HeldOutFigures& f) {
+    if (!(f.photometric < base.figures.photometric) || !(score(f) < best_score)) return false;
+    if (base_track && !(f.track_error_fused.value_or(0.0) <= (1.0 + o.track_tolerance) * *base_track)) {
+      ++track_rejected;
+      return false;
+    }
+    best_score = score(f);
+    return true;
   };
   if (o.select_by == AdaptSelection::kTracks && !by_tracks) {
     rep.notes.push_back(!o.track_check ? "adapt.select_by tracks needs adapt.track_check; chosen by the photometric loss"
@@ -328,7 +319,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (progress) {
     const std::string vs = !rep.velocity_supervised ? "off" : "from step " + std::to_string(velocity_from);
     std::fprintf(Console(), "[adapt] %d training / %d held-out triplets; velocity supervision %s; held-out loss %.4f\n",
-                 rep.train_samples, rep.held_out_samples, vs.c_str(), best_loss);
+                 rep.train_samples, rep.held_out_samples, vs.c_str(), base.figures.photometric);
     if (base.figures.track_error_fused) {
       std::fprintf(Console(), "[adapt] held-out tracks: %d points, fused depth error %.4f (scale-invariant log)\n",
                    base.figures.track_points, *base.figures.track_error_fused);
@@ -385,9 +376,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       rep.held_out_curve.push_back({static_cast<int>(step), h.figures.photometric});
       held = Fixed(h.figures.photometric, 6);
       held_track = track_text(h.figures);
-      if (h.figures.photometric < best_loss && !tracks_agree(h.figures)) ++track_rejected;
-      if (better(h.figures)) {
-        take(h.figures);
+      if (keep(h.figures)) {
         best = Snapshot(*model);
         rep.best_step = static_cast<int>(step);
         rep.best_is_average = false;
@@ -401,9 +390,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         rep.held_out_average_curve.push_back({static_cast<int>(step), ha.figures.photometric});
         held_average = Fixed(ha.figures.photometric, 6);
         held_average_track = track_text(ha.figures);
-        if (ha.figures.photometric < best_loss && !tracks_agree(ha.figures)) ++track_rejected;
-        if (better(ha.figures)) {
-          take(ha.figures);
+        if (keep(ha.figures)) {
           best = average;  // Snapshot's layout; `average` keeps changing in place, so a copy
           for (torch::Tensor& t : best) t = t.clone();
           rep.best_step = static_cast<int>(step);

@@ -439,12 +439,11 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   const int scales = std::clamp(c.mono_loss_scales, 1, 4);
-  torch::Tensor depth_full;  // the monocular depth at scale 0 (full resolution), for the sparse term
   for (int s = 0; s < (c.mvs_only ? 0 : scales); ++s) {  // mvs_only: DepthNet is frozen
     const torch::Tensor up = F::interpolate(
         disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
-    if (s == 0) depth_full = depth;
+    if (s == 0) L.depth_mono = depth;
     torch::Tensor r;
     for (int k = 0; k < 2; ++k) {
       const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
@@ -506,7 +505,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       return (FitSparseDepth(depth, b.sparse_depth).shape * has.to(depth.scalar_type())).sum() * ranks / n_samples;
     };
     if (n_samples > 0) {
-      if (c.sparse_depth_mono && depth_full.defined()) L.sparse_mono = silog_l1(depth_full);
+      if (c.sparse_depth_mono && L.depth_mono.defined()) L.sparse_mono = silog_l1(L.depth_mono);
       L.sparse_mvs = silog_l1(dmvs);
       L.sparse_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);

@@ -116,6 +116,8 @@ struct Losses {
   torch::Tensor mvs_depth_supervision, fuse_depth_supervision;
   // Sparse depth supervision (TrainConfig) of the mono, MVS and fused depths; 0 if off.
   torch::Tensor sparse_mono, sparse_mvs, sparse_fuse;
+  // The monocular depth at full resolution (scale 0 upsampled; undefined with mvs_only).
+  torch::Tensor depth_mono;
   net::TrainingForwardOutputs forward;
 };
 

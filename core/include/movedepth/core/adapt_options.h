@@ -88,6 +88,9 @@ struct AdaptOptions {
   // With speeds for some frames but fewer than this fraction, the log does not cover the video.
   double min_speed_coverage = 0.9;
 
+  // Whether the adaptation wants the pre-pass's triangulated tracks (the sparse term or the check).
+  bool UsesTracks() const { return sparse_depth_weight > 0 || track_check; }
+
   // Ranges; `where` prefixes the key in messages (e.g. "adapt").
   Status Validate(const std::string& where) const;
 };

@@ -73,9 +73,8 @@ struct AdaptReport {
   // Triangulated points given (AdaptModel's sparse_depth; used by the sparse term and the track
   // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
-  // Checks whose held-out photometric loss beat the best kept so far (select_by tracks: the
-  // base's) but whose track error exceeded the tolerance (options.track_tolerance): what the
-  // track check turned down.
+  // Checks that would have been kept (options.select_by) but whose track error exceeded the
+  // tolerance (options.track_tolerance): what the track check turned down.
   int track_rejected_checks = 0;
   double speed_coverage = 0;     // fraction of frames with a known speed
   bool velocity_supervised = false;
