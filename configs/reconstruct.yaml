@@ -84,6 +84,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   velocity_start: 0.25  # ... from this fraction of the steps on, s = the model's metres per unit then
   bf16: false           # bfloat16 autocast of the convolutions in the training steps (CPUs with AVX512-BF16)
   mono_scales: 1        # decoder scales in the monocular loss (training: 4; 1 = full resolution only)
+  loss_resolution: 1    # photometric losses at this multiple of the network size (frames cached that large too)
   max_frame_gap: 1      # the cost volume's source in training: t-g, g drawn from 1..this (1 = t-1, the spec)
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)

@@ -10,6 +10,7 @@
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
 #include "movedepth/mapping/geometric_refinement.h"
+#include "movedepth/mapping/track_depth_correction.h"
 #include "movedepth/viz/colormap.h"
 #include "movedepth/viz/map_video.h"
 #include "movedepth/viz/video.h"
@@ -356,6 +357,48 @@ Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout
                             "movedepth reconstruct: world_from_cam of every frame\nunits: seconds, metres; world = the camera "
                             "at the first frame (x right, y down, z forward)\nformat: timestamp tx ty tz qx qy qz qw "
                             "(Hamilton, x y z w)\nscale source: " + fe.odometry.scale_source);
+}
+
+Result<nlohmann::json> CorrectDepthByTracks(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+                                            const ReconstructConfig& config, const ReconstructLayout& layout,
+                                            spdlog::logger& log) {
+  const int n = static_cast<int>(fe.source_indices.size());
+  nlohmann::json per_frame = nlohmann::json::array();
+  std::vector<double> exponents, factors, before, after;
+  int applied = 0;
+  for (int j = 0; j < n; ++j) {
+    const std::vector<SparseDepthPoint> none;
+    const std::vector<SparseDepthPoint>& pts = j < static_cast<int>(tracks.size()) ? tracks[j] : none;
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
+    const TrackDepthFit fit = FitTrackDepthCorrection(d, pts, config.depth_correction);
+    if (fit.applied) {
+      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), ApplyTrackDepthCorrection(d, fit)));
+      ++applied;
+      exponents.push_back(fit.exponent);
+      factors.push_back(std::exp(fit.log_scale));
+      before.push_back(fit.residual_before);
+      after.push_back(fit.residual_after);
+    }
+    per_frame.push_back({{"frame", j}, {"points", fit.points}, {"applied", fit.applied}, {"exponent", fit.exponent},
+                         {"factor_at_pivot", std::exp(fit.log_scale)}, {"pivot_m", fit.pivot_m},
+                         {"residual_before", fit.residual_before}, {"residual_after", fit.residual_after},
+                         {"cv_residual_before", fit.cv_residual_before}, {"cv_residual_after", fit.cv_residual_after},
+                         {"note", fit.note}});
+  }
+  auto median = [](std::vector<double> v) -> nlohmann::json {
+    if (v.empty()) return nullptr;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  log.info("depth correction by the tracks: {} of {} frames; median exponent {}, factor {}, residual {} -> {}", applied,
+           n, median(exponents).dump(), median(factors).dump(), median(before).dump(), median(after).dump());
+  return nlohmann::json{{"frames", n},
+                        {"frames_corrected", applied},
+                        {"median_exponent", median(exponents)},
+                        {"median_factor_at_pivot", median(factors)},
+                        {"median_residual_before", median(before)},
+                        {"median_residual_after", median(after)},
+                        {"per_frame", per_frame}};
 }
 
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,

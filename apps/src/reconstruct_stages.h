@@ -84,6 +84,12 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
                                    bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
+// Rewrites each frame's depth PNG corrected by its triangulated tracks (config.depth_correction;
+// `tracks` from RunFrontEnd, one list per kept frame). Returns the record for summary.json
+// ("depth_correction"): frames corrected, the fits' medians and every frame's fit.
+Result<nlohmann::json> CorrectDepthByTracks(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+                                            const ReconstructConfig& config, const ReconstructLayout& layout,
+                                            spdlog::logger& log);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);
 Status RenderFlythrough(const MapOutcome& map, const FrontEndResult& fe, const ReconstructConfig& config,

@@ -74,6 +74,7 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
   torch::NoGradGuard ng;
   TrainConfig c = train_c;
   c.mono_loss_scales = 4;  // one yardstick, whatever the training steps use
+  c.loss_resolution = 1;   // (PlainBatch has no larger frames either)
   c.sparse_depth_weight = 0;  // the held-out points are scored apart (track_*), not in the loss
   model.eval();
   const ModelProfile& p = model.profile();
@@ -191,7 +192,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return rep;
   }
   if (progress) std::fprintf(Console(), "[adapt] decoding %d frames at %dx%d\n", rep.frames, p.width, p.height);
-  Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at);
+  Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at, false, o.loss_resolution);
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
@@ -257,6 +258,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.threads = o.threads;
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
+  c.loss_resolution = o.loss_resolution;
   c.max_frame_gap = o.max_frame_gap;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;

@@ -47,6 +47,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mask_loss", &c.mask_loss));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("mono_loss_scales", &c.mono_loss_scales, 1, 4));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("loss_resolution", &c.loss_resolution, 1, 4));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("max_frame_gap", &c.max_frame_gap, 1, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
@@ -106,6 +107,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "mask_loss" << YAML::Value << c.mask_loss;
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
   e << YAML::Key << "mono_loss_scales" << YAML::Value << c.mono_loss_scales;
+  e << YAML::Key << "loss_resolution" << YAML::Value << c.loss_resolution;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "max_frame_gap" << YAML::Value << c.max_frame_gap;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;

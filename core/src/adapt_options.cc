@@ -15,6 +15,7 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(velocity_weight >= 0) || velocity_weight > 100) return bad("velocity_weight", "must be in [0, 100]");
   if (!(velocity_start >= 0) || velocity_start > 1) return bad("velocity_start", "must be in [0, 1]");
   if (mono_scales < 1 || mono_scales > 4) return bad("mono_scales", "must be in 1..4");
+  if (loss_resolution < 1 || loss_resolution > 4) return bad("loss_resolution", "must be in 1..4");
   if (max_frame_gap < 1 || max_frame_gap > 100) return bad("max_frame_gap", "must be in 1..100");
   if (!(flip_prob >= 0) || flip_prob > 1) return bad("flip_prob", "must be in [0, 1]");
   if (!(color_jitter_prob >= 0) || color_jitter_prob > 1) return bad("color_jitter_prob", "must be in [0, 1]");

@@ -37,6 +37,9 @@ struct AdaptOptions {
   // only: measured on KITTI 0013 both faster (0.66 vs 0.87 s a step) and more accurate (metric
   // AbsRel 0.146 vs 0.155) when fine-tuning the trained model on one video.
   int mono_scales = 1;
+  // The photometric losses at this multiple of the network size (TrainConfig::loss_resolution):
+  // the frames are also cached that large, and the depths upsampled to it. 1 = the network size.
+  int loss_resolution = 1;
   // The cost volume's source t-g in training, g drawn from 1..max_frame_gap (TrainConfig::
   // max_frame_gap), its pose velocity-supervised; the photometric losses and the held-out checks
   // keep (t-1, t, t+1). Measured on KITTI 0013 (README): 400 steps leave PoseNet blind to the gap.

@@ -57,6 +57,12 @@ struct TrainConfig {
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
   int mono_loss_scales = 4;      // decoder scales in L_mono (spec: 4, Monodepth2); 1 = full resolution only
+  // The photometric losses (L_mono, L_mvs, L_fuse and the auto-mask) at this multiple of the network
+  // size (not in the spec): frames are also cached at loss_resolution x the network size, the
+  // depths upsampled bilinearly to it, and the warps use the intrinsics at that size, so the loss
+  // sees image detail the network input lost. Smoothness and the held-out checks stay at the
+  // network size. 1 = the spec.
+  int loss_resolution = 1;
   int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
   // The cost volume's source frame (not in the spec, which builds it from t-1): with
   // max_frame_gap > 1 each sample's source is t-g, g drawn uniformly from 1..max_frame_gap (limited
