@@ -84,7 +84,6 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   velocity_start: 0.25  # ... from this fraction of the steps on, s = the model's metres per unit then
   bf16: false           # bfloat16 autocast of the convolutions in the training steps (CPUs with AVX512-BF16)
   mono_scales: 1        # decoder scales in the monocular loss (training: 4; 1 = full resolution only)
-  loss_resolution: 1    # photometric losses at this multiple of the network size (frames cached that large too)
   max_frame_gap: 1      # the cost volume's source in training: t-g, g drawn from 1..this (1 = t-1, the spec)
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
@@ -94,6 +93,10 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   track_check: true         # the pre-pass's tracks in the held-out frames score the fused depth at each check
   track_tolerance: 0.25     # kept weights: held-out track error at most (1 + this) x the base model's
   select_by: photometric    # photometric | tracks: what picks the kept weights among the checks
+  pose_weight: 0.0          # > 0: the pre-pass's trajectory supervises PoseNet (rotation; translation with speed)
+  pose_rotation_weight: 10.0  # ... its rotation part (degrees) weighed by this
+  pose_translation_weight: 1.0  # ... its translation part (metres; only with speed, from velocity_start)
+  pose_max_gap: 4           # ... pairs (t-g, t), g drawn from 1..this
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

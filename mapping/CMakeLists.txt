@@ -17,7 +17,6 @@ add_library(movedepth_mapping
   src/odometry.cc
   src/pose_graph.cc
   src/scale.cc
-  src/track_depth_correction.cc
   src/trajectory_metrics.cc
 )
 target_include_directories(movedepth_mapping PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -48,7 +48,6 @@ movedepth_test(mapping_tests
   mapping/odometry_test.cc
   mapping/pose_graph_test.cc
   mapping/scale_test.cc
-  mapping/track_depth_correction_test.cc
   mapping/trajectory_metrics_test.cc
 )
 # PCL here only to check that files cross both ways between PCL and our readers/writers.

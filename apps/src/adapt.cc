@@ -41,15 +41,17 @@ Status RunAdapt(const AdaptCommandOptions& o) {
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
+  std::vector<std::optional<Pose3>> poses;
   if (ao.UsesTracks()) {
     // The pre-pass's own log lines stay quiet here (warnings only); one line says what it found.
     std::shared_ptr<spdlog::logger> log = spdlog::get("adapt");
     if (!log) log = spdlog::stderr_color_mt("adapt");
     log->set_level(spdlog::level::warn);
-    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, reconstruct::TriangulateForAdaptation(in, config, o.progress, *log));
+    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, reconstruct::TriangulateForAdaptation(in, config, o.progress, *log, &poses));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(o.model, *in.source, in.first, in.end, speed_at, ao, files,
-                                                         o.progress, sparse.empty() ? nullptr : &sparse));
+                                                         o.progress, sparse.empty() ? nullptr : &sparse,
+                                                         poses.empty() ? nullptr : &poses));
   if (!rep.skipped_reason.empty()) return InvalidArgument(o.input + ": adaptation skipped: " + rep.skipped_reason);
   MOVEDEPTH_RETURN_IF_ERROR(
       WriteFileAtomically(stem + "_report.json", reconstruct::AdaptReportToJson(rep, files).dump(2) + "\n"));

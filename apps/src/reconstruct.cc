@@ -116,18 +116,9 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
     times.Add("adapt", Seconds(t));
     t = Clock::now();
   }
-  const bool correct = config.depth_correction.enabled && config.geometry;
-  SparseDepthFrames tracks;
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe,
-                             RunFrontEnd(in, config, &layout, o.progress, log, correct ? &tracks : nullptr));
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, &layout, o.progress, log));
   times.Add("depth_and_odometry", Seconds(t));
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));
-  nlohmann::json depth_correction = nullptr;
-  if (correct) {
-    t = Clock::now();
-    MOVEDEPTH_ASSIGN_OR_RETURN(depth_correction, CorrectDepthByTracks(fe, tracks, config, layout, log));
-    times.Add("depth_correction", Seconds(t));
-  }
   t = Clock::now();
   MOVEDEPTH_ASSIGN_OR_RETURN(MapOutcome map, FuseMap(in, fe, config, layout, log));
   times.Add("fusion_and_depth_video", Seconds(t), map.breakdown);
@@ -159,7 +150,6 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"distance_m", PathLengthM(od.track.world_from_cam)},
       {"scale_source", od.scale_source},
       {"depth_scale", DepthScaleSummary(od)},
-      {"depth_correction", depth_correction},
       {"static_frames", od.static_frames()},
       {"map_points", map.summary.points},
       {"map_outliers_removed", map.summary.outliers_removed},

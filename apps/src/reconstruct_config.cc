@@ -104,15 +104,6 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "and its reprojection error in every frame");
   t->AddDouble("geometry.sparse_max_depth_m", &sd.max_depth_m, 1.5, 10000, "and its depth in every frame");
 
-  TrackDepthCorrectionOptions& dc = c->depth_correction;
-  t->AddBool("depth_correction.enabled", &dc.enabled,
-             "each frame's depth corrected by a power law fitted to the tracks triangulated in it");
-  t->AddInt("depth_correction.min_points", &dc.min_points, 4, 1000000, "fewer points: the frame is left alone");
-  t->AddDouble("depth_correction.max_exponent_delta", &dc.max_exponent_delta, 0, 1, "|exponent - 1| at most");
-  t->AddDouble("depth_correction.max_log_scale", &dc.max_log_scale, 0, 3, "|log factor| at the median depth at most");
-  t->AddDouble("depth_correction.huber_log", &dc.huber_log, 1e-4, 1, "Huber threshold of the fit (log depth)");
-  t->AddBool("depth_correction.fit_exponent", &dc.fit_exponent, "false: a scale per frame only");
-
   t->AddBool("network.flip_average", &c->flip_average,
              "test-time mirroring: depth blended from the plain and the mirrored frames (network runs twice)");
 
@@ -142,7 +133,11 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.velocity_start", &a.velocity_start, 0, 1, "fraction of the steps before the velocity term starts");
   t->AddBool("adapt.bf16", &a.bf16, "bfloat16 autocast of the convolutions in the training steps");
   t->AddInt("adapt.mono_scales", &a.mono_scales, 1, 4, "decoder scales in the monocular loss (training: 4)");
-  t->AddInt("adapt.loss_resolution", &a.loss_resolution, 1, 4, "photometric losses at this multiple of the network size");
+  t->AddDouble("adapt.pose_weight", &a.pose_weight, 0, 100, "pose supervision by the pre-pass's trajectory (0 = off)");
+  t->AddDouble("adapt.pose_rotation_weight", &a.pose_rotation_weight, 0, 1000, "its rotation part (degrees) weighed by this");
+  t->AddDouble("adapt.pose_translation_weight", &a.pose_translation_weight, 0, 1000,
+               "its translation part (metres, where the speed is known) weighed by this");
+  t->AddInt("adapt.pose_max_gap", &a.pose_max_gap, 1, 100, "its pairs (t-g, t), g drawn from 1..this");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
@@ -177,10 +172,6 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(c.odometry.Validate(source + ": odometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry"));
-  MOVEDEPTH_RETURN_IF_ERROR(c.depth_correction.Validate(source + ": depth_correction"));
-  if (c.depth_correction.enabled && !c.geometry) {
-    return InvalidArgument(source + ": depth_correction.enabled needs geometry.enabled (the feature tracks)");
-  }
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");

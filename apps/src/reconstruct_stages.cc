@@ -10,7 +10,6 @@
 #include "movedepth/core/trajectory_io.h"
 #include "movedepth/mapping/alignment.h"
 #include "movedepth/mapping/geometric_refinement.h"
-#include "movedepth/mapping/track_depth_correction.h"
 #include "movedepth/viz/colormap.h"
 #include "movedepth/viz/map_video.h"
 #include "movedepth/viz/video.h"
@@ -113,6 +112,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
                       {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
                       {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
                       {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
+                      {"pose_supervised_frames", r.pose_supervised_frames},
                       {"track_rejected_checks", r.track_rejected_checks},
                       {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
                       {"metres_per_unit", r.metres_per_unit},
@@ -133,7 +133,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
 }
 
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
-                                                   spdlog::logger& log) {
+                                                   spdlog::logger& log, std::vector<std::optional<Pose3>>* poses) {
   if (!config.geometry) {
     const std::string m = "adapt.sparse_depth_weight and adapt.track_check need geometry.enabled (the feature tracks)";
     if (config.adapt_options.sparse_depth_weight > 0) {
@@ -149,6 +149,12 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
                              RunFrontEnd(in, config, /*layout=*/nullptr, progress, log, &per_kept_frame));
   SparseDepthFrames sparse(in.end - in.first);
+  if (poses) poses->assign(sparse.size(), std::nullopt);
+  const std::vector<Pose3>& trajectory = pre.odometry.track.world_from_cam;
+  for (size_t j = 0; poses && j < pre.source_indices.size() && j < trajectory.size(); ++j) {
+    const int f = pre.source_indices[j] - in.first;
+    if (f >= 0 && f < static_cast<int>(poses->size())) (*poses)[f] = trajectory[j];
+  }
   size_t points = 0, frames = 0;
   for (size_t j = 0; j < pre.source_indices.size() && j < per_kept_frame.size(); ++j) {
     const int f = pre.source_indices[j] - in.first;
@@ -169,11 +175,13 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   SpeedAtTime speed_at;
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
+  std::vector<std::optional<Pose3>> poses;
   if (ao.UsesTracks()) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log));
+    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log, &poses));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,
-                                                         progress, sparse.empty() ? nullptr : &sparse));
+                                                         progress, sparse.empty() ? nullptr : &sparse,
+                                                         poses.empty() ? nullptr : &poses));
   if (!rep.skipped_reason.empty()) {
     log.warn("adaptation skipped: {}; reconstructing with the base model", rep.skipped_reason);
   } else if (rep.rolled_back) {
@@ -357,48 +365,6 @@ Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout
                             "movedepth reconstruct: world_from_cam of every frame\nunits: seconds, metres; world = the camera "
                             "at the first frame (x right, y down, z forward)\nformat: timestamp tx ty tz qx qy qz qw "
                             "(Hamilton, x y z w)\nscale source: " + fe.odometry.scale_source);
-}
-
-Result<nlohmann::json> CorrectDepthByTracks(const FrontEndResult& fe, const SparseDepthFrames& tracks,
-                                            const ReconstructConfig& config, const ReconstructLayout& layout,
-                                            spdlog::logger& log) {
-  const int n = static_cast<int>(fe.source_indices.size());
-  nlohmann::json per_frame = nlohmann::json::array();
-  std::vector<double> exponents, factors, before, after;
-  int applied = 0;
-  for (int j = 0; j < n; ++j) {
-    const std::vector<SparseDepthPoint> none;
-    const std::vector<SparseDepthPoint>& pts = j < static_cast<int>(tracks.size()) ? tracks[j] : none;
-    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
-    const TrackDepthFit fit = FitTrackDepthCorrection(d, pts, config.depth_correction);
-    if (fit.applied) {
-      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), ApplyTrackDepthCorrection(d, fit)));
-      ++applied;
-      exponents.push_back(fit.exponent);
-      factors.push_back(std::exp(fit.log_scale));
-      before.push_back(fit.residual_before);
-      after.push_back(fit.residual_after);
-    }
-    per_frame.push_back({{"frame", j}, {"points", fit.points}, {"applied", fit.applied}, {"exponent", fit.exponent},
-                         {"factor_at_pivot", std::exp(fit.log_scale)}, {"pivot_m", fit.pivot_m},
-                         {"residual_before", fit.residual_before}, {"residual_after", fit.residual_after},
-                         {"cv_residual_before", fit.cv_residual_before}, {"cv_residual_after", fit.cv_residual_after},
-                         {"note", fit.note}});
-  }
-  auto median = [](std::vector<double> v) -> nlohmann::json {
-    if (v.empty()) return nullptr;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
-  log.info("depth correction by the tracks: {} of {} frames; median exponent {}, factor {}, residual {} -> {}", applied,
-           n, median(exponents).dump(), median(factors).dump(), median(before).dump(), median(after).dump());
-  return nlohmann::json{{"frames", n},
-                        {"frames_corrected", applied},
-                        {"median_exponent", median(exponents)},
-                        {"median_factor_at_pivot", median(factors)},
-                        {"median_residual_before", median(before)},
-                        {"median_residual_after", median(after)},
-                        {"per_frame", per_frame}};
 }
 
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,

@@ -71,9 +71,11 @@ Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructCo
 // report for summary.json ("adaptation").
 // The pre-pass of adapt.sparse_depth_weight and adapt.track_check: the front end with the input's (base) model, writing
 // nothing; its trajectory triangulates the feature tracks. One list per input frame [first, end)
-// (empty where none, and all empty without geometry, with a warning).
+// (empty where none, and all empty without geometry, with a warning). With `poses`, also the
+// pre-pass's world_from_cam per input frame (metres; nullopt where none; empty without geometry).
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
-                                                   spdlog::logger& log);
+                                                   spdlog::logger& log,
+                                                   std::vector<std::optional<Pose3>>* poses = nullptr);
 nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
@@ -84,12 +86,6 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
                                    bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
-// Rewrites each frame's depth PNG corrected by its triangulated tracks (config.depth_correction;
-// `tracks` from RunFrontEnd, one list per kept frame). Returns the record for summary.json
-// ("depth_correction"): frames corrected, the fits' medians and every frame's fit.
-Result<nlohmann::json> CorrectDepthByTracks(const FrontEndResult& fe, const SparseDepthFrames& tracks,
-                                            const ReconstructConfig& config, const ReconstructLayout& layout,
-                                            spdlog::logger& log);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);
 Status RenderFlythrough(const MapOutcome& map, const FrontEndResult& fe, const ReconstructConfig& config,

@@ -74,7 +74,6 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
   torch::NoGradGuard ng;
   TrainConfig c = train_c;
   c.mono_loss_scales = 4;  // one yardstick, whatever the training steps use
-  c.loss_resolution = 1;   // (PlainBatch has no larger frames either)
   c.sparse_depth_weight = 0;  // the held-out points are scored apart (track_*), not in the loss
   model.eval();
   const ModelProfile& p = model.profile();
@@ -175,7 +174,8 @@ std::string Fixed(double v, int digits = 4) {
 
 Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                    const SpeedAtTime& speed_at, const AdaptOptions& o, const AdaptFiles& files,
-                                   bool progress, const SparseDepthFrames* sparse) {
+                                   bool progress, const SparseDepthFrames* sparse,
+                                   const std::vector<std::optional<Pose3>>* poses) {
   const auto t0 = Clock::now();
   MOVEDEPTH_RETURN_IF_ERROR(o.Validate("adapt"));
   if (files.checkpoint.empty()) return InvalidArgument("adapt: no output checkpoint path");
@@ -192,7 +192,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return rep;
   }
   if (progress) std::fprintf(Console(), "[adapt] decoding %d frames at %dx%d\n", rep.frames, p.width, p.height);
-  Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at, false, o.loss_resolution);
+  Result<Sequence> decoded = net::training::DecodeSequence(source, first, end, p, speed_at);
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
@@ -206,6 +206,14 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       rep.sparse_depth_points += d.rows;
       rep.sparse_depth_frames += d.rows > 0;
     }
+  }
+  if (o.pose_weight > 0 && poses) {
+    seqs[0].world_from_cam.assign(poses->begin(), poses->begin() + std::min(poses->size(), seqs[0].rgb.size()));
+    seqs[0].world_from_cam.resize(seqs[0].rgb.size());
+    for (const auto& q : seqs[0].world_from_cam) rep.pose_supervised_frames += q.has_value();
+  }
+  if (o.pose_weight > 0 && rep.pose_supervised_frames < 2) {
+    rep.notes.push_back("adapt.pose_weight is set but the pre-pass gave no trajectory: pose supervision is off");
   }
   const Sequence& seq = seqs[0];
 
@@ -258,11 +266,18 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.threads = o.threads;
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
-  c.loss_resolution = o.loss_resolution;
   c.max_frame_gap = o.max_frame_gap;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
   if (rep.sparse_depth_points > 0) c.sparse_depth_weight = o.sparse_depth_weight;
+  if (rep.pose_supervised_frames >= 2) {  // MakeBatch draws the pairs; the translation part waits (loss_c)
+    c.pose_supervision_weight = o.pose_weight;
+    c.pose_supervision_rotation_weight = o.pose_rotation_weight;
+    c.pose_supervision_max_gap = o.pose_max_gap;
+    c.pose_supervision_min_gap = 1;         // the pairs the photometric losses and the cost volume use:
+    c.pose_supervision_reversed = false;    // forward in time, never a frame with itself
+    c.pose_supervision_translation_weight = 0.0;
+  }
   c.sparse_depth_mono = o.sparse_depth_mono;
   if (o.sparse_depth_weight > 0 && sparse && rep.sparse_depth_points == 0) {
     rep.notes.push_back(
@@ -335,7 +350,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
   std::string csv =
-      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,held_out_loss,held_out_average,"
+      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,pose_rotation_deg,pose_translation_m,"
+      "held_out_loss,held_out_average,"
       "held_out_track,held_out_average_track,seconds\n";
   const bool averaging = o.ema_decay > 0;
   std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
@@ -350,6 +366,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
         rep.metres_per_unit = *mpu;
         model->set_velocity_ratio(*mpu);
         loss_c.velocity_weight = o.velocity_weight;
+        loss_c.pose_supervision_translation_weight = o.pose_translation_weight;  // metres agree with the units now
         if (progress) std::fprintf(Console(), "[adapt] velocity supervision from step %lld at %.2f m per unit\n", static_cast<long long>(step), *mpu);
       }
     }
@@ -402,10 +419,12 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
     if (step % 10 == 0 || last || !held.empty()) {
       char row[320];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
                     static_cast<long long>(step), loss, L.mono.item<double>(), L.mvs.item<double>(),
                     L.fuse.item<double>(), L.velocity.item<double>(), L.sparse_mono.item<double>(),
-                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(), held.c_str(), held_average.c_str(),
+                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(),
+                    L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>(),
+                    held.c_str(), held_average.c_str(),
                     held_track.c_str(), held_average_track.c_str(), Seconds(t_train));
       csv += row;
       rep.loss_curve.push_back({static_cast<int>(step), loss});
@@ -493,9 +512,10 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
 
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
-                               bool progress, const SparseDepthFrames* sparse_depth) {
+                               bool progress, const SparseDepthFrames* sparse_depth,
+                               const std::vector<std::optional<Pose3>>* poses) {
   return GuardExceptions("adapt", [&] {
-    return AdaptUnguarded(base_checkpoint, source, first, end, speed_at, options, files, progress, sparse_depth);
+    return AdaptUnguarded(base_checkpoint, source, first, end, speed_at, options, files, progress, sparse_depth, poses);
   });
 }
 

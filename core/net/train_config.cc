@@ -47,14 +47,17 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mask_loss", &c.mask_loss));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("fuse_ssim", &c.fuse_ssim));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("mono_loss_scales", &c.mono_loss_scales, 1, 4));
-  MOVEDEPTH_RETURN_IF_ERROR(f.Int("loss_resolution", &c.loss_resolution, 1, 4));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("max_frame_gap", &c.max_frame_gap, 1, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_consistency_weight", &c.pose_consistency_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_weight", &c.pose_supervision_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("pose_supervision_max_gap", &c.pose_supervision_max_gap, 0, 100));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Int("pose_supervision_min_gap", &c.pose_supervision_min_gap, 0, 100));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_supervision_reversed", &c.pose_supervision_reversed));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_rotation_weight", &c.pose_supervision_rotation_weight, 0.0, 1000.0));
+  MOVEDEPTH_RETURN_IF_ERROR(
+      f.Double("pose_supervision_translation_weight", &c.pose_supervision_translation_weight, 0.0, 1000.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_only", &c.pose_only));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("mvs_depth_supervision_weight", &c.mvs_depth_supervision_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mvs_only", &c.mvs_only));
@@ -107,14 +110,16 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "mask_loss" << YAML::Value << c.mask_loss;
   e << YAML::Key << "fuse_ssim" << YAML::Value << c.fuse_ssim;
   e << YAML::Key << "mono_loss_scales" << YAML::Value << c.mono_loss_scales;
-  e << YAML::Key << "loss_resolution" << YAML::Value << c.loss_resolution;
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "max_frame_gap" << YAML::Value << c.max_frame_gap;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "pose_consistency_weight" << YAML::Value << c.pose_consistency_weight;
   e << YAML::Key << "pose_supervision_weight" << YAML::Value << c.pose_supervision_weight;
   e << YAML::Key << "pose_supervision_max_gap" << YAML::Value << c.pose_supervision_max_gap;
+  e << YAML::Key << "pose_supervision_min_gap" << YAML::Value << c.pose_supervision_min_gap;
+  e << YAML::Key << "pose_supervision_reversed" << YAML::Value << c.pose_supervision_reversed;
   e << YAML::Key << "pose_supervision_rotation_weight" << YAML::Value << c.pose_supervision_rotation_weight;
+  e << YAML::Key << "pose_supervision_translation_weight" << YAML::Value << c.pose_supervision_translation_weight;
   e << YAML::Key << "pose_only" << YAML::Value << c.pose_only;
   e << YAML::Key << "mvs_depth_supervision_weight" << YAML::Value << c.mvs_depth_supervision_weight;
   e << YAML::Key << "mvs_only" << YAML::Value << c.mvs_only;

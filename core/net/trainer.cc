@@ -40,12 +40,12 @@ using net::training::Sequence;
 
 // With `dense_depth`, also the drive's dense ground-truth depth (synthetic layout) where it has it.
 Result<Sequence> LoadSequence(const std::string& path, int camera, const ModelProfile& p, bool ground_truth_poses,
-                              bool dense_depth, int loss_resolution) {
+                              bool dense_depth) {
   FrameSourceOptions o;
   o.path = path;
   o.camera = camera;
   MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> src, OpenFrameSource(o));
-  Result<Sequence> s = net::training::DecodeSequence(*src, 0, src->NumFrames(), p, {}, ground_truth_poses, loss_resolution);
+  Result<Sequence> s = net::training::DecodeSequence(*src, 0, src->NumFrames(), p, {}, ground_truth_poses);
   if (!s.ok()) return s.status().WithContext(path);
   if (dense_depth) MOVEDEPTH_RETURN_IF_ERROR(net::training::AddDenseDepth(*s, *src));
   return s;
@@ -90,8 +90,7 @@ Result<TrainingData> LoadTrainingData(const TrainConfig& c, const ModelProfile& 
   std::vector<std::optional<Result<Sequence>>> loaded(paths.size());
   ParallelFor(paths.size(), c.loader_threads, [&](size_t i) {
     try {
-      loaded[i] = LoadSequence(paths[i], c.camera, p, c.pose_supervision_weight > 0, c.mvs_depth_supervision_weight > 0,
-                                 c.loss_resolution);
+      loaded[i] = LoadSequence(paths[i], c.camera, p, c.pose_supervision_weight > 0, c.mvs_depth_supervision_weight > 0);
     } catch (const std::exception& e) {
       loaded[i] = Result<Sequence>(IoError(paths[i] + ": loading failed: " + e.what()));
     }

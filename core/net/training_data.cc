@@ -57,12 +57,10 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
 namespace training {
 
 Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const ModelProfile& p, const SpeedAt& speed_at,
-                                bool ground_truth_poses, int loss_resolution) {
+                                bool ground_truth_poses) {
   Sequence s;
   s.path = src.path();
   s.k = NetworkIntrinsics(src.intrinsics(), p);
-  const int lw = p.width * loss_resolution, lh = p.height * loss_resolution;
-  if (loss_resolution > 1) s.k_loss = ResizedIntrinsics(s.k, lw, lh, ProfileIntrinsicsRule(p));
   for (int i = first; i < end; ++i) {
     Result<Frame> fr = src.Read(i);
     if (!fr.ok() && fr.status().code() == StatusCode::kOutOfRange && i > first) break;  // a video's count was high
@@ -72,12 +70,6 @@ Result<Sequence> DecodeSequence(FrameSource& src, int first, int end, const Mode
     cv::resize(f.image, small, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
     cv::cvtColor(small, rgb, cv::COLOR_BGR2RGB);
     s.rgb.push_back(rgb);
-    if (loss_resolution > 1) {
-      cv::Mat big, big_rgb;
-      cv::resize(f.image, big, cv::Size(lw, lh), 0, 0, lw <= f.image.cols ? cv::INTER_AREA : cv::INTER_LINEAR);
-      cv::cvtColor(big, big_rgb, cv::COLOR_BGR2RGB);
-      s.rgb_loss.push_back(big_rgb);
-    }
     s.timestamp_s.push_back(f.timestamp_s);
     s.speed_mps.push_back(speed_at ? speed_at(f.timestamp_s) : f.speed_mps);
     if (ground_truth_poses) s.world_from_cam.push_back(src.GroundTruthWorldFromCam(i));
@@ -220,7 +212,6 @@ cv::Mat Flipped(const cv::Mat& cached, bool flip) {
 // One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
 struct BatchLists {
   std::vector<torch::Tensor> raw[3], aug[4], ks, kqs, steps;  // aug[3]: the cost volume's source
-  std::vector<torch::Tensor> raw_loss[3], ks_loss;            // at the loss size (loss_resolution > 1)
   std::vector<float> source_m;
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
   std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
@@ -250,12 +241,8 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
     }
     l.raw[f].push_back(ToTensor(img));
     l.aug[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw[f].back());
-    if (c && c->loss_resolution > 1 && !q.rgb_loss.empty()) l.raw_loss[f].push_back(ToTensor(Flipped(q.rgb_loss[frames[f]], flip)));
   }
   l.ks.push_back(net::K4x4(k));
-  if (c && c->loss_resolution > 1 && !q.rgb_loss.empty()) {
-    l.ks_loss.push_back(net::K4x4(flip ? FlippedIntrinsics(q.k_loss, rule) : q.k_loss));
-  }
   l.kqs.push_back(net::K4x4(ResizedIntrinsics(k, k.width / 4, k.height / 4, rule)));
   const double m1 = MetresBetween(q, frames[0], frames[1]);
   const double p1 = MetresBetween(q, frames[1], frames[2]);
@@ -307,12 +294,6 @@ Batch Finish(BatchLists& l, torch::Device dev) {
   }
   b.K = torch::stack(l.ks).to(dev);
   b.invK = torch::inverse(b.K);
-  if (!l.ks_loss.empty()) {
-    if (l.ks_loss.size() != l.ks.size()) throw std::invalid_argument("loss_resolution: some sequences lack frames at the loss size");
-    for (int f = 0; f < 3; ++f) b.raw_loss[f] = torch::stack(l.raw_loss[f]).to(dev);
-    b.K_loss = torch::stack(l.ks_loss).to(dev);
-    b.invK_loss = torch::inverse(b.K_loss);
-  }
   b.Kq = torch::stack(l.kqs).to(dev);
   b.invKq = torch::inverse(b.Kq);
   b.step_m = torch::stack(l.steps).to(dev);
@@ -367,8 +348,9 @@ Batch MakeBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>&
     AddSample(l, seqs[s.seq], s.index, source_gap, flip, shared, &rng, &c, rule);
     if (c.pose_supervision_weight > 0) {  // drawn last: runs without it draw what they always did
       const Sequence& q = seqs[s.seq];
-      const int gap = std::uniform_int_distribution<int>(0, std::min(c.pose_supervision_max_gap, s.index))(rng);
-      const bool reversed = u(rng) < 0.5;
+      const int hi = std::min(c.pose_supervision_max_gap, s.index);
+      const int gap = std::uniform_int_distribution<int>(std::min(c.pose_supervision_min_gap, hi), hi)(rng);
+      const bool reversed = c.pose_supervision_reversed && u(rng) < 0.5;
       AddPosePair(l, q, reversed ? s.index : s.index - gap, reversed ? s.index - gap : s.index, flip, shared);
     }
   }
@@ -430,7 +412,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     const torch::Tensor tra = (err_tra.sum(1) * w).sum() * ranks / n_known;
     L.pose_rotation_error_deg = rot.detach();
     L.pose_translation_error_m = tra.detach();
-    L.pose_supervision = c.pose_supervision_rotation_weight * rot + tra;
+    L.pose_supervision = c.pose_supervision_rotation_weight * rot + c.pose_supervision_translation_weight * tra;
   };
   L.mvs_depth_supervision = L.fuse_depth_supervision = torch::zeros({}, b.raw[1].options());
   L.sparse_mono = L.sparse_mvs = L.sparse_fuse = torch::zeros({}, b.raw[1].options());
@@ -449,36 +431,24 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
   const std::vector<torch::Tensor>& disp = fw.disp;
-  // The photometric losses' images: the network's, or the batch's larger copies (loss_resolution).
-  const bool large = b.raw_loss[1].defined();
-  const torch::Tensor* img = large ? b.raw_loss : b.raw;
-  const torch::Tensor& K = large ? b.K_loss : b.K;
-  const torch::Tensor& invK = large ? b.invK_loss : b.invK;
-  const int64_t lh = img[1].size(2), lw = img[1].size(3);
-  auto to_loss_size = [&](const torch::Tensor& d) {
-    return d.size(2) == lh && d.size(3) == lw
-               ? d
-               : F::interpolate(d, F::InterpolateFuncOptions().size(std::vector<int64_t>{lh, lw}).mode(torch::kBilinear)
-                                       .align_corners(false));
-  };
-  const torch::Tensor* targets[2] = {&img[0], &img[2]};
+  const torch::Tensor* targets[2] = {&b.raw[0], &b.raw[2]};
   const torch::Tensor transforms[2] = {t_m1, t_p1};
   // Identity reprojection for the auto-mask (same for all scales).
   torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
   const torch::Tensor id_loss =
-      torch::min(net::Photometric(img[0], img[1], c.ssim_weight), net::Photometric(img[2], img[1], c.ssim_weight)) +
-      torch::randn({global_bs, 1, lh, lw}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
+      torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
+      torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   const int scales = std::clamp(c.mono_loss_scales, 1, 4);
   for (int s = 0; s < (c.mvs_only ? 0 : scales); ++s) {  // mvs_only: DepthNet is frozen
     const torch::Tensor up = F::interpolate(
-        disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{lh, lw}).mode(torch::kBilinear).align_corners(false));
+        disp[s], F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
-    if (s == 0) L.depth_mono = large ? net::DispToDepth(disp[0], p.min_depth, p.max_depth) : depth;
+    if (s == 0) L.depth_mono = depth;
     torch::Tensor r;
     for (int k = 0; k < 2; ++k) {
-      const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, K, invK, transforms[k]);
-      const torch::Tensor pe = net::Photometric(warped, img[1], c.ssim_weight);
+      const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
+      const torch::Tensor pe = net::Photometric(warped, b.raw[1], c.ssim_weight);
       r = k == 0 ? pe : torch::min(r, pe);
     }
     const torch::Tensor mask = (r <= id_loss).to(r.scalar_type()).detach();
@@ -497,11 +467,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const torch::Tensor& dq = fw.mvs.depth_quarter;
   const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
   const torch::Tensor detached[2] = {t_m1d, t_p1d};
-  auto min_reprojection = [&](const torch::Tensor& depth_net, double ssim_w) {
-    const torch::Tensor depth = to_loss_size(depth_net);
+  auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
     torch::Tensor r;
     for (int k = 0; k < 2; ++k) {
-      const torch::Tensor pe = net::Photometric(net::WarpFromSource(*targets[k], depth, K, invK, detached[k]), img[1], ssim_w);
+      const torch::Tensor pe = net::Photometric(net::WarpFromSource(*targets[k], depth, b.K, b.invK, detached[k]), b.raw[1], ssim_w);
       r = k == 0 ? pe : torch::min(r, pe);
     }
     return r.mean();

@@ -25,10 +25,6 @@ struct Sequence {
   std::string path;
   std::vector<cv::Mat> rgb;  // CV_8UC3 RGB at the network size
   Intrinsics k;              // at the network size
-  // With TrainConfig::loss_resolution f > 1: the frames (CV_8UC3 RGB) and intrinsics at f x the
-  // network size, for the photometric losses; else empty.
-  std::vector<cv::Mat> rgb_loss;
-  Intrinsics k_loss;
   // Per cached frame: timestamp (s) and forward speed (m/s) where known.
   std::vector<double> timestamp_s;
   std::vector<std::optional<double>> speed_mps;
@@ -54,12 +50,10 @@ struct SampleRef {
 // The speed (m/s) at a timestamp, nullopt where unknown; empty = the frames' own speed.
 using SpeedAt = std::function<std::optional<double>(double timestamp_s)>;
 
-// Decodes frames [first, end) of `source` at the profile's size (and, with loss_resolution > 1,
-// at that multiple of it too: Sequence::rgb_loss). A frame that fails to decode is an error naming
-// it. Fewer than 3 frames is an error.
+// Decodes frames [first, end) of `source` at the profile's size. A frame that fails to decode is
+// an error naming it. Fewer than 3 frames is an error.
 Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const ModelProfile& p,
-                                const SpeedAt& speed_at = {}, bool ground_truth_poses = false,
-                                int loss_resolution = 1);
+                                const SpeedAt& speed_at = {}, bool ground_truth_poses = false);
 
 // Fills s.depth_gt from the dense ground truth of a synthetic drive (synth_layout), cached frame i
 // = source frame i; leaves it empty where the source has none. An unreadable depth PNG is an error
@@ -80,9 +74,6 @@ std::array<double, 6> PoseTarget(const Pose3& world_from_a, const Pose3& world_f
 struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
   torch::Tensor K, invK, Kq, invKq;
-  // With TrainConfig::loss_resolution > 1 (MakeBatch; PlainBatch never): frames -1, 0, +1 at the
-  // loss size (flipped like raw) and their intrinsics; else undefined.
-  torch::Tensor raw_loss[3], K_loss, invK_loss;
   torch::Tensor step_m;  // B x 2: metres travelled between frames (-1, 0) and (0, +1); NaN = unknown
   // With TrainConfig::max_frame_gap > 1: the cost volume's source frame t-g per sample (g drawn
   // from 1..max_frame_gap) and the metres from it to frame 0 (NaN = unknown); else undefined.

@@ -15,7 +15,6 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(velocity_weight >= 0) || velocity_weight > 100) return bad("velocity_weight", "must be in [0, 100]");
   if (!(velocity_start >= 0) || velocity_start > 1) return bad("velocity_start", "must be in [0, 1]");
   if (mono_scales < 1 || mono_scales > 4) return bad("mono_scales", "must be in 1..4");
-  if (loss_resolution < 1 || loss_resolution > 4) return bad("loss_resolution", "must be in 1..4");
   if (max_frame_gap < 1 || max_frame_gap > 100) return bad("max_frame_gap", "must be in 1..100");
   if (!(flip_prob >= 0) || flip_prob > 1) return bad("flip_prob", "must be in [0, 1]");
   if (!(color_jitter_prob >= 0) || color_jitter_prob > 1) return bad("color_jitter_prob", "must be in [0, 1]");
@@ -24,6 +23,12 @@ Status AdaptOptions::Validate(const std::string& where) const {
     return bad("sparse_depth_weight", "must be in [0, 100]");
   }
   if (!(track_tolerance >= 0) || track_tolerance > 10) return bad("track_tolerance", "must be in [0, 10]");
+  if (!(pose_weight >= 0) || pose_weight > 100) return bad("pose_weight", "must be in [0, 100]");
+  if (!(pose_rotation_weight >= 0) || pose_rotation_weight > 1000) return bad("pose_rotation_weight", "must be in [0, 1000]");
+  if (!(pose_translation_weight >= 0) || pose_translation_weight > 1000) {
+    return bad("pose_translation_weight", "must be in [0, 1000]");
+  }
+  if (pose_max_gap < 1 || pose_max_gap > 100) return bad("pose_max_gap", "must be in 1..100");
   if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");
   if (validate_every < 1) return bad("validate_every", "must be >= 1");
   if (!(min_image_change >= 0) || min_image_change > 1) return bad("min_image_change", "must be in [0, 1]");

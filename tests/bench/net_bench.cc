@@ -51,10 +51,8 @@ BENCHMARK_CAPTURE(BM_Estimate, official_aten, "official", false)->Arg(2)->Unit(b
 // One adaptation / training step at batch 4 on the sample drive (its frames cached at the
 // profile's size): batch assembly, the forward, the losses, the backward pass and Adam; bf16: the
 // convolutions under bfloat16 autocast (MoveDepthModelImpl::set_bf16_autocast); mono1: the
-// monocular loss at full resolution only (TrainConfig::mono_loss_scales 1); loss2: the photometric
-// losses at twice the network size (TrainConfig::loss_resolution 2).
-void BM_TrainStep(benchmark::State& state, const char* profile, bool bf16, bool batch_only, int mono_scales,
-                  int loss_resolution = 1) {
+// monocular loss at full resolution only (TrainConfig::mono_loss_scales 1).
+void BM_TrainStep(benchmark::State& state, const char* profile, bool bf16, bool batch_only, int mono_scales) {
   namespace tr = movedepth::net::training;
   movedepth::ConfigureTorchThreads(static_cast<int>(state.range(0)));
   const movedepth::ModelProfile p = movedepth::BuiltinModelProfile(profile).value();
@@ -66,7 +64,7 @@ void BM_TrainStep(benchmark::State& state, const char* profile, bool bf16, bool 
     return;
   }
   std::vector<tr::Sequence> seqs;
-  seqs.push_back(tr::DecodeSequence(**src, 0, (*src)->NumFrames(), p, {}, false, loss_resolution).value());
+  seqs.push_back(tr::DecodeSequence(**src, 0, (*src)->NumFrames(), p).value());
   std::vector<tr::SampleRef> samples;
   for (int i = 1; i + 1 < static_cast<int>(seqs[0].rgb.size()); ++i) samples.push_back({0, i});
   torch::manual_seed(1);
@@ -77,7 +75,6 @@ void BM_TrainStep(benchmark::State& state, const char* profile, bool bf16, bool 
   movedepth::TrainConfig c;
   c.batch_size = 4;
   c.mono_loss_scales = mono_scales;
-  c.loss_resolution = loss_resolution;
   int64_t step = 0;
   if (const char* trace = std::getenv("MOVEDEPTH_TRACE"); trace && !batch_only) {
     // A chrome://tracing file of 3 steps after 2 warm-up steps (per-op times of forward and backward).
@@ -160,7 +157,6 @@ BENCHMARK_CAPTURE(BM_ProbHead, infer_folded, true, false)->Apply(ProbHeadShapes)
 
 BENCHMARK_CAPTURE(BM_TrainStep, lite, "lite", false, false, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
 BENCHMARK_CAPTURE(BM_TrainStep, lite_mono1, "lite", false, false, 1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
-BENCHMARK_CAPTURE(BM_TrainStep, lite_mono1_loss2, "lite", false, false, 1, 2)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
 BENCHMARK_CAPTURE(BM_TrainStep, lite_bf16_mono1, "lite", true, false, 1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
 BENCHMARK_CAPTURE(BM_TrainStep, lite_bf16, "lite", true, false, 4)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(10);
 // The batch assembly alone (sampling, flips, colour jitter, intrinsics), which training overlaps with the step.

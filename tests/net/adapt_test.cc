@@ -157,6 +157,63 @@ TEST(Adapt, SameSeedSameWeightsAndFilesWritten) {
   EXPECT_DOUBLE_EQ(a->after.loss, b->after.loss);
 }
 
+// adapt.pose_weight: the given trajectory (here the drive's own ground truth) supervises PoseNet's
+// forward pairs. The rotation part runs from the first step; the translation part waits for the
+// velocity term: a run that ends before the term starts trains the same weights at any
+// translation weight, one where it starts does not. Without poses the run says so and trains as
+// without the option. (That training on the term lowers it: Train.PoseSupervisionTerm.)
+TEST(Adapt, GivenPosesSupervisePoseNet) {
+  TinySetup t;
+  auto src = t.Source();
+  std::vector<std::optional<Pose3>> poses;
+  for (int i = 0; i < src->NumFrames(); ++i) poses.push_back(src->GroundTruthWorldFromCam(i));
+  ASSERT_TRUE(poses[5].has_value());
+  AdaptOptions o = TinyOptions();
+  o.steps = 40;
+  o.validate_every = 40;
+  o.velocity_weight = 0.05;
+  o.velocity_start = 0.25;
+  o.pose_weight = 1.0;
+  o.pose_rotation_weight = 1.0;
+  o.pose_max_gap = 2;
+  auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("pose"), false, nullptr, &poses);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->pose_supervised_frames, src->NumFrames());
+  const std::vector<double> steps = LogColumn(t.Files("pose").log_csv, "step");
+  const std::vector<double> rot = LogColumn(t.Files("pose").log_csv, "pose_rotation_deg");
+  const std::vector<double> tra = LogColumn(t.Files("pose").log_csv, "pose_translation_m");
+  ASSERT_EQ(steps.size(), 4u);  // steps 10, 20, 30, 40
+  for (size_t i = 0; i < steps.size(); ++i) EXPECT_GT(rot[i] * tra[i], 0.0) << "step " << steps[i];
+  auto weights_at = [&](double translation_weight, double velocity_start, const std::string& name) {
+    AdaptOptions q = o;
+    q.steps = 4;
+    q.validate_every = 2;
+    q.pose_translation_weight = translation_weight;
+    q.velocity_start = velocity_start;
+    EXPECT_TRUE(AdaptModel(t.model, *src, 0, src->NumFrames(), {}, q, t.Files(name), false, nullptr, &poses).ok());
+    return Parameters(t.Files(name).checkpoint);
+  };
+  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    for (size_t i = 0; i < a.size(); ++i) if (!torch::equal(a[i], b[i])) return false;
+    return true;
+  };
+  EXPECT_TRUE(same(weights_at(1.0, 1.0, "late1"), weights_at(0.0, 1.0, "late0")));
+  EXPECT_FALSE(same(weights_at(1.0, 0.0, "early1"), weights_at(0.0, 0.0, "early0")));
+  // The same run without poses: a note, no pose term, and the velocity-only run's weights.
+  auto none = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("none"), false);
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(none->pose_supervised_frames, 0);
+  bool noted = false;
+  for (const std::string& n : none->notes) noted |= n.find("pose_weight") != std::string::npos;
+  EXPECT_TRUE(noted);
+  for (double v : LogColumn(t.Files("none").log_csv, "pose_rotation_deg")) EXPECT_EQ(v, 0.0);
+  o.pose_weight = 0;
+  auto plain = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("plain"), false);
+  ASSERT_TRUE(plain.ok());
+  const auto pn = Parameters(t.Files("none").checkpoint), pp = Parameters(t.Files("plain").checkpoint);
+  for (size_t i = 0; i < pn.size(); ++i) ASSERT_TRUE(torch::equal(pn[i], pp[i])) << "parameter " << i;
+}
+
 // adapt.flip_prob / adapt.color_jitter_prob reach the training batches: with both at 0 (the default) the run
 // trains other weights than with the trainer's augmentation (0.5 each), from the same seed (which
 // alone gives the same weights: SameSeedSameWeightsAndFilesWritten).

@@ -2,6 +2,9 @@
 // batch 1 reproduce one process with batch 2, ranks stay identical, a resumed 2-rank run equals an
 // uninterrupted one, and a lost or missing rank is a clear, bounded failure.
 #include <gtest/gtest.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -30,10 +33,24 @@ std::string Slurp(const std::string& p) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-// A port of its own per test process (ctest runs tests side by side).
+// A port nobody listens on (ctest runs tests side by side, and other programs share the host): the
+// kernel's pick for a socket bound to port 0, released again for the store to bind. A port derived
+// from the pid once collided with a listening socket ("Address already in use", session 21).
 int FreshPort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  socklen_t len = sizeof(a);
+  int port = 0;
+  if (fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
+    port = ntohs(a.sin_port);
+  }
+  if (fd >= 0) ::close(fd);
   static int n = 0;
-  return 20000 + static_cast<int>((::getpid() * 7 + (n++) * 131) % 30000);
+  return port > 0 ? port : 20000 + static_cast<int>((::getpid() * 7 + (n++) * 131) % 30000);
 }
 
 struct DdpSetup {

@@ -435,6 +435,20 @@ TEST(Train, PoseSupervisionTerm) {
   }
   EXPECT_GT(still, 0);
   EXPECT_GT(moving, still);
+  {  // Forward pairs only (the adaptation's setting): never a frame with itself, and always the
+     // earlier frame first: the tiny drives drive forward, so cam_b_from_cam_a moves by -z.
+    TrainConfig fwd = c;
+    fwd.flip_prob = 0;
+    fwd.pose_supervision_min_gap = 1;
+    fwd.pose_supervision_reversed = false;
+    for (int step = 0; step < 8; ++step) {
+      const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, fwd, step, torch::kCPU, ProfileIntrinsicsRule(p));
+      for (int64_t k = 0; k < 4; ++k) {
+        EXPECT_FALSE(torch::equal(b.pose_a[k], b.pose_b[k]));
+        EXPECT_LT(b.pose_target[k][5].item<double>(), -0.05) << "step " << step << " sample " << k;
+      }
+    }
+  }
   const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 0, torch::kCPU, ProfileIntrinsicsRule(p));
   c.pose_only = true;
   const tr::Losses first = tr::TrainingLosses(*model, b, c, 0);
@@ -442,6 +456,15 @@ TEST(Train, PoseSupervisionTerm) {
   const double term = first.pose_supervision.item<double>();
   EXPECT_NEAR(first.total.item<double>(), term, 1e-6 * (1 + term));
   EXPECT_NEAR(term, first.pose_rotation_error_deg.item<double>() + first.pose_translation_error_m.item<double>(), 1e-5);
+  {  // the two parts' weights
+    TrainConfig w = c;
+    w.pose_supervision_rotation_weight = 3.0;
+    w.pose_supervision_translation_weight = 0.25;
+    const tr::Losses L = tr::TrainingLosses(*model, b, w, 0);
+    EXPECT_NEAR(L.pose_supervision.item<double>(),
+                3.0 * first.pose_rotation_error_deg.item<double>() + 0.25 * first.pose_translation_error_m.item<double>(),
+                1e-5 * (1 + term));
+  }
   {  // by hand: PoseNet's raw output against the target, degrees and metres
     torch::NoGradGuard ng;
     torch::Tensor pose6;

@@ -20,7 +20,6 @@
 #include "movedepth/mapping/fusion.h"
 #include "movedepth/mapping/geometric_refinement.h"
 #include "movedepth/mapping/odometry.h"
-#include "movedepth/mapping/track_depth_correction.h"
 #include "movedepth/viz/map_video.h"
 
 namespace movedepth {
@@ -54,9 +53,6 @@ struct ReconstructConfig {
   GeometricRefinementOptions geometry_options;
   // Which triangulated tracks become the adaptation's sparse depth (adapt.sparse_depth_weight).
   SparseDepthOptions sparse_depth_options;
-  // After the front end, each frame's written depth is corrected by the tracks triangulated in it
-  // with the final trajectory (mapping/track_depth_correction.h; needs `geometry`).
-  TrackDepthCorrectionOptions depth_correction;
   // The multi-view depth of a frame the geometry posed is computed again with the geometric
   // rotation and direction (at PoseNet's translation length) in its cost volume; the network runs
   // twice for those frames. Off by default (measured in the README).

@@ -37,9 +37,6 @@ struct AdaptOptions {
   // only: measured on KITTI 0013 both faster (0.66 vs 0.87 s a step) and more accurate (metric
   // AbsRel 0.146 vs 0.155) when fine-tuning the trained model on one video.
   int mono_scales = 1;
-  // The photometric losses at this multiple of the network size (TrainConfig::loss_resolution):
-  // the frames are also cached that large, and the depths upsampled to it. 1 = the network size.
-  int loss_resolution = 1;
   // The cost volume's source t-g in training, g drawn from 1..max_frame_gap (TrainConfig::
   // max_frame_gap), its pose velocity-supervised; the photometric losses and the held-out checks
   // keep (t-1, t, t+1). Measured on KITTI 0013 (README): 400 steps leave PoseNet blind to the gap.
@@ -91,8 +88,19 @@ struct AdaptOptions {
   // With speeds for some frames but fewer than this fraction, the log does not cover the video.
   double min_speed_coverage = 0.9;
 
-  // Whether the adaptation wants the pre-pass's triangulated tracks (the sparse term or the check).
-  bool UsesTracks() const { return sparse_depth_weight > 0 || track_check; }
+  // Pose supervision by the pre-pass's trajectory (the feature tracks' bundle-adjusted poses, in
+  // metres): TrainConfig::pose_supervision_* with these weights, pairs (t-g, t), g in
+  // 1..pose_max_gap (forward in time, as the photometric losses and the cost volume ask PoseNet;
+  // PoseNet gives a pair and its reverse the same motion, so reversed pairs fight it). Rotation (degrees, x pose_rotation_weight) from the first step; translation
+  // (metres) only where the velocity term runs, from its start at the metres per unit it sets
+  // (without speed the network's units and the trajectory's metres have no agreed scale). 0 = off.
+  double pose_weight = 0.0;
+  double pose_rotation_weight = 10.0;
+  double pose_translation_weight = 1.0;  // the translation part (metres); 0 = rotation only
+  int pose_max_gap = 4;
+
+  // Whether the adaptation wants the pre-pass (its triangulated tracks or its poses).
+  bool UsesTracks() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
 
   // Ranges; `where` prefixes the key in messages (e.g. "adapt").
   Status Validate(const std::string& where) const;

@@ -22,6 +22,7 @@
 
 #include "movedepth/core/adapt_options.h"
 #include "movedepth/core/frame_source.h"
+#include "movedepth/core/pose.h"
 #include "movedepth/core/sparse_depth.h"
 #include "movedepth/core/status.h"
 
@@ -73,6 +74,7 @@ struct AdaptReport {
   // Triangulated points given (AdaptModel's sparse_depth; used by the sparse term and the track
   // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
+  int pose_supervised_frames = 0;  // frames with a pre-pass pose (AdaptOptions::pose_weight)
   // Checks that would have been kept (options.select_by) but whose track error exceeded the
   // tolerance (options.track_tolerance): what the track check turned down.
   int track_rejected_checks = 0;
@@ -100,8 +102,11 @@ struct AdaptReport {
 // check (HeldOutFigures::track_*; options.track_tolerance); with options.sparse_depth_weight > 0
 // the training frames' points supervise the depth. Fewer lists than decoded frames is an error
 // naming it.
+// `poses` (optional, not owned): per frame of [first, end), the pre-pass's world_from_cam in metres
+// (nullopt where it has none), the target of options.pose_weight.
 Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& source, int first, int end,
                                const SpeedAtTime& speed_at, const AdaptOptions& options, const AdaptFiles& files,
-                               bool progress = true, const SparseDepthFrames* sparse_depth = nullptr);
+                               bool progress = true, const SparseDepthFrames* sparse_depth = nullptr,
+                               const std::vector<std::optional<Pose3>>* poses = nullptr);
 
 }  // namespace movedepth

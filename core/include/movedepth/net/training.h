@@ -57,12 +57,6 @@ struct TrainConfig {
   bool mask_loss = false;        // the undocumented masked-reference consistency loss (x100)
   bool fuse_ssim = false;        // paper: SSIM in L_fuse too (code: L1 only)
   int mono_loss_scales = 4;      // decoder scales in L_mono (spec: 4, Monodepth2); 1 = full resolution only
-  // The photometric losses (L_mono, L_mvs, L_fuse and the auto-mask) at this multiple of the network
-  // size (not in the spec): frames are also cached at loss_resolution x the network size, the
-  // depths upsampled bilinearly to it, and the warps use the intrinsics at that size, so the loss
-  // sees image detail the network input lost. Smoothness and the held-out checks stay at the
-  // network size. 1 = the spec.
-  int loss_resolution = 1;
   int velocity_warmup_steps = 0;  // fixed range (s = depth_bin_fac) before this step (the authors' epochs 0-8)
   // The cost volume's source frame (not in the spec, which builds it from t-1): with
   // max_frame_gap > 1 each sample's source is t-g, g drawn uniformly from 1..max_frame_gap (limited
@@ -94,10 +88,13 @@ struct TrainConfig {
   // least one sequence; never used by adaptation (which has no ground truth).
   double pose_supervision_weight = 0.0;
   int pose_supervision_max_gap = 4;
+  int pose_supervision_min_gap = 0;       // g drawn from min_gap..max_gap (0: static pairs too)
+  bool pose_supervision_reversed = true;  // false: only (t-g, t), the order the photometric losses use
   // The rotation part's weight inside that term (1: a degree counts as a metre). Per-frame rotations
   // are ~0.1-1 deg against ~1 m of translation, and a blind network's best L1 answer is no
   // rotation: weigh it up to make the rotation worth learning.
   double pose_supervision_rotation_weight = 1.0;
+  double pose_supervision_translation_weight = 1.0;  // the translation part's weight (0: rotation only)
   // Train only PoseNet, with the pose supervision alone (no depth, MVS or photometric losses): a
   // fast pretraining of the pose network. Needs pose_supervision_weight > 0.
   bool pose_only = false;
