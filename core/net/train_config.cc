@@ -75,6 +75,10 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
     return InvalidArgument(path + ": key 'pose_only' trains PoseNet on the pose supervision alone; set "
                                   "'pose_supervision_weight' > 0");
   }
+  if (c.pose_supervision_min_gap > c.pose_supervision_max_gap) {
+    return InvalidArgument(path + ": key 'pose_supervision_min_gap' (" + std::to_string(c.pose_supervision_min_gap) +
+                           ") exceeds 'pose_supervision_max_gap' (" + std::to_string(c.pose_supervision_max_gap) + ")");
+  }
   if (c.pose_only && c.mvs_only) {
     return InvalidArgument(path + ": keys 'pose_only' and 'mvs_only' exclude each other (each trains one branch alone)");
   }

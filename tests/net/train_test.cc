@@ -778,6 +778,10 @@ TEST(Train, BadInputsAreClearErrors) {
   auto both = LoadTrainConfig(t.dir / "pm.yaml");
   ASSERT_FALSE(both.ok());
   EXPECT_NE(both.status().message().find("'mvs_only'"), std::string::npos) << both.status().message();
+  WriteText(t.dir / "gaps.yaml", "sequences: [a]\npose_supervision_min_gap: 3\npose_supervision_max_gap: 2\n");
+  auto gaps = LoadTrainConfig(t.dir / "gaps.yaml");
+  ASSERT_FALSE(gaps.ok());
+  EXPECT_NE(gaps.status().message().find("'pose_supervision_min_gap' (3)"), std::string::npos) << gaps.status().message();
   WriteText(t.dir / "p.yaml", "sequences: [a]\npose_only: true\n");
   auto pose_only = LoadTrainConfig(t.dir / "p.yaml");
   ASSERT_FALSE(pose_only.ok());

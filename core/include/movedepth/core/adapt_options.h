@@ -91,9 +91,12 @@ struct AdaptOptions {
   // Pose supervision by the pre-pass's trajectory (the feature tracks' bundle-adjusted poses, in
   // metres): TrainConfig::pose_supervision_* with these weights, pairs (t-g, t), g in
   // 1..pose_max_gap (forward in time, as the photometric losses and the cost volume ask PoseNet;
-  // PoseNet gives a pair and its reverse the same motion, so reversed pairs fight it). Rotation (degrees, x pose_rotation_weight) from the first step; translation
-  // (metres) only where the velocity term runs, from its start at the metres per unit it sets
-  // (without speed the network's units and the trajectory's metres have no agreed scale). 0 = off.
+  // PoseNet gives a pair and its reverse the same motion, so reversed pairs fight it). Rotation
+  // (degrees, x pose_rotation_weight) from the first step; translation (metres) only where the
+  // velocity term runs, from its start at the metres per unit it sets (without speed the
+  // network's units and the trajectory's metres have no agreed scale). 0 = off. Measured (README,
+  // session 21) on KITTI 0013 at 0.02: PoseNet's rotation 0.072 -> 0.101 deg a pair (truth 0.174),
+  // metric AbsRel 0.1411 either way, median-scaled 0.1494 -> 0.1518, d1 0.818 -> 0.830.
   double pose_weight = 0.0;
   double pose_rotation_weight = 10.0;
   double pose_translation_weight = 1.0;  // the translation part (metres); 0 = rotation only

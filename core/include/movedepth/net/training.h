@@ -85,7 +85,8 @@ struct TrainConfig {
   // (axis-angle in degrees, translation in metres via velocity_ratio; flips mirrored). Meant to
   // make PoseNet read the motion from its two images: trained self-supervised it returns the
   // motion a scene usually has (README, session 11). 0 = off (the spec). Needs ground truth in at
-  // least one sequence; never used by adaptation (which has no ground truth).
+  // least one sequence. Adaptation uses it with its pre-pass trajectory in place of ground truth
+  // (AdaptOptions::pose_weight: forward pairs only, g >= 1).
   double pose_supervision_weight = 0.0;
   int pose_supervision_max_gap = 4;
   int pose_supervision_min_gap = 0;       // g drawn from min_gap..max_gap (0: static pairs too)
