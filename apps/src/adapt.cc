@@ -42,7 +42,7 @@ Status RunAdapt(const AdaptCommandOptions& o) {
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
   std::vector<std::optional<Pose3>> poses;
-  if (ao.UsesTracks()) {
+  if (ao.UsesPrePass()) {
     // The pre-pass's own log lines stay quiet here (warnings only); one line says what it found.
     std::shared_ptr<spdlog::logger> log = spdlog::get("adapt");
     if (!log) log = spdlog::stderr_color_mt("adapt");
@@ -59,7 +59,7 @@ Status RunAdapt(const AdaptCommandOptions& o) {
                rep.steps, rep.seconds, rep.steps > 0 ? rep.train_seconds / rep.steps : 0.0, rep.before.loss,
                rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "",
                rep.rolled_back ? "; rolled back: the base weights were kept" : "");
-  if (ao.UsesTracks()) {
+  if (ao.UsesPrePass()) {
     std::fprintf(Console(), "adapt: %d triangulated points from the feature tracks in %d frames\n",
                  rep.sparse_depth_points, rep.sparse_depth_frames);
   }

@@ -135,9 +135,10 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
                                                    spdlog::logger& log, std::vector<std::optional<Pose3>>* poses) {
   if (!config.geometry) {
-    const std::string m = "adapt.sparse_depth_weight and adapt.track_check need geometry.enabled (the feature tracks)";
-    if (config.adapt_options.sparse_depth_weight > 0) {
-      log.warn("{}: both off", m);
+    const std::string m =
+        "adapt.sparse_depth_weight, adapt.pose_weight and adapt.track_check need geometry.enabled (the feature tracks)";
+    if (config.adapt_options.sparse_depth_weight > 0 || config.adapt_options.pose_weight > 0) {
+      log.warn("{}: all off", m);
     } else {
       log.info("{}: the track check is off", m);
     }
@@ -149,11 +150,13 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
                              RunFrontEnd(in, config, /*layout=*/nullptr, progress, log, &per_kept_frame));
   SparseDepthFrames sparse(in.end - in.first);
-  if (poses) poses->assign(sparse.size(), std::nullopt);
-  const std::vector<Pose3>& trajectory = pre.odometry.track.world_from_cam;
-  for (size_t j = 0; poses && j < pre.source_indices.size() && j < trajectory.size(); ++j) {
-    const int f = pre.source_indices[j] - in.first;
-    if (f >= 0 && f < static_cast<int>(poses->size())) (*poses)[f] = trajectory[j];
+  if (poses) {
+    poses->assign(sparse.size(), std::nullopt);
+    const std::vector<Pose3>& trajectory = pre.odometry.track.world_from_cam;
+    for (size_t j = 0; j < pre.source_indices.size() && j < trajectory.size(); ++j) {
+      const int f = pre.source_indices[j] - in.first;
+      if (f >= 0 && f < static_cast<int>(poses->size())) (*poses)[f] = trajectory[j];
+    }
   }
   size_t points = 0, frames = 0;
   for (size_t j = 0; j < pre.source_indices.size() && j < per_kept_frame.size(); ++j) {
@@ -176,7 +179,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
   if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
   SparseDepthFrames sparse;
   std::vector<std::optional<Pose3>> poses;
-  if (ao.UsesTracks()) {
+  if (ao.UsesPrePass()) {
     MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log, &poses));
   }
   MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,

@@ -196,7 +196,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   if (!decoded.ok()) return decoded.status().WithContext(source.path());
   std::vector<Sequence> seqs;
   seqs.push_back(std::move(decoded).value());
-  if (o.UsesTracks() && sparse) {
+  if (o.UsesPrePass() && sparse) {
     const size_t n_lists = std::min<size_t>(sparse->size(), seqs[0].rgb.size());
     const SparseDepthFrames part(sparse->begin(), sparse->begin() + n_lists);
     MOVEDEPTH_RETURN_IF_ERROR(net::training::SetSparseDepth(seqs[0], part, source.intrinsics().width,

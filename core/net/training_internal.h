@@ -32,7 +32,8 @@ struct Sequence {
   // mean speed of the two frames x time between them.
   std::vector<double> step_m;
   // Ground-truth world_from_cam per cached frame (metres), where the source has one and
-  // DecodeSequence was asked for them; else empty.
+  // DecodeSequence was asked for them (adaptation: its pre-pass trajectory, AdaptOptions::
+  // pose_weight); else empty.
   std::vector<std::optional<Pose3>> world_from_cam;
   // Dense ground-truth depth per cached frame (CV_32F at the network size, metres, 0 = none; nearest
   // neighbour from the source resolution), where the drive has it and the trainer asked; else empty.

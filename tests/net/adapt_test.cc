@@ -159,8 +159,9 @@ TEST(Adapt, SameSeedSameWeightsAndFilesWritten) {
 
 // adapt.pose_weight: the given trajectory (here the drive's own ground truth) supervises PoseNet's
 // forward pairs. The rotation part runs from the first step; the translation part waits for the
-// velocity term: a run that ends before the term starts trains the same weights at any
-// translation weight, one where it starts does not. Without poses the run says so and trains as
+// velocity term: a run that ends before the term starts has the same training losses at any
+// translation weight, one where it starts does not (the losses, not the kept checkpoints: these
+// 4-step runs of a random model are rolled back to the base). Without poses the run says so and trains as
 // without the option. (That training on the term lowers it: Train.PoseSupervisionTerm.)
 TEST(Adapt, GivenPosesSupervisePoseNet) {
   TinySetup t;
@@ -184,24 +185,24 @@ TEST(Adapt, GivenPosesSupervisePoseNet) {
   const std::vector<double> tra = LogColumn(t.Files("pose").log_csv, "pose_translation_m");
   ASSERT_EQ(steps.size(), 4u);  // steps 10, 20, 30, 40
   for (size_t i = 0; i < steps.size(); ++i) EXPECT_GT(rot[i] * tra[i], 0.0) << "step " << steps[i];
-  auto weights_at = [&](double translation_weight, double velocity_start, const std::string& name) {
+  auto losses_at = [&](double translation_weight, double velocity_start, const std::string& name) {
     AdaptOptions q = o;
     q.steps = 4;
     q.validate_every = 2;
     q.pose_translation_weight = translation_weight;
     q.velocity_start = velocity_start;
     EXPECT_TRUE(AdaptModel(t.model, *src, 0, src->NumFrames(), {}, q, t.Files(name), false, nullptr, &poses).ok());
-    return Parameters(t.Files(name).checkpoint);
+    const std::vector<double> loss = LogColumn(t.Files(name).log_csv, "loss");
+    EXPECT_EQ(loss.size(), 2u) << name;  // steps 2 and 4
+    return loss;
   };
-  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
-    for (size_t i = 0; i < a.size(); ++i) if (!torch::equal(a[i], b[i])) return false;
-    return true;
-  };
-  EXPECT_TRUE(same(weights_at(1.0, 1.0, "late1"), weights_at(0.0, 1.0, "late0")));
-  EXPECT_FALSE(same(weights_at(1.0, 0.0, "early1"), weights_at(0.0, 0.0, "early0")));
+  EXPECT_EQ(losses_at(1.0, 1.0, "late1"), losses_at(0.0, 1.0, "late0"));
+  const std::vector<double> early1 = losses_at(1.0, 0.0, "early1"), early0 = losses_at(0.0, 0.0, "early0");
+  EXPECT_NE(early1, early0);
   // The same run without poses: a note, no pose term, and the velocity-only run's weights.
   auto none = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("none"), false);
   ASSERT_TRUE(none.ok());
+  EXPECT_GT(none->best_step, 0);
   EXPECT_EQ(none->pose_supervised_frames, 0);
   bool noted = false;
   for (const std::string& n : none->notes) noted |= n.find("pose_weight") != std::string::npos;

@@ -103,7 +103,7 @@ struct AdaptOptions {
   int pose_max_gap = 4;
 
   // Whether the adaptation wants the pre-pass (its triangulated tracks or its poses).
-  bool UsesTracks() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
+  bool UsesPrePass() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
 
   // Ranges; `where` prefixes the key in messages (e.g. "adapt").
   Status Validate(const std::string& where) const;
