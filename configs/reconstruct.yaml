@@ -97,6 +97,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   pose_rotation_weight: 10.0  # ... its rotation part (degrees) weighed by this
   pose_translation_weight: 1.0  # ... its translation part (metres; only with speed, from velocity_start)
   pose_max_gap: 4           # ... pairs (t-g, t), g drawn from 1..this
+  disparity_linear_above: 0.8  # disparity: the sigmoid up to this, then a straight line (depth below min_depth; 0 = the model's)
   holdout_every: 8      # every 8th triplet held out: the weights with the lowest held-out loss are kept
   validate_every: 50
 render:

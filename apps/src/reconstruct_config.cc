@@ -138,6 +138,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.pose_translation_weight", &a.pose_translation_weight, 0, 1000,
                "its translation part (metres, where the speed is known) weighed by this");
   t->AddInt("adapt.pose_max_gap", &a.pose_max_gap, 1, 100, "its pairs (t-g, t), g drawn from 1..this");
+  t->AddDouble("adapt.disparity_linear_above", &a.disparity_linear_above, 0, 0.999,
+               "disparity activation: the sigmoid up to this value, then a straight line (0 = the model's own)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");

@@ -308,6 +308,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   HeldOutRaw base = EvaluateHeldOut(*model, seqs, held_out, loss_c);
   rep.held_out_curve.push_back({0, base.figures.photometric});
   std::vector<torch::Tensor> best = Snapshot(*model);
+  const double base_tail = model->profile().disparity_linear_above;
+  if (o.disparity_linear_above > 0) model->set_disparity_linear_above(o.disparity_linear_above);
   // The kept weights: the lowest score (the held-out photometric loss; with select_by tracks the
   // track error) among the checks that beat the base's photometric loss and agree with the held-out
   // tracks within track_tolerance of the base (track_check).
@@ -447,6 +449,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   }
 
   Restore(*model, best);
+  if (rep.best_step == 0) model->set_disparity_linear_above(base_tail);  // the base model as it was
   // Weights from a check at or before the velocity term's start were trained and scored without
   // it (the term switches on at the start of the step after that check): re-scored the same way.
   const bool kept_unsupervised = rep.best_step <= velocity_from || rep.best_step == 0;

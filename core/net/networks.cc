@@ -97,6 +97,11 @@ torch::Tensor Conv3x3Impl::forward(torch::Tensor x) { return conv(pad(x)); }
 ConvBlockImpl::ConvBlockImpl(int in, int out) { conv = register_module("conv", Conv3x3(in, out)); }
 torch::Tensor ConvBlockImpl::forward(torch::Tensor x) { return F::elu(conv(x)); }
 
+torch::Tensor SigmoidWithLinearTail(const torch::Tensor& z, double c) {
+  const double zc = std::log(c / (1 - c));
+  return torch::where(z > zc, c + c * (1 - c) * (z - zc), torch::sigmoid(z));
+}
+
 DepthDecoderImpl::DepthDecoderImpl(const std::vector<int64_t>& enc, double width) {
   for (int c : {16, 32, 64, 128, 256}) num_ch_dec.push_back(Scaled(c, width));
   decoder = register_module("decoder", torch::nn::ModuleList());
@@ -118,7 +123,10 @@ std::vector<torch::Tensor> DepthDecoderImpl::forward(const std::vector<torch::Te
     x = F::interpolate(x, F::InterpolateFuncOptions().scale_factor(std::vector<double>{2, 2}).mode(torch::kNearest));
     if (i > 0) x = torch::cat({x, f[i - 1]}, 1);
     x = decoder[k++]->as<ConvBlock>()->forward(x);
-    if (i < 4) disp[i] = torch::sigmoid(decoder[10 + i]->as<Conv3x3>()->forward(x));
+    if (i < 4) {
+      const torch::Tensor z = decoder[10 + i]->as<Conv3x3>()->forward(x);
+      disp[i] = linear_above > 0 ? SigmoidWithLinearTail(z, linear_above) : torch::sigmoid(z);
+    }
   }
   return disp;
 }

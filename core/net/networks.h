@@ -51,6 +51,10 @@ struct ResnetEncoderImpl : torch::nn::Module {
 };
 TORCH_MODULE(ResnetEncoder);
 
+// sigmoid(z) where it is at most c, above that its tangent at sigmoid = c: c + c (1 - c) (z - z_c),
+// z_c = log(c / (1 - c)). Continuous in value and slope; unbounded above. c in (0.5, 1).
+torch::Tensor SigmoidWithLinearTail(const torch::Tensor& z, double c);
+
 // ---- Monodepth2 depth decoder: sigmoid disparities at scales 0..3.
 struct Conv3x3Impl : torch::nn::Module {  // reflection pad 1 + 3x3 conv (bias)
   Conv3x3Impl(int in, int out);
@@ -69,10 +73,12 @@ TORCH_MODULE(ConvBlock);
 
 struct DepthDecoderImpl : torch::nn::Module {
   DepthDecoderImpl(const std::vector<int64_t>& num_ch_enc, double width);
-  // Returns sigmoid disparities sigma_0..sigma_3 (full .. 1/8 resolution).
+  // Returns sigmoid disparities sigma_0..sigma_3 (full .. 1/8 resolution); with linear_above = c
+  // > 0, SigmoidWithLinearTail(., c) instead.
   std::vector<torch::Tensor> forward(const std::vector<torch::Tensor>& features);
   torch::nn::ModuleList decoder{nullptr};
   std::vector<int64_t> num_ch_dec;
+  double linear_above = 0.0;  // ModelProfile::disparity_linear_above
 };
 TORCH_MODULE(DepthDecoder);
 

@@ -29,6 +29,9 @@ Status AdaptOptions::Validate(const std::string& where) const {
     return bad("pose_translation_weight", "must be in [0, 1000]");
   }
   if (pose_max_gap < 1 || pose_max_gap > 100) return bad("pose_max_gap", "must be in 1..100");
+  if (disparity_linear_above != 0 && !(disparity_linear_above > 0.5 && disparity_linear_above < 1)) {
+    return bad("disparity_linear_above", "must be 0 (the model's own) or in (0.5, 1)");
+  }
   if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");
   if (validate_every < 1) return bad("validate_every", "must be >= 1");
   if (!(min_image_change >= 0) || min_image_change > 1) return bad("min_image_change", "must be in [0, 1]");

@@ -18,6 +18,9 @@ Status ModelProfile::Validate(const std::string& where) const {
   if (num_bins < 8 || num_bins % 8) return bad("num_bins", "must be a multiple of 8 (the 3-D UNet halves D three times)");
   if (fpn_base < 2 || (4 * fpn_base) % num_groups) return bad("num_groups", "must divide the 4*fpn_base matching channels");
   if (!(min_depth > 0 && max_depth > min_depth)) return bad("min_depth/max_depth", "need 0 < min < max");
+  if (disparity_linear_above != 0 && !(disparity_linear_above > 0.5 && disparity_linear_above < 1)) {
+    return bad("disparity_linear_above", "must be 0 (the sigmoid) or in (0.5, 1)");
+  }
   if (!(s_max > 0 && s_max < 1)) return bad("s_max", "must be in (0, 1)");
   return Status::Ok();
 }
@@ -69,6 +72,7 @@ Result<ModelProfile> ProfileFromNode(const YAML::Node& root, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("legacy_intrinsics", &p.legacy_intrinsics));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("min_depth", &p.min_depth, 1e-6, 1e6));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("max_depth", &p.max_depth, 1e-6, 1e6));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("disparity_linear_above", &p.disparity_linear_above, 0, 0.999));
   std::string rule = p.velocity_rule == VelocityRule::kOfficial ? "official" : "paper";
   MOVEDEPTH_RETURN_IF_ERROR(f.String("velocity_rule", &rule, {"official", "paper"}));
   p.velocity_rule = rule == "official" ? VelocityRule::kOfficial : VelocityRule::kPaper;
@@ -132,6 +136,9 @@ std::string ModelProfileToYaml(const ModelProfile& p) {
   e << YAML::Key << "legacy_intrinsics" << YAML::Value << p.legacy_intrinsics;
   e << YAML::Key << "min_depth" << YAML::Value << p.min_depth;
   e << YAML::Key << "max_depth" << YAML::Value << p.max_depth;
+  if (p.disparity_linear_above > 0) {  // written only when set: older readers parse the rest
+    e << YAML::Key << "disparity_linear_above" << YAML::Value << p.disparity_linear_above;
+  }
   e << YAML::Key << "velocity_rule" << YAML::Value
     << (p.velocity_rule == VelocityRule::kOfficial ? "official" : "paper");
   e << YAML::Key << "depth_bin_fac" << YAML::Value << p.depth_bin_fac;

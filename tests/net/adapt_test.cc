@@ -58,6 +58,9 @@ AdaptOptions TinyOptions() {
   o.learning_rate = 1e-3;
   o.holdout_every = 4;
   o.validate_every = 10;
+  // The spec's sigmoid: these runs test other parts on a fresh random model, whose depth is not at
+  // the floor the tail is for (with the tail its velocity and pose runs are rolled back).
+  o.disparity_linear_above = 0.0;
   return o;
 }
 
@@ -326,6 +329,7 @@ TEST(Adapt, AWorseModelIsRolledBack) {
   o.steps = 4;
   o.validate_every = 2;
   o.learning_rate = 1.0;  // wrecks the weights
+  o.disparity_linear_above = 0.9;  // rolled back, the base's activation comes back with its weights
   auto src = t.Source();
   auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("bad"), false);
   ASSERT_TRUE(r.ok()) << r.status().message();
@@ -338,6 +342,7 @@ TEST(Adapt, AWorseModelIsRolledBack) {
   const auto base = Parameters(t.model), kept = Parameters(t.Files("bad").checkpoint);
   ASSERT_EQ(base.size(), kept.size());
   for (size_t i = 0; i < base.size(); ++i) ASSERT_TRUE(torch::equal(base[i], kept[i])) << "parameter " << i;
+  EXPECT_EQ(net::LoadCheckpoint(t.Files("bad").checkpoint).value()->profile().disparity_linear_above, 0.0);
 }
 
 // adapt.track_check: points that the base model's own fused depth fits exactly (its depth at
@@ -512,6 +517,7 @@ TEST(Adapt, ShippedModelOnTheSampleLowersHeldOutLoss) {
     o.validate_every = 4;
     o.bf16 = fast;
     o.mono_scales = fast ? 1 : 4;
+    o.disparity_linear_above = fast ? 0.9 : 0.0;  // the adapted checkpoint carries the activation it trained with
     const std::string name = fast ? "fast" : "spec";
     const AdaptFiles files{dir / (name + ".ckpt"), dir / (name + "_log.csv"), dir / (name + "_curve.png")};
     auto r = AdaptModel(root + "/data_samples/model_lite.ckpt", **src, 0, (*src)->NumFrames(), {}, o, files, false);
@@ -522,7 +528,9 @@ TEST(Adapt, ShippedModelOnTheSampleLowersHeldOutLoss) {
                 r->after.photometric, r->best_step);
     EXPECT_LT(r->after.photometric, r->before.photometric);
     EXPECT_GT(r->best_step, 0);
-    EXPECT_TRUE(net::LoadCheckpoint(files.checkpoint).ok());
+    auto kept = net::LoadCheckpoint(files.checkpoint);
+    ASSERT_TRUE(kept.ok()) << kept.status().message();
+    EXPECT_EQ((*kept)->profile().disparity_linear_above, o.disparity_linear_above);
   }
 }
 

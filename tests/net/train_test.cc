@@ -149,6 +149,26 @@ std::string Slurp(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
+// Offset of the middle of the largest stored entry's data in a zip archive. LibTorch's writer puts
+// the sizes in data descriptors, so they come from the central directory ("PK\1\2": size at +20,
+// local header offset at +42); the data follows the local header ("PK\3\4": name and extra lengths
+// at +26 / +28, 30 bytes in all). The middle of the file can fall on a header, whose damage is
+// reported otherwise than a CRC failure.
+size_t MiddleOfLargestEntry(const std::string& zip) {
+  auto byte = [&](size_t o) { return static_cast<size_t>(static_cast<uint8_t>(zip[o])); };
+  auto u16 = [&](size_t o) { return byte(o) | byte(o + 1) << 8; };
+  auto u32 = [&](size_t o) { return u16(o) | u16(o + 2) << 16; };
+  const std::string central("PK\1\2", 4);
+  size_t best = 0, best_size = 0;
+  for (size_t o = zip.find(central); o != std::string::npos && o + 46 <= zip.size(); o = zip.find(central, o + 4)) {
+    const size_t size = u32(o + 20), local = u32(o + 42);
+    if (local + 30 > zip.size() || zip.compare(local, 4, "PK\3\4") != 0) continue;
+    const size_t data = local + 30 + u16(local + 26) + u16(local + 28);
+    if (size > best_size && data + size <= zip.size()) best = data + size / 2, best_size = size;
+  }
+  return best;
+}
+
 // A corrupt checkpoint is refused: flipped bytes by the zip CRC (the entry is named), NaN weights by
 // name; `train --resume` on a corrupt last.ckpt refuses and leaves the file as it was.
 TEST(Train, CorruptCheckpointsAreRefused) {
@@ -160,8 +180,11 @@ TEST(Train, CorruptCheckpointsAreRefused) {
   const std::string ckpt = c.out_dir + "/last.ckpt";
   ASSERT_TRUE(net::LoadCheckpoint(ckpt).ok());
   std::string bytes = Slurp(ckpt);
-  // Flip bytes in the middle of the file (tensor data), keeping its size.
-  for (size_t i = bytes.size() / 2; i < bytes.size() / 2 + 8; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
+  // Flip bytes in the middle of the largest tensor's data, keeping the size. (The middle of the file
+  // once fell on a header in the suite: "an entry of the archive cannot be read".)
+  const size_t mid = MiddleOfLargestEntry(bytes);
+  ASSERT_GT(mid, 0u);
+  for (size_t i = mid; i < mid + 8; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
   { std::ofstream(ckpt, std::ios::binary | std::ios::trunc) << bytes; }
   auto bad = net::LoadCheckpoint(ckpt);
   ASSERT_FALSE(bad.ok());

@@ -102,6 +102,18 @@ struct AdaptOptions {
   double pose_translation_weight = 1.0;  // the translation part (metres); 0 = rotation only
   int pose_max_gap = 4;
 
+  // The monocular disparity's activation during and after adaptation (ModelProfile::
+  // disparity_linear_above): 0 = the model's own; c in (0.5, 1) = the sigmoid up to c, then a
+  // straight line, so the depth can go below the profile's min_depth. A model's depth has a floor
+  // at min_depth x its metres per unit: 5.5-5.9 m on KITTI 0013 after adaptation, where 2.6 % of the
+  // LiDAR pixels are nearer (AbsRel 0.49 there). The base model's held-out loss stays the
+  // yardstick; rolled back, the base's activation is kept too. Measured (README, session 22): at
+  // 0.9 the held-out loss is lower on all five drives tried (KITTI 0.28101 -> 0.27906, its dashcam
+  // video, synthetic seeds 2002 / 2003, the sample); the synthetic seeds' dense truth prefers 0.8 to
+  // 0.9 on both (median-scaled AbsRel 0.2059 -> 0.1807 and 0.1821 -> 0.1665 at 0.8), so 0.8; KITTI
+  // (scored only) metric AbsRel 0.1411 -> 0.1348 (0.9: 0.1331).
+  double disparity_linear_above = 0.8;
+
   // Whether the adaptation wants the pre-pass (its triangulated tracks or its poses).
   bool UsesPrePass() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
 

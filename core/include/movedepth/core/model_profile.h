@@ -44,6 +44,13 @@ struct ModelProfile {
   // Depth range of the sigmoid-to-depth mapping (network units).
   double min_depth = 0.1;
   double max_depth = 100.0;
+  // The monocular decoder's disparity activation: 0 = the sigmoid (the spec). c in (0.5, 1): the
+  // sigmoid up to the value c, then its tangent there, a straight line (value and slope continuous),
+  // so disparity can exceed 1 and depth fall below min_depth. Identical to the sigmoid wherever it
+  // is below c. Adaptation sets it (AdaptOptions::disparity_linear_above): a trained model's depth
+  // bottoms out at min_depth units, measured on KITTI 0013 at 5.5-5.9 m after adaptation
+  // (README, session 22).
+  double disparity_linear_above = 0.0;
   // Velocity guidance.
   VelocityRule velocity_rule = VelocityRule::kPaper;
   double depth_bin_fac = 0.3;   // official rule
