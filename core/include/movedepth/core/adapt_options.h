@@ -110,7 +110,7 @@ struct AdaptOptions {
   // yardstick; rolled back, the base's activation is kept too. Measured (README, session 22): at
   // 0.9 the held-out loss is lower on all five drives tried (KITTI 0.28101 -> 0.27906, its dashcam
   // video, synthetic seeds 2002 / 2003, the sample); the synthetic seeds' dense truth prefers 0.8 to
-  // 0.9 on both (median-scaled AbsRel 0.2059 -> 0.1807 and 0.1821 -> 0.1665 at 0.8), so 0.8; KITTI
+  // 0.9 on both and on the sample (median-scaled 0.2059 -> 0.1807, 0.1821 -> 0.1665 at 0.8), so 0.8; KITTI
   // (scored only) metric AbsRel 0.1411 -> 0.1348 (0.9: 0.1331).
   double disparity_linear_above = 0.8;
 
