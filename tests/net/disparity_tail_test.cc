@@ -58,8 +58,10 @@ TEST(DisparityTail, LetsTheMonocularDepthBelowTheFloor) {
   ASSERT_FALSE(bgr.empty());
   cv::resize(bgr, bgr, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
   cv::cvtColor(bgr, bgr, cv::COLOR_BGR2RGB);
-  const torch::Tensor img =
-      torch::from_blob(bgr.data, {1, p.height, p.width, 3}, torch::kUInt8).permute({0, 3, 1, 2}).to(torch::kFloat) / 255.0f;
+  const torch::Tensor img = torch::from_blob(bgr.data, {1, p.height, p.width, 3}, torch::kUInt8)
+                                .permute({0, 3, 1, 2})
+                                .to(torch::kFloat) /
+                            255.0f;
   torch::NoGradGuard no_grad;
   bool raised = false;
   for (const auto& kv : model->mono_depth->named_parameters()) {
