@@ -69,7 +69,9 @@ target_link_libraries(app_tests PRIVATE movedepth_commands movedepth_mapping ope
 if(MOVEDEPTH_WITH_TORCH)
   movedepth_test(net_tests net/torch_runtime_test.cc net/parity_test.cc net/estimator_test.cc net/train_test.cc net/eval_test.cc net/fast_conv_test.cc net/one_forward_test.cc net/adapt_test.cc net/losses_test.cc net/ddp_test.cc
                  net/disparity_tail_test.cc)
-  target_link_libraries(net_tests PRIVATE movedepth_net movedepth_viz ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+  pkg_check_modules(MINIZIP_TESTS REQUIRED IMPORTED_TARGET minizip)  # where a checkpoint's entries lie
+  target_link_libraries(net_tests PRIVATE movedepth_net movedepth_viz ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc
+                        PkgConfig::MINIZIP_TESTS)
   target_include_directories(net_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/net)
 endif()
 

@@ -168,18 +168,12 @@ torch::Tensor Float(const torch::Tensor& t) { return t.scalar_type() == torch::k
 MoveDepthModelImpl::MoveDepthModelImpl(const ModelProfile& p) : profile_(p) {
   mono_encoder = register_module("mono_encoder", ResnetEncoder(p.resnet_layers, 1, p.encoder_width));
   mono_depth = register_module("mono_depth", DepthDecoder(mono_encoder->encoder->num_ch_enc, p.decoder_width));
-  mono_depth->linear_above = p.disparity_linear_above;
   pose_encoder = register_module("pose_encoder", ResnetEncoder(p.resnet_layers, 2, p.encoder_width));
   pose = register_module("pose", PoseDecoder(pose_encoder->encoder->num_ch_enc.back(), p.decoder_width));
   mvs_encoder = register_module("mvs_encoder", Fpn4(p.fpn_base));
   reg3d = register_module("reg3d", Reg3d(p.num_groups, p.reg3d_base));
   up = register_module("up", ConvexUpsample(4 * p.fpn_base, 4));
   mask_cnn = register_module("mask_cnn", UncertNet());
-}
-
-void MoveDepthModelImpl::set_disparity_linear_above(double c) {
-  profile_.disparity_linear_above = c;
-  mono_depth->linear_above = c;
 }
 
 torch::Tensor MoveDepthModelImpl::PoseForward(const torch::Tensor& a, const torch::Tensor& b, bool invert,
@@ -198,7 +192,7 @@ std::vector<torch::Tensor> MoveDepthModelImpl::MonoForward(const torch::Tensor& 
   std::vector<torch::Tensor> disp;
   {
     Bf16Autocast autocast(bf16_autocast_);
-    disp = mono_depth->forward(mono_encoder->forward(img));
+    disp = mono_depth->forward(mono_encoder->forward(img), profile_.disparity_linear_above);
   }
   for (torch::Tensor& d : disp) d = Float(d);
   return disp;

@@ -123,7 +123,7 @@ class MoveDepthModelImpl : public torch::nn::Module {
   // Metres per network unit (adaptation to a video whose speed is known sets the model's own).
   void set_velocity_ratio(double metres_per_unit) { profile_.velocity_ratio = metres_per_unit; }
   // The monocular disparity's activation (ModelProfile::disparity_linear_above; checked there).
-  void set_disparity_linear_above(double c);
+  void set_disparity_linear_above(double c) { profile_.disparity_linear_above = c; }
   // bfloat16 autocast (CPU) for the convolution stacks only: mono encoder/decoder, pose
   // encoder/decoder, MVS features, the 3-D UNet. Their outputs come back as float32, so the
   // geometry (poses, warps, hypotheses, cost volume, fusion) and the losses stay float32.

@@ -114,7 +114,7 @@ DepthDecoderImpl::DepthDecoderImpl(const std::vector<int64_t>& enc, double width
   for (int s = 0; s < 4; ++s) decoder->push_back(Conv3x3(num_ch_dec[s], 1));
 }
 
-std::vector<torch::Tensor> DepthDecoderImpl::forward(const std::vector<torch::Tensor>& f) {
+std::vector<torch::Tensor> DepthDecoderImpl::forward(const std::vector<torch::Tensor>& f, double linear_above) {
   std::vector<torch::Tensor> disp(4);
   torch::Tensor x = f[4];
   int k = 0;

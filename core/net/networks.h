@@ -74,11 +74,10 @@ TORCH_MODULE(ConvBlock);
 struct DepthDecoderImpl : torch::nn::Module {
   DepthDecoderImpl(const std::vector<int64_t>& num_ch_enc, double width);
   // Returns sigmoid disparities sigma_0..sigma_3 (full .. 1/8 resolution); with linear_above = c
-  // > 0, SigmoidWithLinearTail(., c) instead.
-  std::vector<torch::Tensor> forward(const std::vector<torch::Tensor>& features);
+  // > 0 (ModelProfile::disparity_linear_above), SigmoidWithLinearTail(., c) instead.
+  std::vector<torch::Tensor> forward(const std::vector<torch::Tensor>& features, double linear_above = 0.0);
   torch::nn::ModuleList decoder{nullptr};
   std::vector<int64_t> num_ch_dec;
-  double linear_above = 0.0;  // ModelProfile::disparity_linear_above
 };
 TORCH_MODULE(DepthDecoder);
 

@@ -1,5 +1,7 @@
 #include "movedepth/core/adapt_options.h"
 
+#include "movedepth/core/model_profile.h"
+
 namespace movedepth {
 
 Status AdaptOptions::Validate(const std::string& where) const {
@@ -29,7 +31,7 @@ Status AdaptOptions::Validate(const std::string& where) const {
     return bad("pose_translation_weight", "must be in [0, 1000]");
   }
   if (pose_max_gap < 1 || pose_max_gap > 100) return bad("pose_max_gap", "must be in 1..100");
-  if (disparity_linear_above != 0 && !(disparity_linear_above > 0.5 && disparity_linear_above < 1)) {
+  if (!IsValidDisparityLinearAbove(disparity_linear_above)) {
     return bad("disparity_linear_above", "must be 0 (the model's own) or in (0.5, 1)");
   }
   if (holdout_every < 2 || holdout_every > 1000) return bad("holdout_every", "must be in 2..1000");

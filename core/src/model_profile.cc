@@ -18,7 +18,7 @@ Status ModelProfile::Validate(const std::string& where) const {
   if (num_bins < 8 || num_bins % 8) return bad("num_bins", "must be a multiple of 8 (the 3-D UNet halves D three times)");
   if (fpn_base < 2 || (4 * fpn_base) % num_groups) return bad("num_groups", "must divide the 4*fpn_base matching channels");
   if (!(min_depth > 0 && max_depth > min_depth)) return bad("min_depth/max_depth", "need 0 < min < max");
-  if (disparity_linear_above != 0 && !(disparity_linear_above > 0.5 && disparity_linear_above < 1)) {
+  if (!IsValidDisparityLinearAbove(disparity_linear_above)) {
     return bad("disparity_linear_above", "must be 0 (the sigmoid) or in (0.5, 1)");
   }
   if (!(s_max > 0 && s_max < 1)) return bad("s_max", "must be in (0, 1)");

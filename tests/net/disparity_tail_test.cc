@@ -109,7 +109,6 @@ TEST(DisparityTail, TravelsWithTheProfileAndTheCheckpoint) {
   auto l = net::LoadCheckpoint(dir / "t.ckpt");
   ASSERT_TRUE(l.ok()) << l.status().message();
   EXPECT_EQ((*l)->profile().disparity_linear_above, 0.9);
-  EXPECT_EQ((*l)->mono_depth->linear_above, 0.9);
 }
 
 }  // namespace

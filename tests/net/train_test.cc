@@ -1,6 +1,7 @@
 // Training: a tiny run decreases nothing in particular but must be exactly resumable, write its
 // logs, and reject bad inputs with clear errors.
 #include <gtest/gtest.h>
+#include <minizip/unzip.h>
 
 #include <cmath>
 #include <cstdio>
@@ -149,23 +150,22 @@ std::string Slurp(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-// Offset of the middle of the largest stored entry's data in a zip archive. LibTorch's writer puts
-// the sizes in data descriptors, so they come from the central directory ("PK\1\2": size at +20,
-// local header offset at +42); the data follows the local header ("PK\3\4": name and extra lengths
-// at +26 / +28, 30 bytes in all). The middle of the file can fall on a header, whose damage is
-// reported otherwise than a CRC failure.
-size_t MiddleOfLargestEntry(const std::string& zip) {
-  auto byte = [&](size_t o) { return static_cast<size_t>(static_cast<uint8_t>(zip[o])); };
-  auto u16 = [&](size_t o) { return byte(o) | byte(o + 1) << 8; };
-  auto u32 = [&](size_t o) { return u16(o) | u16(o + 2) << 16; };
-  const std::string central("PK\1\2", 4);
-  size_t best = 0, best_size = 0;
-  for (size_t o = zip.find(central); o != std::string::npos && o + 46 <= zip.size(); o = zip.find(central, o + 4)) {
-    const size_t size = u32(o + 20), local = u32(o + 42);
-    if (local + 30 > zip.size() || zip.compare(local, 4, "PK\3\4") != 0) continue;
-    const size_t data = local + 30 + u16(local + 26) + u16(local + 28);
-    if (size > best_size && data + size <= zip.size()) best = data + size / 2, best_size = size;
+// Offset in the file of the middle of its largest entry's data (minizip; 0 if none). The middle of
+// the file can fall on a zip header, whose damage is reported otherwise than a CRC failure.
+size_t MiddleOfLargestEntry(const std::string& zip_path) {
+  unzFile z = unzOpen64(zip_path.c_str());
+  if (!z) return 0;
+  size_t best = 0;
+  ZPOS64_T best_size = 0;
+  for (int r = unzGoToFirstFile(z); r == UNZ_OK; r = unzGoToNextFile(z)) {
+    unz_file_info64 info;
+    if (unzGetCurrentFileInfo64(z, &info, nullptr, 0, nullptr, 0, nullptr, 0) != UNZ_OK) break;
+    if (info.uncompressed_size <= best_size || unzOpenCurrentFile(z) != UNZ_OK) continue;
+    best = static_cast<size_t>(unzGetCurrentFileZStreamPos64(z) + info.uncompressed_size / 2);
+    best_size = info.uncompressed_size;
+    unzCloseCurrentFile(z);
   }
+  unzClose(z);
   return best;
 }
 
@@ -182,7 +182,7 @@ TEST(Train, CorruptCheckpointsAreRefused) {
   std::string bytes = Slurp(ckpt);
   // Flip bytes in the middle of the largest tensor's data, keeping the size. (The middle of the file
   // once fell on a header in the suite: "an entry of the archive cannot be read".)
-  const size_t mid = MiddleOfLargestEntry(bytes);
+  const size_t mid = MiddleOfLargestEntry(ckpt);
   ASSERT_GT(mid, 0u);
   for (size_t i = mid; i < mid + 8; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
   { std::ofstream(ckpt, std::ios::binary | std::ios::trunc) << bytes; }

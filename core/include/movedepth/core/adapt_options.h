@@ -105,7 +105,7 @@ struct AdaptOptions {
   // The monocular disparity's activation during and after adaptation (ModelProfile::
   // disparity_linear_above): 0 = the model's own; c in (0.5, 1) = the sigmoid up to c, then a
   // straight line, so the depth can go below the profile's min_depth. A model's depth has a floor
-  // at min_depth x its metres per unit: 5.5-5.9 m on KITTI 0013 after adaptation, where 2.6 % of the
+  // at min_depth x its metres per unit: 5.4-5.9 m on KITTI 0013 after adaptation, where 2.6 % of the
   // LiDAR pixels are nearer (AbsRel 0.49 there). The base model's held-out loss stays the
   // yardstick; rolled back, the base's activation is kept too. Measured (README, session 22): at
   // 0.9 the held-out loss is lower on all five drives tried (KITTI 0.28101 -> 0.27906, its dashcam

@@ -48,7 +48,7 @@ struct ModelProfile {
   // sigmoid up to the value c, then its tangent there, a straight line (value and slope continuous),
   // so disparity can exceed 1 and depth fall below min_depth. Identical to the sigmoid wherever it
   // is below c. Adaptation sets it (AdaptOptions::disparity_linear_above): a trained model's depth
-  // bottoms out at min_depth units, measured on KITTI 0013 at 5.5-5.9 m after adaptation
+  // bottoms out at min_depth units, measured on KITTI 0013 at 5.4-5.9 m after adaptation
   // (README, session 22).
   double disparity_linear_above = 0.0;
   // Velocity guidance.
@@ -64,6 +64,9 @@ struct ModelProfile {
   // Checks ranges and divisibility; `where` names the source (file) in messages.
   Status Validate(const std::string& where) const;
 };
+
+// Whether `c` is a valid ModelProfile::disparity_linear_above: 0 (the sigmoid) or in (0.5, 1).
+inline bool IsValidDisparityLinearAbove(double c) { return c == 0 || (c > 0.5 && c < 1); }
 
 // The rule that maps the input camera's intrinsics to the network's resolutions.
 IntrinsicsRule ProfileIntrinsicsRule(const ModelProfile& profile);
