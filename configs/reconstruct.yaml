@@ -72,6 +72,7 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   sparse_max_error_px: 1.0
   sparse_max_depth_m: 80.0
 network:
+  depth_output: fused   # the depth written and mapped: fused (U mono + (1 - U) MVS) | mono (the monocular depth alone)
   flip_average: false   # test-time mirroring: depth from the plain and the mirrored frames blended (network runs twice)
 adapt:                  # fine-tune the model on this input first (--adapt; movedepth/net/adaptation.h)
   enabled: false
@@ -85,6 +86,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   bf16: false           # bfloat16 autocast of the convolutions in the training steps (CPUs with AVX512-BF16)
   mono_scales: 1        # decoder scales in the monocular loss (training: 4; 1 = full resolution only)
   max_frame_gap: 1      # the cost volume's source in training: t-g, g drawn from 1..this (1 = t-1, the spec)
+  wide_sources: false   # frames t-2 and t+2 in the monocular loss too (poses composed from one-step pairs)
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
   ema_decay: 0.95       # moving average of the weights per step, scored beside them at each check (0 = off)

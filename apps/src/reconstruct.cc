@@ -116,6 +116,8 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
     times.Add("adapt", Seconds(t));
     t = Clock::now();
   }
+  in.mono_depth = config.depth_output == DepthOutput::kMono;
+  if (in.mono_depth) log.info("network.depth_output: mono (the monocular depth is written and mapped)");
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, &layout, o.progress, log));
   times.Add("depth_and_odometry", Seconds(t));
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));
@@ -145,6 +147,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"fps", input.fps},
       {"model", {{"path", o.model}, {"profile", in.estimator->profile().name}}},
       {"adaptation", adaptation},
+      {"depth_output", in.mono_depth ? "mono" : "fused"},
       {"frames", n},
       {"frames_skipped", fe.skipped},
       {"distance_m", PathLengthM(od.track.world_from_cam)},

@@ -104,6 +104,9 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "and its reprojection error in every frame");
   t->AddDouble("geometry.sparse_max_depth_m", &sd.max_depth_m, 1.5, 10000, "and its depth in every frame");
 
+  t->AddEnum("network.depth_output", &c->depth_output,
+             {{"fused", DepthOutput::kFused}, {"mono", DepthOutput::kMono}},
+             "the depth written and mapped: fused (U mono + (1 - U) MVS) | mono (the monocular depth alone)");
   t->AddBool("network.flip_average", &c->flip_average,
              "test-time mirroring: depth blended from the plain and the mirrored frames (network runs twice)");
 
@@ -140,6 +143,7 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddInt("adapt.pose_max_gap", &a.pose_max_gap, 1, 100, "its pairs (t-g, t), g drawn from 1..this");
   t->AddDouble("adapt.disparity_linear_above", &a.disparity_linear_above, 0, 0.999,
                "disparity activation: the sigmoid up to this value, then a straight line (0 = the model's own)");
+  t->AddBool("adapt.wide_sources", &a.wide_sources, "frames t-2 and t+2 in the monocular loss too (composed one-step poses)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");

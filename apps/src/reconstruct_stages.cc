@@ -258,7 +258,7 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     obs.timestamp_s = f.timestamp_s;
     obs.known_speed_mps = f.speed_mps;
     obs.cam_prev_from_cam_cur_units = r->cam_prev_from_cam_cur;
-    obs.depth_units = r->depth_fused;
+    obs.depth_units = in.mono_depth ? r->depth_mono : r->depth_fused;
     obs.intrinsics = k;
     obs.mean_uncertainty = cv::mean(r->uncertainty)[0];
     obs.image = f.image;
@@ -279,7 +279,8 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
       }
     }
     if (layout) {
-      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), r->depth_fused * rec->depth_metres_per_unit));
+      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
+      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), depth * rec->depth_metres_per_unit));
       MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
     }
     fe.source_indices.push_back(i);

@@ -34,6 +34,9 @@ struct Inputs {
   std::unique_ptr<DepthEstimator> estimator;
   std::optional<SpeedLog> speed_log;
   int first = 0, end = 0;  // source frame range [first, end)
+  // The depth the front end writes and maps is the monocular one (network.depth_output: mono);
+  // false = the fused depth.
+  bool mono_depth = false;
 };
 
 // Per-stage wall time, in the order the stages ran (summary.json "stages").
@@ -79,6 +82,7 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
 nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
+
 // The depth and U PNGs go into `layout`; with nullptr nothing is written (a pre-pass that only
 // wants the poses and the triangulated tracks). With `sparse_depth`, it receives per kept frame the
 // feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists

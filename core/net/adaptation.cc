@@ -267,6 +267,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
   c.max_frame_gap = o.max_frame_gap;
+  c.wide_sources = o.wide_sources;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
   if (rep.sparse_depth_points > 0) c.sparse_depth_weight = o.sparse_depth_weight;

@@ -212,6 +212,7 @@ cv::Mat Flipped(const cv::Mat& cached, bool flip) {
 // One sample's frames into the batch lists (flipped / jittered as c says; no c = plain).
 struct BatchLists {
   std::vector<torch::Tensor> raw[3], aug[4], ks, kqs, steps;  // aug[3]: the cost volume's source
+  std::vector<torch::Tensor> raw_wide[2], aug_wide[2], wide_valid;  // frames -2, +2 (wide_sources)
   std::vector<float> source_m;
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
   std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
@@ -241,6 +242,18 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
     }
     l.raw[f].push_back(ToTensor(img));
     l.aug[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw[f].back());
+  }
+  if (c && c->wide_sources) {  // frames -2 and +2 (the -1 / +1 frame where there is none, masked)
+    const int n = static_cast<int>(q.rgb.size());
+    const bool have[2] = {index - 2 >= 0, index + 2 < n};
+    const int wide[2] = {have[0] ? index - 2 : index - 1, have[1] ? index + 2 : index + 1};
+    for (int f = 0; f < 2; ++f) {
+      const cv::Mat img = Flipped(q.rgb[wide[f]], flip);
+      const Jitter j = c->shared_color_jitter ? shared : DrawJitter(*rng, c->color_jitter_prob);
+      l.raw_wide[f].push_back(ToTensor(img));
+      l.aug_wide[f].push_back(j.on ? ToTensor(ApplyJitter(img, j)) : l.raw_wide[f].back());
+    }
+    l.wide_valid.push_back(torch::tensor({have[0] ? 1.0f : 0.0f, have[1] ? 1.0f : 0.0f}));
   }
   l.ks.push_back(net::K4x4(k));
   l.kqs.push_back(net::K4x4(ResizedIntrinsics(k, k.width / 4, k.height / 4, rule)));
@@ -287,6 +300,13 @@ Batch Finish(BatchLists& l, torch::Device dev) {
   for (int f = 0; f < 3; ++f) {
     b.raw[f] = torch::stack(l.raw[f]).to(dev);
     b.aug[f] = torch::stack(l.aug[f]).to(dev);
+  }
+  if (!l.wide_valid.empty()) {
+    for (int f = 0; f < 2; ++f) {
+      b.raw_wide[f] = torch::stack(l.raw_wide[f]).to(dev);
+      b.aug_wide[f] = torch::stack(l.aug_wide[f]).to(dev);
+    }
+    b.wide_valid = torch::stack(l.wide_valid).to(dev);
   }
   if (!l.aug[3].empty()) {
     b.source_aug = torch::stack(l.aug[3]).to(dev);
@@ -369,6 +389,10 @@ Batch PlainBatch(const std::vector<Sequence>& seqs, const std::vector<SampleRef>
   return Finish(l, dev);
 }
 
+torch::Tensor ComposeSteps(const torch::Tensor& far_from_near, const torch::Tensor& near_from_0) {
+  return torch::matmul(far_from_near, near_from_0);
+}
+
 SparseDepthFit FitSparseDepth(const torch::Tensor& depth, const torch::Tensor& sparse_depth) {
   const int64_t bs = depth.size(0);
   const torch::Tensor grid = sparse_depth.narrow(2, 0, 2).unsqueeze(1);  // B x 1 x N x 2
@@ -431,13 +455,32 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
   const std::vector<torch::Tensor>& disp = fw.disp;
-  const torch::Tensor* targets[2] = {&b.raw[0], &b.raw[2]};
-  const torch::Tensor transforms[2] = {t_m1, t_p1};
+  std::vector<const torch::Tensor*> targets = {&b.raw[0], &b.raw[2]};
+  std::vector<torch::Tensor> transforms = {t_m1, t_p1};
+  // Wide sources: frames -2 and +2, their poses composed from one-step pairs; a sample without the
+  // frame gets a large error there, so the minimum never picks it.
+  std::vector<torch::Tensor> unavailable = {torch::Tensor(), torch::Tensor()};
+  const bool wide = c.wide_sources && b.wide_valid.defined() && !c.mvs_only;
+  if (wide) {
+    const torch::Tensor m2_from_m1 = m.PoseForward(b.aug_wide[0], b.aug[0], true);  // T_{-1->-2}
+    const torch::Tensor p2_from_p1 = m.PoseForward(b.aug[2], b.aug_wide[1], false);  // T_{+1->+2}
+    targets.push_back(&b.raw_wide[0]);
+    targets.push_back(&b.raw_wide[1]);
+    transforms.push_back(ComposeSteps(m2_from_m1, t_m1));
+    transforms.push_back(ComposeSteps(p2_from_p1, t_p1));
+    for (int f = 0; f < 2; ++f) unavailable.push_back(((1 - b.wide_valid.select(1, f)) * 1e3).view({bs, 1, 1, 1}));
+  }
+  const int n_sources = static_cast<int>(targets.size());
+  auto masked = [&](const torch::Tensor& pe, int k) { return unavailable[k].defined() ? pe + unavailable[k] : pe; };
   // Identity reprojection for the auto-mask (same for all scales).
   torch::Generator gen = at::detail::createCPUGenerator(Mix(c.seed, 77 + step));
+  torch::Tensor id_min;
+  for (int k = 0; k < n_sources; ++k) {
+    const torch::Tensor pe = masked(net::Photometric(*targets[k], b.raw[1], c.ssim_weight), k);
+    id_min = k == 0 ? pe : torch::min(id_min, pe);
+  }
   const torch::Tensor id_loss =
-      torch::min(net::Photometric(b.raw[0], b.raw[1], c.ssim_weight), net::Photometric(b.raw[2], b.raw[1], c.ssim_weight)) +
-      torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
+      id_min + torch::randn({global_bs, 1, h, w}, gen).narrow(0, b.first_sample, bs).to(b.raw[1].device()) * 1e-5;
   L.mono = torch::zeros({}, b.raw[1].options());
   const int scales = std::clamp(c.mono_loss_scales, 1, 4);
   for (int s = 0; s < (c.mvs_only ? 0 : scales); ++s) {  // mvs_only: DepthNet is frozen
@@ -446,9 +489,9 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     const torch::Tensor depth = net::DispToDepth(up, p.min_depth, p.max_depth);
     if (s == 0) L.depth_mono = depth;
     torch::Tensor r;
-    for (int k = 0; k < 2; ++k) {
+    for (int k = 0; k < n_sources; ++k) {
       const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, transforms[k]);
-      const torch::Tensor pe = net::Photometric(warped, b.raw[1], c.ssim_weight);
+      const torch::Tensor pe = masked(net::Photometric(warped, b.raw[1], c.ssim_weight), k);
       r = k == 0 ? pe : torch::min(r, pe);
     }
     const torch::Tensor mask = (r <= id_loss).to(r.scalar_type()).detach();

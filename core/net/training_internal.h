@@ -74,6 +74,9 @@ std::array<double, 6> PoseTarget(const Pose3& world_from_a, const Pose3& world_f
 
 struct Batch {
   torch::Tensor raw[3], aug[3];  // frames -1, 0, +1: B x 3 x H x W
+  // With TrainConfig::wide_sources: frames -2 and +2 (B x 3 x H x W each; the -1 / +1 frame where
+  // the sequence has none) and which samples have them (B x 2, 1 = the frame exists); else undefined.
+  torch::Tensor raw_wide[2], aug_wide[2], wide_valid;
   torch::Tensor K, invK, Kq, invKq;
   torch::Tensor step_m;  // B x 2: metres travelled between frames (-1, 0) and (0, +1); NaN = unknown
   // With TrainConfig::max_frame_gap > 1: the cost volume's source frame t-g per sample (g drawn
@@ -149,6 +152,10 @@ Status WriteLossCurve(const std::string& path, const std::vector<std::pair<int, 
 
 // Copies every parameter and buffer of the checkpoint at `path` into `model` by name.
 Status InitWeightsFrom(const std::string& path, MoveDepthModelImpl& model);
+
+// T_{0->far} from one-step transforms (B x 4 x 4): far_from_near x near_from_0 (wide sources:
+// T_{0->-2} = T_{-1->-2} T_{0->-1}).
+torch::Tensor ComposeSteps(const torch::Tensor& far_from_near, const torch::Tensor& near_from_0);
 
 uint64_t Mix(uint64_t a, uint64_t b);
 

@@ -529,6 +529,27 @@ TEST(Cli, GeometricPoseCanDriveTheCostVolume) {
   EXPECT_GT(cv::norm(*d_on, *d_off, cv::NORM_L1), 0.0);
 }
 
+// network.depth_output: the depth PNGs and the map follow the setting, and summary.json says which
+// depth was used; a bad value is an error naming the key.
+TEST(Cli, DepthOutputPicksTheWrittenDepth) {
+  TempDir tmp;
+  const std::string common = ShippedSampleReconstruct(6);
+  CliRun fused = Movedepth(common + " --out " + (tmp / "fused"), tmp);
+  ASSERT_EQ(fused.code, 0) << fused.err;
+  CliRun mono = Movedepth(common + " --set network.depth_output=mono --out " + (tmp / "mono"), tmp);
+  ASSERT_EQ(mono.code, 0) << mono.err;
+  const nlohmann::json f = ReadJsonFile(tmp / "fused/summary.json"), m = ReadJsonFile(tmp / "mono/summary.json");
+  EXPECT_EQ(f["depth_output"], "fused");
+  EXPECT_EQ(m["depth_output"], "mono");
+  auto df = ReadDepthPng(tmp / "fused/depth/000004.png"), dm = ReadDepthPng(tmp / "mono/depth/000004.png");
+  ASSERT_TRUE(df.ok() && dm.ok());
+  EXPECT_GT(cv::norm(*df, *dm, cv::NORM_L1) / df->total(), 0.01);  // metres per pixel
+  EXPECT_NE(f["map_points"], m["map_points"]);  // the map is built from the depth written
+  CliRun bad = Movedepth(common + " --set network.depth_output=mvs --out " + (tmp / "bad"), tmp);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("network.depth_output"), std::string::npos) << bad.err;
+}
+
 // The README's main job on the committed sample (the stages this build has).
 TEST(Cli, ReconstructsTheSample) {
   TempDir tmp;

@@ -232,21 +232,35 @@ TEST(Train, CorruptCheckpointsAreRefused) {
 // max_frame_gap > 1: each sample's cost-volume source is frame t-g with g in 1..max_frame_gap
 // (never before the first frame), its metres the sum of the g steps; the triplet stays t-1, t, t+1;
 // and a training run with the gaps and velocity supervision takes finite steps.
-TEST(Train, CostVolumeSourceAtVariedGaps) {
+// n frames, frame i plain grey 20 i (frame_of reads the index back from a batch image), 1 + 0.1 i
+// metres from frame i-1 to i; every frame with two neighbours a sample, all in one batch, no
+// augmentation.
+struct GreySequence {
   net::training::Sequence q;
-  q.k = Intrinsics{20, 20, 15.5, 7.5, 32, 16};
-  const int n = 10;
-  for (int i = 0; i < n; ++i) {
-    q.rgb.emplace_back(16, 32, CV_8UC3, cv::Scalar::all(20 * i));  // frame i is grey 20 i
-    q.step_m.push_back(i == 0 ? std::nan("") : 1.0 + 0.1 * i);
-  }
   std::vector<net::training::SampleRef> samples;
-  for (int i = 1; i + 1 < n; ++i) samples.push_back({0, i});
   TrainConfig c;
-  c.batch_size = static_cast<int>(samples.size());
-  c.flip_prob = 0;
-  c.color_jitter_prob = 0;
-  auto frame_of = [](const torch::Tensor& img) { return static_cast<int>(std::lround(img.mean().item<double>() * 255 / 20)); };
+  explicit GreySequence(int n) {
+    q.k = Intrinsics{20, 20, 15.5, 7.5, 32, 16};
+    for (int i = 0; i < n; ++i) {
+      q.rgb.emplace_back(16, 32, CV_8UC3, cv::Scalar::all(20 * i));
+      q.step_m.push_back(i == 0 ? std::nan("") : 1.0 + 0.1 * i);
+    }
+    for (int i = 1; i + 1 < n; ++i) samples.push_back({0, i});
+    c.batch_size = static_cast<int>(samples.size());
+    c.flip_prob = 0;
+    c.color_jitter_prob = 0;
+  }
+  static int frame_of(const torch::Tensor& img) {
+    return static_cast<int>(std::lround(img.mean().item<double>() * 255 / 20));
+  }
+};
+
+TEST(Train, CostVolumeSourceAtVariedGaps) {
+  GreySequence g(10);
+  const net::training::Sequence& q = g.q;
+  const std::vector<net::training::SampleRef>& samples = g.samples;
+  TrainConfig& c = g.c;
+  auto frame_of = GreySequence::frame_of;
   const net::training::Batch plain =
       net::training::MakeBatch({q}, samples, c, 0, torch::kCPU, IntrinsicsRule::kPixelCentre);
   EXPECT_FALSE(plain.source_aug.defined());  // gap 1: the spec's source, frame t-1
@@ -345,6 +359,91 @@ bool SomeSampleMatches(const TinyCache& t, const net::training::Batch& b, int64_
     if ((plain || mirrored) && check(s, mirrored)) return true;
   }
   return false;
+}
+
+// wide_sources: each sample also brings frames t-2 and t+2 (t-1 / t+1 where the sequence has none,
+// flagged), their poses are composed from one-step poses in the right order, and they take part in
+// the monocular loss only where they exist.
+TEST(Train, WideSourcesJoinTheMonocularLoss) {
+  namespace tr = net::training;
+  const int n = 8;
+  GreySequence g(n);
+  const tr::Sequence& q = g.q;
+  const std::vector<tr::SampleRef>& samples = g.samples;
+  TrainConfig& c = g.c;
+  auto frame_of = GreySequence::frame_of;
+  EXPECT_FALSE(tr::MakeBatch({q}, samples, c, 0, torch::kCPU, IntrinsicsRule::kPixelCentre).wide_valid.defined());
+  c.wide_sources = true;
+  const tr::Batch b = tr::MakeBatch({q}, samples, c, 0, torch::kCPU, IntrinsicsRule::kPixelCentre);
+  ASSERT_TRUE(b.wide_valid.defined());
+  for (int64_t k = 0; k < b.raw[1].size(0); ++k) {
+    const int t = frame_of(b.raw[1][k]);
+    const bool before = t >= 2, after = t + 2 < n;
+    EXPECT_EQ(frame_of(b.raw_wide[0][k]), before ? t - 2 : t - 1) << t;
+    EXPECT_EQ(frame_of(b.raw_wide[1][k]), after ? t + 2 : t + 1) << t;
+    EXPECT_EQ(b.wide_valid[k][0].item<float>(), before ? 1.0f : 0.0f) << t;
+    EXPECT_EQ(b.wide_valid[k][1].item<float>(), after ? 1.0f : 0.0f) << t;
+  }
+
+  // The composition: T_{0->-2} from T_{-1->-2} and T_{0->-1}, with rotations that do not commute.
+  const Pose3 world_from[3] = {
+      Eigen::Translation3d(0.1, 0.0, 2.0) * Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.3, 1, 0.1).normalized()),
+      Eigen::Translation3d(0.3, -0.1, 1.0) * Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 0.2, -0.5).normalized()),
+      Eigen::Translation3d(0.0, 0.2, 0.0) * Eigen::AngleAxisd(0.1, Eigen::Vector3d(-0.4, 0.1, 1).normalized())};
+  auto b_from_a = [&](int a, int bb) {  // world_from[0] is frame 0, [1] frame -1, [2] frame -2
+    const Eigen::Matrix4d m = (world_from[bb].inverse() * world_from[a]).matrix();
+    torch::Tensor t = torch::empty({1, 4, 4}, torch::kDouble);
+    for (int r = 0; r < 4; ++r)
+      for (int cc = 0; cc < 4; ++cc) t[0][r][cc] = m(r, cc);
+    return t;
+  };
+  const torch::Tensor composed = tr::ComposeSteps(b_from_a(1, 2), b_from_a(0, 1));
+  EXPECT_LT((composed - b_from_a(0, 2)).abs().max().item<double>(), 1e-12);
+  EXPECT_GT((tr::ComposeSteps(b_from_a(0, 1), b_from_a(1, 2)) - b_from_a(0, 2)).abs().max().item<double>(), 1e-3);
+
+  // The loss: equal to the plain one where no sample has t-2 or t+2, different where they do.
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false));
+  torch::manual_seed(3);
+  net::MoveDepthModel model(t.p);
+  model->eval();
+  TrainConfig lc = FlippingBatchConfig();
+  lc.flip_prob = 0;
+  lc.mono_loss_scales = 1;
+  std::vector<tr::SampleRef> edge, inner;
+  for (const tr::SampleRef& s : t.samples) {
+    const int frames = static_cast<int>(t.seqs[s.seq].rgb.size());
+    (s.index - 2 < 0 && s.index + 2 >= frames ? edge : inner).push_back(s);
+  }
+  ASSERT_FALSE(inner.empty());
+  auto mono_loss = [&](const std::vector<tr::SampleRef>& ss, bool wide) {
+    TrainConfig cc = lc;
+    cc.wide_sources = wide;
+    cc.batch_size = static_cast<int>(std::min<size_t>(ss.size(), 3));
+    torch::NoGradGuard ng;
+    return tr::TrainingLosses(*model, tr::MakeBatch(t.seqs, ss, cc, 0, torch::kCPU, ProfileIntrinsicsRule(t.p)), cc, 0)
+        .mono.item<double>();
+  };
+  EXPECT_GT(std::abs(mono_loss(inner, true) - mono_loss(inner, false)), 1e-6);
+  // A 3-frame sequence: its one sample has neither t-2 nor t+2.
+  std::vector<tr::Sequence> three = {t.seqs[0]};
+  three[0].rgb.resize(3);
+  three[0].timestamp_s.resize(3);
+  three[0].speed_mps.resize(3);
+  three[0].step_m.resize(3);
+  const std::vector<tr::SampleRef> only = {{0, 1}};
+  auto three_loss = [&](bool wide) {
+    TrainConfig cc = lc;
+    cc.wide_sources = wide;
+    cc.batch_size = 1;
+    torch::NoGradGuard ng;
+    const tr::Batch bb = tr::MakeBatch(three, only, cc, 0, torch::kCPU, ProfileIntrinsicsRule(t.p));
+    if (wide) {
+      EXPECT_EQ(bb.wide_valid.sum().item<float>(), 0.0f);
+    }
+    return tr::TrainingLosses(*model, bb, cc, 0).mono.item<double>();
+  };
+  EXPECT_NEAR(three_loss(true), three_loss(false), 1e-7);
 }
 
 // pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +

@@ -26,6 +26,11 @@ namespace movedepth {
 
 enum class BadFramePolicy { kStop, kSkip };
 
+// The depth that is written (depth/*.png) and mapped: the fused depth (U mono + (1 - U) MVS, the
+// paper's output) or the monocular depth alone. (A rule choosing between them by the held-out
+// feature tracks picked the worse one on two synthetic drives: README, session 23.)
+enum class DepthOutput { kFused, kMono };
+
 struct InputConfig {
   SourceKind kind = SourceKind::kAuto;
   int camera = 2;             // KITTI camera index: raw 2|3, odometry 0..3
@@ -60,6 +65,7 @@ struct ReconstructConfig {
   // Test-time mirroring of the depth network (EstimateOptions::flip_average): every frame's depth
   // and U are the blend of a plain and a mirrored pass; poses stay the plain pass's.
   bool flip_average = false;
+  DepthOutput depth_output = DepthOutput::kFused;  // network.depth_output
   FusionOptions fusion;       // threads and spill_dir are set at run time
   // Before fusion, each frame's depth is checked against its neighbours' depth maps
   // (mapping.consistency_*); pixels they do not reproduce are left out of the map. pixel_stride

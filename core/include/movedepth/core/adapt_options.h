@@ -41,6 +41,9 @@ struct AdaptOptions {
   // max_frame_gap), its pose velocity-supervised; the photometric losses and the held-out checks
   // keep (t-1, t, t+1). Measured on KITTI 0013 (README): 400 steps leave PoseNet blind to the gap.
   int max_frame_gap = 1;
+  // Frames t-2 and t+2 in the monocular loss too, with composed one-step poses (TrainConfig::
+  // wide_sources). The held-out checks keep (t-1, t+1).
+  bool wide_sources = false;
   // Augmentation of the training triplets (TrainConfig's flips and colour jitter). Off: adapting
   // to one video fits that video's own images, and the held-out triplets are not augmented either.
   // Measured (README, session 16): the held-out loss ends lower on KITTI 0013, the dashcam MP4,

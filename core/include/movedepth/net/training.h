@@ -66,6 +66,13 @@ struct TrainConfig {
   // translation grows with the baseline and to give the cost volume more parallax; 400 adaptation
   // steps from the shipped model did not teach it (README, session 10). 1 = the spec.
   int max_frame_gap = 1;
+  // Wider sources in the monocular loss (not in the spec): frames t-2 and t+2 join t-1 and t+1 in
+  // L_mono's per-pixel minimum reprojection (and the auto-mask's identity term), warped with the
+  // poses composed from consecutive pairs (T_{0->-2} = T_{-1->-2} T_{0->-1}, likewise forward), so
+  // PoseNet is asked only for the one-step motion it was trained on. Twice the baseline for the far
+  // surfaces and a second chance past an occlusion. Samples whose t-2 or t+2 is outside the sequence
+  // use t-1 / t+1 alone. Costs two PoseNet passes and two warps a sample. false = the spec.
+  bool wide_sources = false;
   // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
   // With it on, known speeds also set the cost volume's velocity, as inference does.
