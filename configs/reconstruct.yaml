@@ -90,8 +90,9 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
   ema_decay: 0.95       # moving average of the weights per step, scored beside them at each check (0 = off)
-  sparse_depth_weight: 0.0  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape
+  sparse_depth_weight: 0.1  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape
   sparse_depth_mono: true   # ... of the mono depth too (false: the MVS and fused depths only)
+  sparse_depth_needs_speed: false  # true: only where the speed is known (without it the camera height sets the scale)
   track_check: true         # the pre-pass's tracks in the held-out frames score the fused depth at each check
   track_tolerance: 0.25     # kept weights: held-out track error at most (1 + this) x the base model's
   select_by: photometric    # photometric | tracks: what picks the kept weights among the checks

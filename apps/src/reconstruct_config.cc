@@ -148,6 +148,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
   t->AddDouble("adapt.color_jitter_prob", &a.color_jitter_prob, 0, 1, "colour jitter of the training triplets");
+  t->AddBool("adapt.sparse_depth_needs_speed", &a.sparse_depth_needs_speed,
+             "the sparse depth term only where the speed is known (without it the camera height sets the scale)");
   t->AddDouble("adapt.sparse_depth_weight", &a.sparse_depth_weight, 0, 100,
                "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");

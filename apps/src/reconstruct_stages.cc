@@ -112,6 +112,7 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
                       {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
                       {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
                       {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
+                      {"sparse_depth_supervised", r.sparse_depth_supervised},
                       {"pose_supervised_frames", r.pose_supervised_frames},
                       {"track_rejected_checks", r.track_rejected_checks},
                       {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},

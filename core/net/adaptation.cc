@@ -270,7 +270,13 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.wide_sources = o.wide_sources;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
-  if (rep.sparse_depth_points > 0) c.sparse_depth_weight = o.sparse_depth_weight;
+  rep.sparse_depth_supervised =
+      rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0 && (with_speed > 0 || !o.sparse_depth_needs_speed);
+  if (rep.sparse_depth_supervised) c.sparse_depth_weight = o.sparse_depth_weight;
+  if (rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0 && !rep.sparse_depth_supervised) {
+    rep.notes.push_back("no speed: the sparse depth term is off (adapt.sparse_depth_needs_speed); the camera height "
+                        "sets the scale, and the term's change to the depth's shape moves it");
+  }
   if (rep.pose_supervised_frames >= 2) {  // MakeBatch draws the pairs; the translation part waits (loss_c)
     c.pose_supervision_weight = o.pose_weight;
     c.pose_supervision_rotation_weight = o.pose_rotation_weight;

@@ -433,7 +433,7 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   EXPECT_NE(header.find("held_out_track,held_out_average_track"), std::string::npos) << header;
   CliRun plain = Movedepth(ShippedSampleReconstruct(12) +
                                " --adapt --set adapt.steps=2 --set adapt.batch_size=2 --set adapt.validate_every=1"
-                               " --set adapt.track_check=false --out " + (tmp / "plain"),
+                               " --set adapt.track_check=false --set adapt.sparse_depth_weight=0 --out " + (tmp / "plain"),
                            tmp);
   ASSERT_EQ(plain.code, 0) << plain.err;
   const nlohmann::json p = ReadJsonFile(tmp / "plain/summary.json")["adaptation"];
@@ -442,6 +442,46 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   const Result<std::string> plain_log = ReadFileBytes(tmp / "plain/run.log");
   ASSERT_TRUE(plain_log.ok());
   EXPECT_EQ(plain_log->find("adaptation pre-pass"), std::string::npos);
+  EXPECT_TRUE(a["sparse_depth_supervised"].get<bool>());
+}
+
+// adapt.sparse_depth_needs_speed: the sample's frames as an image folder have no speed, so with it
+// on the sparse term stays off with a note (the track check still scores the held-out frames); by
+// default (off) the term runs without speed.
+TEST(Cli, SparseDepthTermWaitsForTheSpeed) {
+  TempDir tmp;
+  WriteText(tmp / "intrinsics.yaml", "fx: 371.2\nfy: 368.64\ncx: 319.5\ncy: 95.5\nwidth: 640\nheight: 192\nfps: 10\n");
+  const std::string common = "reconstruct --no-progress --max-frames 12 --input " + std::string(MOVEDEPTH_SOURCE_DIR) +
+                             "/data_samples/sample_drive/synth_sync/image_02/data --calib " + (tmp / "intrinsics.yaml") +
+                             " --model " + std::string(MOVEDEPTH_SOURCE_DIR) +
+                             "/data_samples/model_lite.ckpt --set render.depth_video=false --set render.flythrough=false"
+                             " --adapt --set adapt.steps=2 --set adapt.batch_size=2 --set adapt.validate_every=1"
+                             " --set adapt.sparse_depth_weight=0.5";
+  auto first_sparse_mono = [&](const std::string& dir) {
+    std::ifstream in(tmp / (dir + "/adapt/log.csv"));
+    std::string header, row;
+    std::getline(in, header);
+    std::getline(in, row);
+    std::stringstream hs(header), ls(row);
+    std::string h, v;
+    while (std::getline(hs, h, ',') && std::getline(ls, v, ',')) {
+      if (h == "sparse_mono") return std::stod(v);
+    }
+    return -1.0;
+  };
+  CliRun gated = Movedepth(common + " --set adapt.sparse_depth_needs_speed=true --out " + (tmp / "gated"), tmp);
+  ASSERT_EQ(gated.code, 0) << gated.err;
+  const nlohmann::json g = ReadJsonFile(tmp / "gated/summary.json")["adaptation"];
+  EXPECT_EQ(g["velocity_supervised"], false);
+  EXPECT_GT(g["sparse_depth_points"].get<int>(), 0) << g.dump(2);
+  EXPECT_FALSE(g["sparse_depth_supervised"].get<bool>());
+  EXPECT_NE(g["notes"].dump().find("sparse_depth_needs_speed"), std::string::npos) << g["notes"].dump();
+  EXPECT_EQ(first_sparse_mono("gated"), 0.0);
+  EXPECT_TRUE(g["held_out_after"]["track_error_fused"].is_number());
+  CliRun ungated = Movedepth(common + " --out " + (tmp / "ungated"), tmp);
+  ASSERT_EQ(ungated.code, 0) << ungated.err;
+  EXPECT_TRUE(ReadJsonFile(tmp / "ungated/summary.json")["adaptation"]["sparse_depth_supervised"].get<bool>());
+  EXPECT_GT(first_sparse_mono("ungated"), 0.0);
 }
 
 // Each bad input: exit code non-zero, exactly one line on stderr naming the problem, and no

@@ -61,6 +61,9 @@ AdaptOptions TinyOptions() {
   // The spec's sigmoid: these runs test other parts on a fresh random model, whose depth is not at
   // the floor the tail is for (with the tail its velocity and pose runs are rolled back).
   o.disparity_linear_above = 0.0;
+  // Points given to these runs are for the track check; the sparse term (on by default) is tested by
+  // Train.SparseDepthTerm and Cli.AdaptWithTriangulatedTracks.
+  o.sparse_depth_weight = 0.0;
   return o;
 }
 

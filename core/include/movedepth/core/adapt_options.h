@@ -60,14 +60,19 @@ struct AdaptOptions {
   // Weight of the sparse depth term (TrainConfig::sparse_depth_weight): feature tracks triangulated
   // with the trajectory of a pre-pass with the base model (reconstruct --adapt and movedepth adapt
   // run one; AdaptModel takes the points) supervise the shape of the mono, MVS and fused depth.
-  // 0 = off (the pre-pass then runs for track_check only). Measured (README, session 19): on
-  // three synthetic drives 0.1 and 0.5 both lower AbsRel by 10-25 % (0.5 the most); on KITTI
-  // 0013 with its speed 0.1 lowers it
-  // (metric 0.1411 -> 0.1345) and 0.5 raises it (0.1495); on the same drive as a dashcam video
-  // without speed 0.1 worsens the metric depth and the trajectory (t_err 1.85 -> 4.99 %). Off by
-  // default: no weight is better everywhere, and the real drive's ground truth may not choose one.
-  double sparse_depth_weight = 0.0;
+  // 0 = off (the pre-pass then runs for track_check only). 0.1 by default since session 23: with
+  // the disparity's linear tail it lowers the metric AbsRel of every synthetic drive (seeds 2002 /
+  // 2003 0.1753 -> 0.1331, 0.1873 -> 0.1380; the sample 0.1193 -> 0.1145), where 0.5 makes the
+  // sample worse (0.1260). KITTI 0013, scored only: 0.1348 / 0.1465 -> 0.1265 / 0.1349 (metric /
+  // median-scaled). Also without speed unless sparse_depth_needs_speed.
+  double sparse_depth_weight = 0.1;
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
+  // The sparse depth term only where the input's speed is known (OXTS, a speed log). Without speed
+  // the reconstruction's scale comes from the camera height of the adapted depth, and the term
+  // moves it: on KITTI as a dashcam video the path went 175.1 -> 166.3 m of 173.0 and the metric
+  // AbsRel 0.1398 -> 0.1471. Off by default, because the synthetic drives without speed gain
+  // from the term (seed 2002: 0.1991 -> 0.1514, path 94.3 -> 93.9 m of 90.0; README, session 23).
+  bool sparse_depth_needs_speed = false;
   // The track check: the same pre-pass's points in the held-out frames score the fused depth at
   // every check (scale-invariant log error; HeldOutFigures::track_error_fused). The kept weights
   // are chosen among the checks whose track error is at most (1 + track_tolerance) x the base

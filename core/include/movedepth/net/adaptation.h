@@ -74,6 +74,7 @@ struct AdaptReport {
   // Triangulated points given (AdaptModel's sparse_depth; used by the sparse term and the track
   // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
+  bool sparse_depth_supervised = false;  // the sparse depth term was on (weight, points, speed if needed)
   int pose_supervised_frames = 0;  // frames with a pre-pass pose (AdaptOptions::pose_weight)
   // Checks that would have been kept (options.select_by) but whose track error exceeded the
   // tolerance (options.track_tolerance): what the track check turned down.
