@@ -82,7 +82,6 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
 nlohmann::json AdaptReportToJson(const AdaptReport& report, const AdaptFiles& files);
 Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
                                     const AdaptFiles& files, bool progress, spdlog::logger& log);
-
 // The depth and U PNGs go into `layout`; with nullptr nothing is written (a pre-pass that only
 // wants the poses and the triangulated tracks). With `sparse_depth`, it receives per kept frame the
 // feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists

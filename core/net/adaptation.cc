@@ -270,10 +270,10 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.wide_sources = o.wide_sources;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
-  rep.sparse_depth_supervised =
-      rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0 && (with_speed > 0 || !o.sparse_depth_needs_speed);
+  const bool sparse_wanted = rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0;
+  rep.sparse_depth_supervised = sparse_wanted && (with_speed > 0 || !o.sparse_depth_needs_speed);
   if (rep.sparse_depth_supervised) c.sparse_depth_weight = o.sparse_depth_weight;
-  if (rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0 && !rep.sparse_depth_supervised) {
+  if (sparse_wanted && !rep.sparse_depth_supervised) {
     rep.notes.push_back("no speed: the sparse depth term is off (adapt.sparse_depth_needs_speed); the camera height "
                         "sets the scale, and the term's change to the depth's shape moves it");
   }

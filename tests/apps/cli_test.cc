@@ -69,6 +69,16 @@ std::string ShippedSampleReconstruct(int frames) {
          "/data_samples/model_lite.ckpt --set render.depth_video=false --set render.flythrough=false";
 }
 
+// The value in column `name` of a CSV row, given its header line; -1 where there is no such column.
+double CsvColumn(const std::string& header, const std::string& row, const std::string& name) {
+  std::stringstream hs(header), ls(row);
+  std::string h, v;
+  while (std::getline(hs, h, ',') && std::getline(ls, v, ',')) {
+    if (h == name) return std::stod(v);
+  }
+  return -1.0;
+}
+
 nlohmann::json ReadJsonFile(const std::string& path) {
   std::ifstream in(path);
   return nlohmann::json::parse(in);
@@ -397,15 +407,7 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   std::getline(log_in, row);
   EXPECT_NE(header.find("sparse_mono,sparse_mvs,sparse_fuse"), std::string::npos) << header;
   // The first step's sparse mono term is in its column and positive.
-  auto column = [](const std::string& line, const std::string& name, const std::string& head) {
-    std::stringstream hs(head), ls(line);
-    std::string h, v;
-    while (std::getline(hs, h, ',') && std::getline(ls, v, ',')) {
-      if (h == name) return std::stod(v);
-    }
-    return -1.0;
-  };
-  EXPECT_GT(column(row, "sparse_mono", header), 0.0) << row;
+  EXPECT_GT(CsvColumn(header, row, "sparse_mono"), 0.0) << row;
   const Result<std::string> run_log = ReadFileBytes(tmp / "out/run.log");
   ASSERT_TRUE(run_log.ok()) << run_log.status().message();
   EXPECT_NE(run_log->find("adaptation pre-pass"), std::string::npos);
@@ -462,12 +464,7 @@ TEST(Cli, SparseDepthTermWaitsForTheSpeed) {
     std::string header, row;
     std::getline(in, header);
     std::getline(in, row);
-    std::stringstream hs(header), ls(row);
-    std::string h, v;
-    while (std::getline(hs, h, ',') && std::getline(ls, v, ',')) {
-      if (h == "sparse_mono") return std::stod(v);
-    }
-    return -1.0;
+    return CsvColumn(header, row, "sparse_mono");
   };
   CliRun gated = Movedepth(common + " --set adapt.sparse_depth_needs_speed=true --out " + (tmp / "gated"), tmp);
   ASSERT_EQ(gated.code, 0) << gated.err;

@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
     G.push_back(g); P.push_back(p);
   }
   auto med = [](std::vector<double> v) { std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end()); return v[v.size() / 2]; };
-  for (double gam = 0.9; gam < 1.31; gam += 0.05) {
+  for (double gam = 0.5; gam < 1.31; gam += 0.05) {
     double am = 0, amed = 0, d1 = 0; long n = 0;
     for (size_t f = 0; f < G.size(); ++f) {
       std::vector<double> q(P[f].size());
