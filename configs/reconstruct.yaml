@@ -71,6 +71,13 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   sparse_min_angle_deg: 1.0
   sparse_max_error_px: 1.0
   sparse_max_depth_m: 80.0
+depth_calibration:      # the written depth corrected by the tracks triangulated with the final poses (core/depth_calibration.h)
+  enabled: false        # one curve for the whole video: the tracks' median depth ratio in bins of the predicted depth
+  min_points: 500       # fewer usable points: no correction
+  points_per_bin: 300   # bins of at least this many points ...
+  max_bins: 12          # ... and at most this many
+  max_correction: 0.5   # |log factor| of any knot at most (x0.61 .. x1.65)
+  keep_scale: true      # the correction's median over the points is 1: shape only, the scale stays the odometry's
 network:
   depth_output: fused   # the depth written and mapped: fused (U mono + (1 - U) MVS) | mono (the monocular depth alone)
   flip_average: false   # test-time mirroring: depth from the plain and the mirrored frames blended (network runs twice)

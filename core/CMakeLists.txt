@@ -6,6 +6,7 @@ add_library(movedepth_core
   src/console.cc
   src/cpu_info.cc
   src/config.cc
+  src/depth_calibration.cc
   src/depth_metrics.cc
   src/file_util.cc
   src/frame_source.cc

@@ -25,6 +25,7 @@ endfunction()
 movedepth_test(core_tests
   core/camera_test.cc
   core/config_test.cc
+  core/depth_calibration_test.cc
   core/depth_metrics_test.cc
   core/file_util_test.cc
   core/kitti_test.cc

@@ -118,8 +118,17 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   }
   in.mono_depth = config.depth_output == DepthOutput::kMono;
   if (in.mono_depth) log.info("network.depth_output: mono (the monocular depth is written and mapped)");
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe, RunFrontEnd(in, config, &layout, o.progress, log));
+  SparseDepthFrames tracks;
+  const bool calibrate = config.depth_calibration.enabled && config.geometry;
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe,
+                             RunFrontEnd(in, config, &layout, o.progress, log, calibrate ? &tracks : nullptr));
   times.Add("depth_and_odometry", Seconds(t));
+  nlohmann::json calibration = nullptr;
+  if (calibrate) {
+    t = Clock::now();
+    MOVEDEPTH_ASSIGN_OR_RETURN(calibration, CalibrateWrittenDepth(fe, tracks, config, layout, log));
+    times.Add("depth_calibration", Seconds(t));
+  }
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));
   t = Clock::now();
   MOVEDEPTH_ASSIGN_OR_RETURN(MapOutcome map, FuseMap(in, fe, config, layout, log));
@@ -148,6 +157,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"model", {{"path", o.model}, {"profile", in.estimator->profile().name}}},
       {"adaptation", adaptation},
       {"depth_output", in.mono_depth ? "mono" : "fused"},
+      {"depth_calibration", calibration},
       {"frames", n},
       {"frames_skipped", fe.skipped},
       {"distance_m", PathLengthM(od.track.world_from_cam)},

@@ -110,6 +110,16 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddBool("network.flip_average", &c->flip_average,
              "test-time mirroring: depth blended from the plain and the mirrored frames (network runs twice)");
 
+  DepthCalibrationOptions& dc = c->depth_calibration;
+  t->AddBool("depth_calibration.enabled", &dc.enabled,
+             "the written depth corrected by the tracks triangulated with the final poses (one curve per video)");
+  t->AddInt("depth_calibration.min_points", &dc.min_points, 1, 100000000, "fewer usable points: no correction");
+  t->AddInt("depth_calibration.points_per_bin", &dc.points_per_bin, 1, 100000000, "points per bin of the curve, at least");
+  t->AddInt("depth_calibration.max_bins", &dc.max_bins, 1, 1000, "bins (knots) of the curve, at most");
+  t->AddDouble("depth_calibration.max_correction", &dc.max_correction, 1e-6, 2, "|log factor| of any knot at most");
+  t->AddBool("depth_calibration.keep_scale", &dc.keep_scale,
+             "the correction's median over the points is 1 (shape only; the scale stays the odometry's)");
+
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
   t->AddBool("render.flythrough", &r.flythrough, "videos/map_flythrough.mp4");
@@ -181,6 +191,10 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(c.geometry_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.depth_calibration.Validate(source + ": depth_calibration"));
+  if (c.depth_calibration.enabled && !c.geometry) {
+    return InvalidArgument(source + ": depth_calibration.enabled needs geometry.enabled (the feature tracks)");
+  }
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

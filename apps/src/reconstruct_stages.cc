@@ -329,6 +329,44 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   return fe;
 }
 
+Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+                                             const ReconstructConfig& config, const ReconstructLayout& layout,
+                                             spdlog::logger& log) {
+  const int n = static_cast<int>(fe.source_indices.size());
+  std::vector<DepthCalibrationSample> samples;
+  for (int j = 0; j < n && j < static_cast<int>(tracks.size()); ++j) {
+    if (tracks[j].empty()) continue;
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
+    AppendDepthCalibrationSamples(d, tracks[j], &samples);
+  }
+  const DepthCalibration cal = FitDepthCalibration(samples, config.depth_calibration);
+  nlohmann::json knots = nlohmann::json::array();
+  for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
+    knots.push_back({{"depth_m", cal.knot_depth_m[i]}, {"factor", cal.knot_factor[i]}, {"points", cal.knot_points[i]}});
+  }
+  nlohmann::json out = {{"points", cal.points}, {"median_factor", cal.median_factor},
+                        {"keep_scale", config.depth_calibration.keep_scale}, {"knots", knots},
+                        {"applied", !cal.identity()}, {"note", cal.note}};
+  if (cal.identity()) {
+    log.warn("depth calibration: {}", cal.note);
+    return out;
+  }
+  std::string curve;
+  for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
+    char k[48];
+    std::snprintf(k, sizeof(k), "%s%.1f m x%.3f", i ? ", " : "", cal.knot_depth_m[i], cal.knot_factor[i]);
+    curve += k;
+  }
+  log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, cal.median_factor,
+           curve);
+  for (int j = 0; j < n; ++j) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
+    cal.ApplyInPlace(d);
+    MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), d));
+  }
+  return out;
+}
+
 double OutputFps(const FrontEndResult& fe) {
   const auto& fr = fe.odometry.track.frames;
   const size_t n = fr.size();

@@ -88,6 +88,13 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 // without geometry).
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
                                    bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
+// depth_calibration: fits one correction curve of the written depth (layout's depth PNGs) to
+// `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
+// (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's
+// median, a note where the correction is the identity (too few points: nothing rewritten).
+Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+                                             const ReconstructConfig& config, const ReconstructLayout& layout,
+                                             spdlog::logger& log);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "movedepth/core/cpu_info.h"
+#include "movedepth/core/depth_calibration.h"
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/kitti.h"
@@ -585,6 +586,57 @@ TEST(Cli, DepthOutputPicksTheWrittenDepth) {
   CliRun bad = Movedepth(common + " --set network.depth_output=mvs --out " + (tmp / "bad"), tmp);
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("network.depth_output"), std::string::npos) << bad.err;
+}
+
+// depth_calibration: the written depth is the uncorrected run's through the curve summary.json
+// reports (fitted to the tracks); too few points leave it untouched with a note; without geometry
+// the setting is an error naming both keys.
+TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
+  TempDir tmp;
+  const std::string common = ShippedSampleReconstruct(12);
+  const std::string on = " --set depth_calibration.enabled=true --set depth_calibration.min_points=100"
+                         " --set depth_calibration.points_per_bin=40";
+  CliRun plain = Movedepth(common + " --out " + (tmp / "plain"), tmp);
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  CliRun cal = Movedepth(common + on + " --out " + (tmp / "cal"), tmp);
+  ASSERT_EQ(cal.code, 0) << cal.err;
+  const nlohmann::json p = ReadJsonFile(tmp / "plain/summary.json"), c = ReadJsonFile(tmp / "cal/summary.json");
+  EXPECT_TRUE(p["depth_calibration"].is_null());
+  const nlohmann::json& dc = c["depth_calibration"];
+  ASSERT_TRUE(dc["applied"].get<bool>()) << dc.dump();
+  EXPECT_GE(dc["points"].get<int>(), 100);
+  DepthCalibration curve;
+  for (const nlohmann::json& k : dc["knots"]) {
+    curve.knot_depth_m.push_back(k["depth_m"].get<double>());
+    curve.knot_factor.push_back(k["factor"].get<double>());
+  }
+  ASSERT_GE(curve.knot_depth_m.size(), 2u);
+  double changed = 0;
+  for (int f : {3, 8}) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "/depth/%06d.png", f);
+    auto dp = ReadDepthPng(tmp / "plain" + name), dcal = ReadDepthPng(tmp / "cal" + name);
+    ASSERT_TRUE(dp.ok() && dcal.ok());
+    cv::Mat expected = dp->clone();
+    curve.ApplyInPlace(expected);
+    // The PNGs keep 1/256 m: the calibrated one is rounded once more.
+    EXPECT_LE(cv::norm(expected, *dcal, cv::NORM_INF), 0.6 / 256) << f;
+    changed += cv::norm(*dp, *dcal, cv::NORM_L1) / dp->total();
+  }
+  EXPECT_GT(changed, 0.001);  // metres per pixel: the curve is not the identity
+  CliRun few = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.min_points=100000 --out " +
+                             (tmp / "few"), tmp);
+  ASSERT_EQ(few.code, 0) << few.err;
+  const nlohmann::json fj = ReadJsonFile(tmp / "few/summary.json")["depth_calibration"];
+  EXPECT_FALSE(fj["applied"].get<bool>());
+  EXPECT_NE(fj["note"].get<std::string>().find("min_points"), std::string::npos) << fj.dump();
+  auto d_plain = ReadDepthPng(tmp / "plain/depth/000008.png"), d_few = ReadDepthPng(tmp / "few/depth/000008.png");
+  ASSERT_TRUE(d_plain.ok() && d_few.ok());
+  EXPECT_EQ(cv::norm(*d_plain, *d_few, cv::NORM_INF), 0.0);
+  CliRun bad = Movedepth(common + " --set depth_calibration.enabled=true --set geometry.enabled=false --out " +
+                             (tmp / "bad"), tmp);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("depth_calibration.enabled needs geometry.enabled"), std::string::npos) << bad.err;
 }
 
 // The README's main job on the committed sample (the stages this build has).

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "movedepth/core/adapt_options.h"
+#include "movedepth/core/depth_calibration.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/option_table.h"
 #include "movedepth/core/status.h"
@@ -66,6 +67,9 @@ struct ReconstructConfig {
   // and U are the blend of a plain and a mirrored pass; poses stay the plain pass's.
   bool flip_average = false;
   DepthOutput depth_output = DepthOutput::kFused;  // network.depth_output
+  // After the front end, the written depth is corrected by the feature tracks triangulated with
+  // the final poses (one curve for the whole video, core/depth_calibration.h); needs geometry.
+  DepthCalibrationOptions depth_calibration;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   // Before fusion, each frame's depth is checked against its neighbours' depth maps
   // (mapping.consistency_*); pixels they do not reproduce are left out of the map. pixel_stride

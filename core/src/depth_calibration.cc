@@ -1,0 +1,131 @@
+#include "movedepth/core/depth_calibration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace movedepth {
+namespace {
+
+struct LogSample {
+  double x, r, w;  // log predicted, log(reference / predicted), weight
+};
+
+// The weighted median of the values of (value, weight) pairs.
+double WeightedMedian(std::vector<std::pair<double, double>> rw) {
+  std::sort(rw.begin(), rw.end());
+  double total = 0;
+  for (const auto& p : rw) total += p.second;
+  double acc = 0;
+  for (const auto& p : rw) {
+    acc += p.second;
+    if (acc >= 0.5 * total) return p.first;
+  }
+  return rw.empty() ? 0.0 : rw.back().first;
+}
+
+}  // namespace
+
+Status DepthCalibrationOptions::Validate(const std::string& ctx) const {
+  if (min_points < 1) return InvalidArgument(ctx + ".min_points must be >= 1");
+  if (points_per_bin < 1) return InvalidArgument(ctx + ".points_per_bin must be >= 1");
+  if (max_bins < 1) return InvalidArgument(ctx + ".max_bins must be >= 1");
+  if (!(max_correction > 0 && max_correction <= 2)) return InvalidArgument(ctx + ".max_correction must be in (0, 2]");
+  return Status::Ok();
+}
+
+double DepthCalibration::Apply(double d) const {
+  if (identity() || !(d > 0) || !std::isfinite(d)) return d;
+  const double x = std::log(d);
+  const size_t n = knot_depth_m.size();
+  auto lx = [&](size_t i) { return std::log(knot_depth_m[i]); };
+  auto lf = [&](size_t i) { return std::log(knot_factor[i]); };
+  double c;
+  if (n == 1 || x <= lx(0)) {
+    c = lf(0);
+  } else if (x >= lx(n - 1)) {
+    c = lf(n - 1);
+  } else {
+    size_t i = 1;
+    while (lx(i) < x) ++i;
+    const double t = (x - lx(i - 1)) / (lx(i) - lx(i - 1));
+    c = (1 - t) * lf(i - 1) + t * lf(i);
+  }
+  return d * std::exp(c);
+}
+
+void DepthCalibration::ApplyInPlace(cv::Mat& depth_m) const {
+  if (identity()) return;
+  CV_Assert(depth_m.type() == CV_32F);
+  for (int r = 0; r < depth_m.rows; ++r) {
+    float* p = depth_m.ptr<float>(r);
+    for (int c = 0; c < depth_m.cols; ++c) p[c] = static_cast<float>(Apply(p[c]));
+  }
+}
+
+DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& samples,
+                                     const DepthCalibrationOptions& o) {
+  DepthCalibration cal;
+  std::vector<LogSample> s;
+  s.reserve(samples.size());
+  for (const DepthCalibrationSample& p : samples) {
+    if (!(p.predicted_m > 0) || !(p.reference_m > 0) || !(p.weight > 0) || !std::isfinite(p.predicted_m) ||
+        !std::isfinite(p.reference_m) || !std::isfinite(p.weight)) {
+      continue;
+    }
+    s.push_back({std::log(static_cast<double>(p.predicted_m)),
+                 std::log(static_cast<double>(p.reference_m) / p.predicted_m), p.weight});
+  }
+  cal.points = static_cast<int>(s.size());
+  if (cal.points < o.min_points) {
+    cal.note = std::to_string(cal.points) + " usable points, fewer than depth_calibration.min_points (" +
+               std::to_string(o.min_points) + "): no correction";
+    return cal;
+  }
+  std::sort(s.begin(), s.end(), [](const LogSample& a, const LogSample& b) { return a.x < b.x; });
+  std::vector<std::pair<double, double>> all;
+  all.reserve(s.size());
+  for (const LogSample& p : s) all.emplace_back(p.r, p.w);
+  const double median_r = WeightedMedian(all);
+  cal.median_factor = std::exp(median_r);
+  const int bins = std::max(1, std::min(o.max_bins, cal.points / o.points_per_bin));
+  std::vector<double> kx, kr;
+  for (int b = 0; b < bins; ++b) {
+    const size_t lo = s.size() * b / bins, hi = s.size() * (b + 1) / bins;
+    std::vector<std::pair<double, double>> rw, xw;
+    for (size_t i = lo; i < hi; ++i) {
+      rw.emplace_back(s[i].r, s[i].w);
+      xw.emplace_back(s[i].x, s[i].w);
+    }
+    const double x = WeightedMedian(xw);
+    if (!kx.empty() && x <= kx.back() + 1e-6) continue;  // ties in the predicted depth: one knot
+    kx.push_back(x);
+    kr.push_back(WeightedMedian(rw));
+    cal.knot_points.push_back(static_cast<int>(hi - lo));
+  }
+  for (size_t i = 0; i < kr.size(); ++i) {
+    if (o.keep_scale) kr[i] -= median_r;
+    kr[i] = std::clamp(kr[i], -o.max_correction, o.max_correction);
+    // The corrected depth keeps the order of the predicted one: log d + c(log d) increases.
+    if (i > 0) kr[i] = std::max(kr[i], kr[i - 1] - 0.9 * (kx[i] - kx[i - 1]));
+  }
+  for (size_t i = 0; i < kx.size(); ++i) {
+    cal.knot_depth_m.push_back(std::exp(kx[i]));
+    cal.knot_factor.push_back(std::exp(kr[i]));
+  }
+  return cal;
+}
+
+void AppendDepthCalibrationSamples(const cv::Mat& depth_m, const std::vector<SparseDepthPoint>& points,
+                                   std::vector<DepthCalibrationSample>* samples) {
+  CV_Assert(depth_m.type() == CV_32F);
+  for (const SparseDepthPoint& q : points) {
+    const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
+    if (u < 0 || v < 0 || u >= depth_m.cols || v >= depth_m.rows) continue;
+    const float d = depth_m.at<float>(v, u);
+    if (!(d > 0) || !std::isfinite(d)) continue;
+    samples->push_back({d, q.depth_m, q.weight});
+  }
+}
+
+}  // namespace movedepth
