@@ -21,7 +21,7 @@ struct AdaptOptions {
   int steps = 400;           // optimiser steps (the first of `steps` and `max_minutes` ends the run)
   double max_minutes = 0.0;  // wall-clock budget in minutes; 0 = none
   int batch_size = 4;
-  double learning_rate = 1e-4;
+  double learning_rate = 3e-4;  // 1e-4 until session 24 (README: with the sparse depth term 3e-4 is better)
   int seed = 1;  // data order and augmentation (>= 0): the same seed gives the same weights
   int threads = 2;    // torch intra-op threads (the batch prefetch thread uses the same count)
   // Weight of | velocity_ratio x |t| - v dt | (metres) on pairs whose speed is known; with a speed
