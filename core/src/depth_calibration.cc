@@ -30,7 +30,8 @@ Status DepthCalibrationOptions::Validate(const std::string& ctx) const {
   if (min_points < 1) return InvalidArgument(ctx + ".min_points must be >= 1");
   if (points_per_bin < 1) return InvalidArgument(ctx + ".points_per_bin must be >= 1");
   if (max_bins < 1) return InvalidArgument(ctx + ".max_bins must be >= 1");
-  if (!(max_correction > 0 && max_correction <= 2)) return InvalidArgument(ctx + ".max_correction must be in (0, 2]");
+  if (!(max_correction > 0 && max_correction <= 2))
+    return InvalidArgument(ctx + ".max_correction must be in (0, 2]");
   return Status::Ok();
 }
 
@@ -69,8 +70,9 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
   std::vector<LogSample> s;
   s.reserve(samples.size());
   for (const DepthCalibrationSample& p : samples) {
-    if (!(p.predicted_m > 0) || !(p.reference_m > 0) || !(p.weight > 0) || !std::isfinite(p.predicted_m) ||
-        !std::isfinite(p.reference_m) || !std::isfinite(p.weight)) {
+    if (!(p.predicted_m > 0) || !(p.reference_m > 0) || !(p.weight > 0) ||
+        !std::isfinite(p.predicted_m) || !std::isfinite(p.reference_m) ||
+        !std::isfinite(p.weight)) {
       continue;
     }
     s.push_back({std::log(static_cast<double>(p.predicted_m)),
@@ -78,7 +80,8 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
   }
   cal.points = static_cast<int>(s.size());
   if (cal.points < o.min_points) {
-    cal.note = std::to_string(cal.points) + " usable points, fewer than depth_calibration.min_points (" +
+    cal.note = std::to_string(cal.points) +
+               " usable points, fewer than depth_calibration.min_points (" +
                std::to_string(o.min_points) + "): no correction";
     return cal;
   }
@@ -116,7 +119,8 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
   return cal;
 }
 
-void AppendDepthCalibrationSamples(const cv::Mat& depth_m, const std::vector<SparseDepthPoint>& points,
+void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
+                                   const std::vector<SparseDepthPoint>& points,
                                    std::vector<DepthCalibrationSample>* samples) {
   CV_Assert(depth_m.type() == CV_32F);
   for (const SparseDepthPoint& q : points) {

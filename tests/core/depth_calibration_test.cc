@@ -12,7 +12,8 @@ namespace {
 
 // A depth-dependent bias: the prediction compresses the far depth (true 60 m -> about 42 m) and
 // carries 5 % log-normal noise; the references are the true depths.
-std::vector<DepthCalibrationSample> CompressedFarDepth(int n, uint32_t seed, std::vector<double>* truth) {
+std::vector<DepthCalibrationSample> CompressedFarDepth(int n, uint32_t seed,
+                                                       std::vector<double>* truth) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> log_depth(std::log(4.0), std::log(70.0));
   std::normal_distribution<double> noise(0.0, 0.05);
@@ -26,10 +27,11 @@ std::vector<DepthCalibrationSample> CompressedFarDepth(int n, uint32_t seed, std
   return s;
 }
 
-double MeanAbsLogError(const std::vector<DepthCalibrationSample>& s, const std::vector<double>& truth,
-                       const DepthCalibration& cal) {
+double MeanAbsLogError(const std::vector<DepthCalibrationSample>& s,
+                       const std::vector<double>& truth, const DepthCalibration& cal) {
   double e = 0;
-  for (size_t i = 0; i < s.size(); ++i) e += std::abs(std::log(cal.Apply(s[i].predicted_m) / truth[i]));
+  for (size_t i = 0; i < s.size(); ++i)
+    e += std::abs(std::log(cal.Apply(s[i].predicted_m) / truth[i]));
   return e / s.size();
 }
 
@@ -133,7 +135,8 @@ TEST(DepthCalibration, OptionsNameTheKey) {
   o.max_correction = 0;
   const Status s = o.Validate("f.yaml: depth_calibration");
   EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("f.yaml: depth_calibration.max_correction"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("f.yaml: depth_calibration.max_correction"), std::string::npos)
+      << s.message();
 }
 
 }  // namespace

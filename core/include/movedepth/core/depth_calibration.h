@@ -19,10 +19,11 @@
 namespace movedepth {
 
 struct DepthCalibrationOptions {
-  bool enabled = false;  // off: measured in the README (session 24), no better on the synthetic drives
-  int min_points = 500;        // fewer usable points: no correction (the reason says so)
-  int points_per_bin = 300;    // at least this many points a bin ...
-  int max_bins = 12;           // ... and at most this many bins
+  bool enabled =
+      false;  // off: measured in the README (session 24), no better on the synthetic drives
+  int min_points = 500;         // fewer usable points: no correction (the reason says so)
+  int points_per_bin = 300;     // at least this many points a bin ...
+  int max_bins = 12;            // ... and at most this many bins
   double max_correction = 0.5;  // |log factor| of any knot at most this (0.5: x0.61 .. x1.65)
   // true: the correction's weighted median over the points is 1, so it changes the depth's
   // shape, not its scale (the scale stays the odometry's: speed or camera height).
@@ -61,7 +62,8 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
 
 // The samples of one frame: `depth_m` (CV_32F, metres, the frame's input size) at each point's
 // nearest pixel; points outside the image or on a pixel without depth are skipped.
-void AppendDepthCalibrationSamples(const cv::Mat& depth_m, const std::vector<SparseDepthPoint>& points,
+void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
+                                   const std::vector<SparseDepthPoint>& points,
                                    std::vector<DepthCalibrationSample>* samples);
 
 }  // namespace movedepth
