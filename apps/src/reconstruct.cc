@@ -119,7 +119,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   in.mono_depth = config.depth_output == DepthOutput::kMono;
   if (in.mono_depth) log.info("network.depth_output: mono (the monocular depth is written and mapped)");
   SparseDepthFrames tracks;
-  const bool calibrate = config.depth_calibration.enabled && config.geometry;
+  const bool calibrate = config.depth_calibration.enabled;  // validated: needs geometry
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe,
                              RunFrontEnd(in, config, &layout, o.progress, log, calibrate ? &tracks : nullptr));
   times.Add("depth_and_odometry", Seconds(t));

@@ -341,8 +341,12 @@ Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const Spa
   }
   const DepthCalibration cal = FitDepthCalibration(samples, config.depth_calibration);
   nlohmann::json knots = nlohmann::json::array();
+  std::string curve;
   for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
     knots.push_back({{"depth_m", cal.knot_depth_m[i]}, {"factor", cal.knot_factor[i]}, {"points", cal.knot_points[i]}});
+    char k[48];
+    std::snprintf(k, sizeof(k), "%s%.1f m x%.3f", i ? ", " : "", cal.knot_depth_m[i], cal.knot_factor[i]);
+    curve += k;
   }
   nlohmann::json out = {{"points", cal.points}, {"median_factor", cal.median_factor},
                         {"keep_scale", config.depth_calibration.keep_scale}, {"knots", knots},
@@ -350,12 +354,6 @@ Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const Spa
   if (cal.identity()) {
     log.warn("depth calibration: {}", cal.note);
     return out;
-  }
-  std::string curve;
-  for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
-    char k[48];
-    std::snprintf(k, sizeof(k), "%s%.1f m x%.3f", i ? ", " : "", cal.knot_depth_m[i], cal.knot_factor[i]);
-    curve += k;
   }
   log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, cal.median_factor,
            curve);

@@ -35,32 +35,48 @@ Status DepthCalibrationOptions::Validate(const std::string& ctx) const {
   return Status::Ok();
 }
 
-double DepthCalibration::Apply(double d) const {
-  if (identity() || !(d > 0) || !std::isfinite(d)) return d;
-  const double x = std::log(d);
-  const size_t n = knot_depth_m.size();
-  auto lx = [&](size_t i) { return std::log(knot_depth_m[i]); };
-  auto lf = [&](size_t i) { return std::log(knot_factor[i]); };
-  double c;
-  if (n == 1 || x <= lx(0)) {
-    c = lf(0);
-  } else if (x >= lx(n - 1)) {
-    c = lf(n - 1);
-  } else {
-    size_t i = 1;
-    while (lx(i) < x) ++i;
-    const double t = (x - lx(i - 1)) / (lx(i) - lx(i - 1));
-    c = (1 - t) * lf(i - 1) + t * lf(i);
+namespace {
+
+// The knots in log space, computed once for the many depths one call corrects.
+struct LogCurve {
+  std::vector<double> x, c;  // log knot depth, log factor
+
+  explicit LogCurve(const DepthCalibration& cal) {
+    for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
+      x.push_back(std::log(cal.knot_depth_m[i]));
+      c.push_back(std::log(cal.knot_factor[i]));
+    }
   }
-  return d * std::exp(c);
-}
+  double Apply(double d) const {
+    if (x.empty() || !(d > 0) || !std::isfinite(d)) return d;
+    const double lx = std::log(d);
+    const size_t n = x.size();
+    double f;
+    if (n == 1 || lx <= x[0]) {
+      f = c[0];
+    } else if (lx >= x[n - 1]) {
+      f = c[n - 1];
+    } else {
+      size_t i = 1;
+      while (x[i] < lx) ++i;
+      const double t = (lx - x[i - 1]) / (x[i] - x[i - 1]);
+      f = (1 - t) * c[i - 1] + t * c[i];
+    }
+    return d * std::exp(f);
+  }
+};
+
+}  // namespace
+
+double DepthCalibration::Apply(double d) const { return LogCurve(*this).Apply(d); }
 
 void DepthCalibration::ApplyInPlace(cv::Mat& depth_m) const {
   if (identity()) return;
   CV_Assert(depth_m.type() == CV_32F);
+  const LogCurve curve(*this);
   for (int r = 0; r < depth_m.rows; ++r) {
     float* p = depth_m.ptr<float>(r);
-    for (int c = 0; c < depth_m.cols; ++c) p[c] = static_cast<float>(Apply(p[c]));
+    for (int c = 0; c < depth_m.cols; ++c) p[c] = static_cast<float>(curve.Apply(p[c]));
   }
 }
 
