@@ -156,6 +156,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddBool("adapt.wide_sources", &a.wide_sources, "frames t-2 and t+2 in the monocular loss too (composed one-step poses)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
+  t->AddDouble("adapt.smoothness_weight", &a.smoothness_weight, 0, 10,
+               "edge-aware disparity smoothness in the monocular loss (training: 1e-3)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");
   t->AddDouble("adapt.color_jitter_prob", &a.color_jitter_prob, 0, 1, "colour jitter of the training triplets");
   t->AddBool("adapt.sparse_depth_needs_speed", &a.sparse_depth_needs_speed,

@@ -266,6 +266,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.threads = o.threads;
   c.velocity_weight = 0.0;
   c.mono_loss_scales = o.mono_scales;
+  c.smoothness_weight = o.smoothness_weight;
   c.max_frame_gap = o.max_frame_gap;
   c.wide_sources = o.wide_sources;
   c.flip_prob = o.flip_prob;

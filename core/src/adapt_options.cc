@@ -21,6 +21,7 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(flip_prob >= 0) || flip_prob > 1) return bad("flip_prob", "must be in [0, 1]");
   if (!(color_jitter_prob >= 0) || color_jitter_prob > 1) return bad("color_jitter_prob", "must be in [0, 1]");
   if (!(ema_decay >= 0) || ema_decay >= 1) return bad("ema_decay", "must be in [0, 1) (0 = off)");
+  if (!(smoothness_weight >= 0) || smoothness_weight > 10) return bad("smoothness_weight", "must be in [0, 10]");
   if (!(sparse_depth_weight >= 0) || sparse_depth_weight > 100) {
     return bad("sparse_depth_weight", "must be in [0, 100]");
   }

@@ -326,6 +326,31 @@ TEST(Adapt, WeightAverageIsScoredAndTheBestIsKept) {
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.ema_decay"), std::string::npos);
 }
 
+// adapt.smoothness_weight reaches the monocular loss: the first step's loss (the base weights, the
+// same batch) grows linearly with it, by the weight times the smoothness term.
+TEST(Adapt, SmoothnessWeightReachesTheLoss) {
+  TinySetup t;
+  auto src = t.Source();
+  const double weights[] = {0.0, 0.1, 0.2};
+  double first_loss[3];
+  for (int i = 0; i < 3; ++i) {
+    AdaptOptions o = TinyOptions();
+    o.steps = 1;
+    o.validate_every = 1;
+    o.smoothness_weight = weights[i];
+    auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("smooth" + std::to_string(i)), false);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ASSERT_FALSE(r->loss_curve.empty());
+    first_loss[i] = r->loss_curve.front().second;
+  }
+  const double d1 = first_loss[1] - first_loss[0], d2 = first_loss[2] - first_loss[0];
+  EXPECT_GT(d1, 1e-6) << "the smoothness weight did not change the loss";
+  EXPECT_NEAR(d2, 2 * d1, 1e-3 * std::abs(d1) + 1e-7);
+  AdaptOptions bad;
+  bad.smoothness_weight = -1e-3;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.smoothness_weight"), std::string::npos);
+}
+
 TEST(Adapt, AWorseModelIsRolledBack) {
   TinySetup t;
   AdaptOptions o = TinyOptions();

@@ -57,6 +57,11 @@ struct AdaptOptions {
   // 0.28430 -> 0.28101 (0.99: 0.28104: over 400 steps both follow (1 + t) / (10 + t), which
   // stays below 0.99 until t = 890; 0.95 caps it from t = 170), kept at step 400.
   double ema_decay = 0.95;
+  // Weight of the edge-aware disparity smoothness in the monocular loss (TrainConfig::
+  // smoothness_weight; training and Monodepth2: 1e-3). Where the image has no texture the
+  // photometric loss is flat and this term, with the sparse depth term at the corners, decides
+  // the depth there.
+  double smoothness_weight = 1e-3;
   // Weight of the sparse depth term (TrainConfig::sparse_depth_weight): feature tracks triangulated
   // with the trajectory of a pre-pass with the base model (reconstruct --adapt and movedepth adapt
   // run one; AdaptModel takes the points) supervise the shape of the mono, MVS and fused depth.
