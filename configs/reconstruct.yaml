@@ -87,6 +87,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   max_minutes: 0        # time budget (0 = none): the first of steps / minutes ends it
   batch_size: 4
   learning_rate: 3.0e-4  # (1e-4 until session 24; with the sparse depth term the synthetic drives prefer 3e-4)
+  lr_schedule: constant  # constant | cosine (from learning_rate down to 0 over the steps)
   seed: 1
   velocity_weight: 0.05 # | s |t| - v dt | in metres where the speed is known (OXTS, --speed-csv)
   velocity_start: 0.25  # ... from this fraction of the steps on, s = the model's metres per unit then

@@ -141,6 +141,9 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.max_minutes", &a.max_minutes, 0, 1e6, "time budget of the adaptation (0 = none)");
   t->AddInt("adapt.batch_size", &a.batch_size, 1, 256);
   t->AddDouble("adapt.learning_rate", &a.learning_rate, 1e-9, 1);
+  t->AddEnum("adapt.lr_schedule", &a.lr_schedule,
+             {{"constant", AdaptSchedule::kConstant}, {"cosine", AdaptSchedule::kCosine}},
+             "learning rate over the steps: constant, or cosine from learning_rate down to 0");
   t->AddInt("adapt.seed", &a.seed, 0, 2000000000, "data order and augmentation");
   t->AddDouble("adapt.velocity_weight", &a.velocity_weight, 0, 100, "velocity supervision where the speed is known (0 = off)");
   t->AddDouble("adapt.velocity_start", &a.velocity_start, 0, 1, "fraction of the steps before the velocity term starts");

@@ -390,6 +390,11 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
                           "; stopped there (the kept weights are from before)");
       break;
     }
+    if (o.lr_schedule != AdaptSchedule::kConstant) {
+      for (auto& group : opt.param_groups()) {
+        static_cast<torch::optim::AdamOptions&>(group.options()).lr(o.LearningRateAt(step));
+      }
+    }
     opt.zero_grad();
     L.total.backward();
     model->set_bf16_autocast(false);  // held-out checks and inference in float32

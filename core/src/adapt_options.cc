@@ -1,8 +1,17 @@
 #include "movedepth/core/adapt_options.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include "movedepth/core/model_profile.h"
 
 namespace movedepth {
+
+double AdaptOptions::LearningRateAt(int64_t step) const {
+  if (lr_schedule == AdaptSchedule::kConstant) return learning_rate;
+  const double f = std::clamp(static_cast<double>(step) / std::max(1, steps), 0.0, 1.0);
+  return learning_rate * 0.5 * (1.0 + std::cos(M_PI * f));
+}
 
 Status AdaptOptions::Validate(const std::string& where) const {
   auto bad = [&](const std::string& key, const std::string& why) {

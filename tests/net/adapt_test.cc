@@ -351,6 +351,41 @@ TEST(Adapt, SmoothnessWeightReachesTheLoss) {
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.smoothness_weight"), std::string::npos);
 }
 
+// adapt.lr_schedule cosine: from learning_rate down to 0 over the steps; the first update is the
+// constant schedule's, later ones are smaller.
+TEST(Adapt, CosineScheduleLowersTheLearningRate) {
+  AdaptOptions o;
+  o.steps = 400;
+  o.learning_rate = 3e-4;
+  EXPECT_DOUBLE_EQ(o.LearningRateAt(0), 3e-4);
+  EXPECT_DOUBLE_EQ(o.LearningRateAt(399), 3e-4);  // constant by default
+  o.lr_schedule = AdaptSchedule::kCosine;
+  EXPECT_DOUBLE_EQ(o.LearningRateAt(0), 3e-4);
+  EXPECT_NEAR(o.LearningRateAt(200), 1.5e-4, 1e-12);
+  EXPECT_NEAR(o.LearningRateAt(100), 3e-4 * (1 + std::sqrt(0.5)) / 2, 1e-12);
+  EXPECT_GT(o.LearningRateAt(399), 0.0);
+  EXPECT_LT(o.LearningRateAt(399), 1e-8);
+  for (int s = 1; s < 400; ++s) ASSERT_LT(o.LearningRateAt(s), o.LearningRateAt(s - 1));
+
+  TinySetup t;
+  auto src = t.Source();
+  std::vector<std::pair<int, double>> curves[2];
+  for (int k = 0; k < 2; ++k) {
+    AdaptOptions a = TinyOptions();
+    a.steps = 3;
+    a.validate_every = 1;
+    a.learning_rate = 1e-2;
+    a.lr_schedule = k == 0 ? AdaptSchedule::kConstant : AdaptSchedule::kCosine;
+    auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, a, t.Files("schedule" + std::to_string(k)), false);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    curves[k] = r->held_out_curve;  // base, after step 1, 2, 3
+  }
+  ASSERT_EQ(curves[0].size(), 4u);
+  ASSERT_EQ(curves[1].size(), 4u);
+  EXPECT_DOUBLE_EQ(curves[0][1].second, curves[1][1].second);  // the same first update
+  EXPECT_NE(curves[0][2].second, curves[1][2].second);         // then a smaller one
+}
+
 TEST(Adapt, AWorseModelIsRolledBack) {
   TinySetup t;
   AdaptOptions o = TinyOptions();

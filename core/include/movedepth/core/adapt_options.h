@@ -17,11 +17,19 @@ enum class AdaptSelection {
                  // points: as kPhotometric)
 };
 
+// The learning rate over the adaptation's steps.
+enum class AdaptSchedule {
+  kConstant,  // learning_rate throughout
+  kCosine,    // learning_rate x (1 + cos(pi s / steps)) / 2 at step s: from learning_rate down to 0
+};
+
 struct AdaptOptions {
   int steps = 400;           // optimiser steps (the first of `steps` and `max_minutes` ends the run)
   double max_minutes = 0.0;  // wall-clock budget in minutes; 0 = none
   int batch_size = 4;
   double learning_rate = 3e-4;  // 1e-4 until session 24 (README: with the sparse depth term 3e-4 is better)
+  // Over `steps` (a time budget that ends the run early leaves the cosine part way down).
+  AdaptSchedule lr_schedule = AdaptSchedule::kConstant;
   int seed = 1;  // data order and augmentation (>= 0): the same seed gives the same weights
   int threads = 2;    // torch intra-op threads (the batch prefetch thread uses the same count)
   // Weight of | velocity_ratio x |t| - v dt | (metres) on pairs whose speed is known; with a speed
@@ -126,6 +134,9 @@ struct AdaptOptions {
   // 0.9 on both and on the sample (median-scaled 0.2059 -> 0.1807, 0.1821 -> 0.1665 at 0.8), so 0.8; KITTI
   // (scored only) metric AbsRel 0.1411 -> 0.1348 (0.9: 0.1331).
   double disparity_linear_above = 0.8;
+
+  // The learning rate of the update after `step` steps (0-based) under lr_schedule.
+  double LearningRateAt(int64_t step) const;
 
   // Whether the adaptation wants the pre-pass (its triangulated tracks or its poses).
   bool UsesPrePass() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
