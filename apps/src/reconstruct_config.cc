@@ -175,6 +175,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddEnum("adapt.select_by", &a.select_by,
              {{"photometric", AdaptSelection::kPhotometric}, {"tracks", AdaptSelection::kTracks}},
              "kept weights: lowest held-out photometric loss, or lowest held-out track error (track_check)");
+  t->AddBool("adapt.select_average_only", &a.select_average_only,
+             "kept weights: only the moving average's checks are candidates (ema_decay > 0)");
   t->AddInt("adapt.holdout_every", &a.holdout_every, 2, 1000, "every n-th triplet held out to guard the result");
   t->AddInt("adapt.validate_every", &a.validate_every, 1, 10000000, "steps between held-out checks");
   t->AddDouble("adapt.min_image_change", &a.min_image_change, 0, 1, "below: a static video, adaptation skipped");

@@ -410,7 +410,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       rep.held_out_curve.push_back({static_cast<int>(step), h.figures.photometric});
       held = Fixed(h.figures.photometric, 6);
       held_track = track_text(h.figures);
-      if (keep(h.figures)) {
+      if (!(averaging && o.select_average_only) && keep(h.figures)) {
         best = Snapshot(*model);
         rep.best_step = static_cast<int>(step);
         rep.best_is_average = false;

@@ -386,6 +386,40 @@ TEST(Adapt, CosineScheduleLowersTheLearningRate) {
   EXPECT_NE(curves[0][2].second, curves[1][2].second);         // then a smaller one
 }
 
+// adapt.select_average_only: the current weights are scored and logged, but only the moving
+// average's checks can become the kept weights; the training is the same.
+TEST(Adapt, SelectAverageOnlyKeepsTheAverage) {
+  TinySetup t;
+  auto src = t.Source();
+  int raw_kept_by_default = 0, average_kept = 0;
+  const double rates[] = {1e-3, 3e-3, 1e-2, 3e-2};
+  for (int r = 0; r < 4; ++r) {
+    SCOPED_TRACE("learning rate " + std::to_string(rates[r]));
+    AdaptOptions o = TinyOptions();
+    o.steps = 2;
+    o.validate_every = 1;
+    o.learning_rate = rates[r];
+    o.ema_decay = 0.5;
+    const std::string tag = std::to_string(r);
+    auto both = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("both" + tag), false);
+    o.select_average_only = true;
+    auto avg = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files("avgonly" + tag), false);
+    ASSERT_TRUE(both.ok() && avg.ok()) << both.status().message() << avg.status().message();
+    EXPECT_EQ(both->held_out_curve, avg->held_out_curve);
+    EXPECT_EQ(both->held_out_average_curve, avg->held_out_average_curve);
+    if (both->adapted && !both->best_is_average) ++raw_kept_by_default;
+    if (!avg->adapted) continue;
+    ++average_kept;
+    EXPECT_TRUE(avg->best_is_average);
+    // The kept weights are the lowest-scoring average among the checks.
+    double lowest = std::numeric_limits<double>::infinity();
+    for (const auto& c : avg->held_out_average_curve) lowest = std::min(lowest, c.second);
+    EXPECT_NEAR(avg->after.photometric, lowest, 1e-6);
+  }
+  EXPECT_GT(raw_kept_by_default, 0) << "no rate kept the current weights by default: the option is not tested";
+  EXPECT_GT(average_kept, 0);
+}
+
 TEST(Adapt, AWorseModelIsRolledBack) {
   TinySetup t;
   AdaptOptions o = TinyOptions();

@@ -100,6 +100,9 @@ struct AdaptOptions {
   // drives: dashcam metric AbsRel 0.1535 -> 0.1458 but t_err 1.85 -> 3.19 %; KITTI 0.1411 ->
   // 0.1420; synthetic seeds 2002 / 2003 (1242 x 375) 0.203 -> 0.230 and 0.180 -> 0.216.
   AdaptSelection select_by = AdaptSelection::kPhotometric;
+  // With ema_decay > 0: only the moving average's checks are candidates for the kept weights (the
+  // current weights are still scored and logged). One iterate is noisier than the average.
+  bool select_average_only = false;
   int holdout_every = 8;     // triplet i is held out when i % holdout_every == holdout_every / 2
   int validate_every = 50;   // steps between held-out checks (and one at the end)
   // A video is static (nothing to learn from) when the median mean-absolute grey change between
