@@ -104,8 +104,8 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   sparse_depth_needs_speed: false  # true: only where the speed is known (without it the camera height sets the scale)
   track_check: true         # the pre-pass's tracks in the held-out frames score the fused depth at each check
   track_tolerance: 0.25     # kept weights: held-out track error at most (1 + this) x the base model's
-  select_by: photometric    # photometric | tracks: what picks the kept weights among the checks
-  select_average_only: false  # true: only the moving average's checks are candidates (ema_decay > 0)
+  select_by: tracks         # tracks | photometric: what picks the kept weights among the checks (tracks: the held-out track error; photometric without points)
+  select_average_only: true  # only the moving average's checks are candidates (ema_decay > 0)
   pose_weight: 0.0          # > 0: the pre-pass's trajectory supervises PoseNet (rotation; translation with speed)
   pose_rotation_weight: 10.0  # ... its rotation part (degrees) weighed by this
   pose_translation_weight: 1.0  # ... its translation part (metres; only with speed, from velocity_start)

@@ -64,6 +64,10 @@ AdaptOptions TinyOptions() {
   // Points given to these runs are for the track check; the sparse term (on by default) is tested by
   // Train.SparseDepthTerm and Cli.AdaptWithTriangulatedTracks.
   o.sparse_depth_weight = 0.0;
+  // The mechanisms' tests below choose among every check by the photometric loss (the defaults,
+  // tracks among the averages, are set where a test asks for them).
+  o.select_by = AdaptSelection::kPhotometric;
+  o.select_average_only = false;
   return o;
 }
 
@@ -558,6 +562,22 @@ TEST(Adapt, TrackCheckKeepsWeightsThatAgreeWithTheTracks) {
   EXPECT_EQ(sel->best_is_average, want_average);
   // Re-scored as it was checked (at step 2, the velocity term's start, too).
   EXPECT_NEAR(*sel->after.track_error_fused, want_track, 1e-4);
+  // The defaults' rule (AdaptOptions{}): tracks among the averages only; the same training.
+  EXPECT_EQ(AdaptOptions().select_by, AdaptSelection::kTracks);
+  EXPECT_TRUE(AdaptOptions().select_average_only);
+  o.select_average_only = true;
+  auto sel_avg = AdaptModel(t.model, *src, 0, n, {}, o, t.Files("select_avg"), false, &tracks);
+  ASSERT_TRUE(sel_avg.ok()) << sel_avg.status().message();
+  EXPECT_EQ(sel_avg->held_out_curve, sel->held_out_curve);
+  int want_avg_step = 0;
+  double want_avg_track = 1e9;
+  for (size_t i = 0; i < steps.size(); ++i) {
+    if (photo_avg[i] < base_photo && track_avg[i] < want_avg_track) want_avg_track = track_avg[i], want_avg_step = steps[i];
+  }
+  ASSERT_GT(want_avg_step, 0) << "no average beat the base: nothing chosen";
+  EXPECT_EQ(sel_avg->best_step, want_avg_step);
+  EXPECT_TRUE(sel_avg->best_is_average);
+  EXPECT_NEAR(*sel_avg->after.track_error_fused, want_avg_track, 1e-4);
   AdaptOptions bad;
   bad.track_tolerance = -1;
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.track_tolerance"), std::string::npos);
