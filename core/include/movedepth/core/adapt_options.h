@@ -99,9 +99,10 @@ struct AdaptOptions {
   // Measured (README, session 20): tracks instead of photometric keeps other weights on 3 of 4
   // drives: dashcam metric AbsRel 0.1535 -> 0.1458 but t_err 1.85 -> 3.19 %; KITTI 0.1411 ->
   // 0.1420; synthetic seeds 2002 / 2003 (1242 x 375) 0.203 -> 0.230 and 0.180 -> 0.216.
-  // Session 25 (README): with the sparse depth term on, the held-out track error ranks the checks
-  // as the dense truth does, and the current weights at a check are one noisy iterate. Tracks among
-  // the averages is the default since: on synthetic seed 2003 with adapt.seed 2 the old rule kept
+  // Session 25 (README): the current weights at a check are one noisy iterate, and with the sparse
+  // depth term on, the held-out track error ordered one run's checks as the dense truth did (not
+  // fully held out: the same 3-D points train in the neighbouring frames). Tracks among the
+  // averages is the default since: on synthetic seed 2003 with adapt.seed 2 the old rule kept
   // the current weights at step 300 (metric AbsRel 0.1297), the new one the average at step 400
   // (0.1142; seed 1: 0.1126 either way); on seed 2002 and the sample (seed 1) 0.1153 -> 0.1170 and
   // 0.1130 -> 0.1149; KITTI 0013, its dashcam video and the no-speed image folder keep the same check.
