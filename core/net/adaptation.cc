@@ -390,10 +390,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
                           "; stopped there (the kept weights are from before)");
       break;
     }
-    if (o.lr_schedule != AdaptSchedule::kConstant) {
-      for (auto& group : opt.param_groups()) {
-        static_cast<torch::optim::AdamOptions&>(group.options()).lr(o.LearningRateAt(step));
-      }
+    for (auto& group : opt.param_groups()) {  // adapt.lr_schedule (constant: learning_rate every step)
+      static_cast<torch::optim::AdamOptions&>(group.options()).lr(o.LearningRateAt(step));
     }
     opt.zero_grad();
     L.total.backward();

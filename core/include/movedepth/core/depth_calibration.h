@@ -19,8 +19,8 @@
 namespace movedepth {
 
 struct DepthCalibrationOptions {
-  bool enabled =
-      false;  // off: measured in the README (session 24), no better on the synthetic drives
+  // Off: measured in the README (session 24), no better on the synthetic drives.
+  bool enabled = false;
   int min_points = 500;         // fewer usable points: no correction (the reason says so)
   int points_per_bin = 300;     // at least this many points a bin ...
   int max_bins = 12;            // ... and at most this many bins
