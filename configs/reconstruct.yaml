@@ -72,12 +72,16 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   sparse_max_error_px: 1.0
   sparse_max_depth_m: 80.0
 depth_calibration:      # the written depth corrected by the tracks triangulated with the final poses (core/depth_calibration.h)
-  enabled: false        # one curve for the whole video: the tracks' median depth ratio in bins of the predicted depth
-  min_points: 500       # fewer usable points: no correction
+  enabled: true         # needs geometry.enabled (skipped without it)
+  curve: false          # one curve for the whole video: the tracks' median depth ratio in bins of the predicted depth
+  min_points: 500       # fewer usable points: no curve
   points_per_bin: 300   # bins of at least this many points ...
   max_bins: 12          # ... and at most this many
-  max_correction: 0.5   # |log factor| of any knot at most (x0.61 .. x1.65)
+  max_correction: 0.5   # |log factor| of any knot or local ratio at most (x0.61 .. x1.65)
   keep_scale: true      # the correction's median over the points is 1: shape only, the scale stays the odometry's
+  local_lambda: 3000    # each frame corrected by its own points, spread edge-aware over its colours (0 = off)
+  local_sigma_color: 10 # colour difference (8-bit levels) where the local correction stops
+  local_dead_zone: 0.0  # |log ratio| within which a point agrees with the depth
 network:
   depth_output: fused   # the depth written and mapped: fused (U mono + (1 - U) MVS) | mono (the monocular depth alone)
   flip_average: false   # test-time mirroring: depth from the plain and the mirrored frames blended (network runs twice)

@@ -30,7 +30,7 @@ target_include_directories(movedepth_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(movedepth_core
   PUBLIC Eigen3::Eigen opencv_core
   PUBLIC yaml-cpp
-  PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio)
+  PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio opencv_ximgproc)
 
 # movedepth_net: the LibTorch part of core (network, training and its config, evaluation), with
 # its public headers in include/movedepth/net/ (torch-free: torch stays private).

@@ -7,7 +7,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config git
   libeigen3-dev
-  libopencv-dev
+  libopencv-dev libopencv-contrib-dev
   libceres-dev libgoogle-glog-dev
   libpcl-dev
   libosmesa6-dev libgl-dev

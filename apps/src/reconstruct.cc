@@ -119,14 +119,19 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   in.mono_depth = config.depth_output == DepthOutput::kMono;
   if (in.mono_depth) log.info("network.depth_output: mono (the monocular depth is written and mapped)");
   SparseDepthFrames tracks;
-  const bool calibrate = config.depth_calibration.enabled;  // validated: needs geometry
+  // The calibration needs the feature tracks: without geometry it is skipped (summary says so).
+  const bool calibrate = config.depth_calibration.enabled && config.geometry;
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult fe,
                              RunFrontEnd(in, config, &layout, o.progress, log, calibrate ? &tracks : nullptr));
   times.Add("depth_and_odometry", Seconds(t));
   nlohmann::json calibration = nullptr;
+  if (config.depth_calibration.enabled && !config.geometry) {
+    log.warn("depth_calibration: skipped, it needs geometry.enabled (the feature tracks)");
+    calibration = {{"applied", false}, {"note", "skipped: geometry.enabled is false (no feature tracks)"}};
+  }
   if (calibrate) {
     t = Clock::now();
-    MOVEDEPTH_ASSIGN_OR_RETURN(calibration, CalibrateWrittenDepth(fe, tracks, config, layout, log));
+    MOVEDEPTH_ASSIGN_OR_RETURN(calibration, CalibrateWrittenDepth(in, fe, tracks, config, layout, log));
     times.Add("depth_calibration", Seconds(t));
   }
   MOVEDEPTH_RETURN_IF_ERROR(WriteTrajectory(fe, layout));

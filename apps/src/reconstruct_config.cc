@@ -119,6 +119,13 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("depth_calibration.max_correction", &dc.max_correction, 1e-6, 2, "|log factor| of any knot at most");
   t->AddBool("depth_calibration.keep_scale", &dc.keep_scale,
              "the correction's median over the points is 1 (shape only; the scale stays the odometry's)");
+  t->AddBool("depth_calibration.curve", &dc.curve, "the one curve per video (false: the local correction alone)");
+  t->AddDouble("depth_calibration.local_lambda", &dc.local_lambda, 0, 1e6,
+               "each frame corrected locally by its own points, spread edge-aware over its colours (0 = off)");
+  t->AddDouble("depth_calibration.local_sigma_color", &dc.local_sigma_color, 1e-6, 255,
+               "colour difference (8-bit levels) across which the local correction stops");
+  t->AddDouble("depth_calibration.local_dead_zone", &dc.local_dead_zone, 0, 1,
+               "|log ratio| within which a point agrees with the depth (moved this much toward 0)");
 
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
@@ -157,6 +164,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("adapt.disparity_linear_above", &a.disparity_linear_above, 0, 0.999,
                "disparity activation: the sigmoid up to this value, then a straight line (0 = the model's own)");
   t->AddBool("adapt.wide_sources", &a.wide_sources, "frames t-2 and t+2 in the monocular loss too (composed one-step poses)");
+  t->AddDouble("adapt.wide_sources_below_px", &a.wide_sources_below_px, 0, 1000,
+               "... only where the one-step parallax is below this many pixels (0 = every pixel)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
   t->AddDouble("adapt.smoothness_weight", &a.smoothness_weight, 0, 10,
@@ -199,9 +208,6 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   MOVEDEPTH_RETURN_IF_ERROR(c.depth_calibration.Validate(source + ": depth_calibration"));
-  if (c.depth_calibration.enabled && !c.geometry) {
-    return InvalidArgument(source + ": depth_calibration.enabled needs geometry.enabled (the feature tracks)");
-  }
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

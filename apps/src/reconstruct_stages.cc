@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <opencv2/imgproc.hpp>
 
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
@@ -329,9 +330,10 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   return fe;
 }
 
-Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log) {
+  const DepthCalibrationOptions& o = config.depth_calibration;
   const int n = static_cast<int>(fe.source_indices.size());
   std::vector<DepthCalibrationSample> samples;
   for (int j = 0; j < n && j < static_cast<int>(tracks.size()); ++j) {
@@ -339,7 +341,9 @@ Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const Spa
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
     AppendDepthCalibrationSamples(d, tracks[j], &samples);
   }
-  const DepthCalibration cal = FitDepthCalibration(samples, config.depth_calibration);
+  DepthCalibration fitted = FitDepthCalibration(samples, o);
+  const double median_factor = fitted.median_factor;
+  const DepthCalibration cal = o.curve ? fitted : DepthCalibration{};
   nlohmann::json knots = nlohmann::json::array();
   std::string curve;
   for (size_t i = 0; i < cal.knot_depth_m.size(); ++i) {
@@ -348,19 +352,43 @@ Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const Spa
     std::snprintf(k, sizeof(k), "%s%.1f m x%.3f", i ? ", " : "", cal.knot_depth_m[i], cal.knot_factor[i]);
     curve += k;
   }
-  nlohmann::json out = {{"points", cal.points}, {"median_factor", cal.median_factor},
-                        {"keep_scale", config.depth_calibration.keep_scale}, {"knots", knots},
-                        {"applied", !cal.identity()}, {"note", cal.note}};
-  if (cal.identity()) {
-    log.warn("depth calibration: {}", cal.note);
-    return out;
+  const bool local = o.local_lambda > 0;
+  nlohmann::json out = {{"points", fitted.points}, {"median_factor", median_factor}, {"keep_scale", o.keep_scale},
+                        {"curve", o.curve}, {"knots", knots}, {"applied", !cal.identity()},
+                        {"note", o.curve ? fitted.note : "curve off"}};
+  if (o.curve && cal.identity()) log.warn("depth calibration: {}", fitted.note);
+  if (!cal.identity()) {
+    log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, median_factor, curve);
   }
-  log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, cal.median_factor,
-           curve);
+  if (cal.identity() && !local) return out;
+  // With the curve applied and keep_scale its median is already 1; without the curve the local
+  // ratios are divided by the video's median.
+  const double local_scale = o.keep_scale && cal.identity() && fitted.points > 0 ? median_factor : 1.0;
+  double sum_abs = 0, sum_changed = 0;
+  int local_points = 0, local_frames = 0;
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
-    cal.ApplyInPlace(d);
+    if (!cal.identity()) cal.ApplyInPlace(d);
+    if (local && j < static_cast<int>(tracks.size()) && !tracks[j].empty()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
+      cv::Mat image = f.image;
+      if (image.size() != d.size()) cv::resize(f.image, image, d.size(), 0, 0, cv::INTER_AREA);
+      const LocalCorrectionStats st = ApplyLocalCorrection(image, tracks[j], local_scale, o, &d);
+      local_points += st.points;
+      local_frames += st.points > 0;
+      sum_abs += st.mean_abs_log;
+      sum_changed += st.changed_share;
+    }
     MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), d));
+  }
+  if (local) {
+    out["local"] = {{"lambda", o.local_lambda}, {"sigma_color", o.local_sigma_color}, {"frames", local_frames},
+                    {"points", local_points}, {"scale_divided", local_scale},
+                    {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},
+                    {"changed_over_5_percent_share", local_frames ? sum_changed / local_frames : 0.0}};
+    log.info("depth calibration, local: {} frames, {} points, mean |log correction| {:.4f}, {:.1f} % of pixels changed > 5 %",
+             local_frames, local_points, local_frames ? sum_abs / local_frames : 0.0,
+             local_frames ? 100.0 * sum_changed / local_frames : 0.0);
   }
   return out;
 }

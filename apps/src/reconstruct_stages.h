@@ -92,7 +92,9 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
 // `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
 // (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's
 // median, a note where the correction is the identity (too few points: nothing rewritten).
-Result<nlohmann::json> CalibrateWrittenDepth(const FrontEndResult& fe, const SparseDepthFrames& tracks,
+// With depth_calibration.local_lambda > 0 each frame is then corrected locally by its own points
+// (its image read again from `in.source`), and "local" reports what that did.
+Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log);
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);

@@ -269,6 +269,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   c.smoothness_weight = o.smoothness_weight;
   c.max_frame_gap = o.max_frame_gap;
   c.wide_sources = o.wide_sources;
+  c.wide_sources_below_px = o.wide_sources_below_px;
   c.flip_prob = o.flip_prob;
   c.color_jitter_prob = o.color_jitter_prob;
   const bool sparse_wanted = rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0;

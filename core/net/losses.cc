@@ -43,8 +43,11 @@ torch::Tensor Smoothness(const torch::Tensor& disp, const torch::Tensor& img) {
   return (dx * torch::exp(-ix)).mean() + (dy * torch::exp(-iy)).mean();
 }
 
-torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& depth, const torch::Tensor& K,
-                             const torch::Tensor& invK, const torch::Tensor& src_from_tgt) {
+namespace {
+
+// The source pixel (u, v) of every target pixel: B x H x W x 2.
+torch::Tensor ProjectToSource(const torch::Tensor& depth, const torch::Tensor& K, const torch::Tensor& invK,
+                              const torch::Tensor& src_from_tgt) {
   const int64_t b = depth.size(0), h = depth.size(2), w = depth.size(3);
   const auto opts = depth.options().requires_grad(false);
   const torch::Tensor ys = torch::arange(h, opts).view({h, 1}).expand({h, w});
@@ -54,12 +57,31 @@ torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& d
   const torch::Tensor p = torch::matmul(K, src_from_tgt).index({Slice(), Slice(0, 3), Slice()});
   const torch::Tensor m = torch::matmul(p.index({Slice(), Slice(), Slice(0, 3)}), invK.index({Slice(), Slice(0, 3), Slice(0, 3)}));
   const torch::Tensor c = torch::matmul(m, pix) * depth.view({b, 1, -1}) + p.index({Slice(), Slice(), Slice(3, 4)});
-  torch::Tensor uv = c.index({Slice(), Slice(0, 2)}) / (c.index({Slice(), Slice(2, 3)}) + 1e-7);
-  uv = uv.view({b, 2, h, w}).permute({0, 2, 3, 1});
-  const torch::Tensor scale = torch::tensor({2.0f / (w - 1), 2.0f / (h - 1)}, opts).view({1, 1, 1, 2});
+  const torch::Tensor uv = c.index({Slice(), Slice(0, 2)}) / (c.index({Slice(), Slice(2, 3)}) + 1e-7);
+  return uv.view({b, 2, h, w}).permute({0, 2, 3, 1});
+}
+
+}  // namespace
+
+torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& depth, const torch::Tensor& K,
+                             const torch::Tensor& invK, const torch::Tensor& src_from_tgt) {
+  const int64_t h = depth.size(2), w = depth.size(3);
+  const torch::Tensor uv = ProjectToSource(depth, K, invK, src_from_tgt);
+  const torch::Tensor scale = torch::tensor({2.0f / (w - 1), 2.0f / (h - 1)}, depth.options().requires_grad(false)).view({1, 1, 1, 2});
   const torch::Tensor grid = uv * scale - 1;
   return F::grid_sample(source, grid,
                         F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kBorder).align_corners(true));
+}
+
+torch::Tensor ReprojectionShift(const torch::Tensor& depth, const torch::Tensor& K, const torch::Tensor& invK,
+                                const torch::Tensor& src_from_tgt) {
+  torch::NoGradGuard no_grad;
+  const int64_t h = depth.size(2), w = depth.size(3);
+  const auto opts = depth.options().requires_grad(false);
+  const torch::Tensor uv = ProjectToSource(depth.detach(), K.detach(), invK.detach(), src_from_tgt.detach());
+  const torch::Tensor xy = torch::stack({torch::arange(w, opts).view({1, w}).expand({h, w}),
+                                         torch::arange(h, opts).view({h, 1}).expand({h, w})}, -1).unsqueeze(0);
+  return (uv - xy).norm(2, {3}).unsqueeze(1);
 }
 
 }  // namespace movedepth::net

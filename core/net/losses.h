@@ -21,5 +21,9 @@ torch::Tensor Smoothness(const torch::Tensor& disp, const torch::Tensor& image);
 // (B x 1 x H x W) through source_from_target (B x 4 x 4), bilinear, border padding.
 torch::Tensor WarpFromSource(const torch::Tensor& source, const torch::Tensor& depth, const torch::Tensor& K,
                              const torch::Tensor& invK, const torch::Tensor& source_from_target);
+// How far each target pixel moves (pixels, B x 1 x H x W, no gradient) when projected into the
+// source with depth `depth` through source_from_target: the parallax the warp gives that pixel.
+torch::Tensor ReprojectionShift(const torch::Tensor& depth, const torch::Tensor& K, const torch::Tensor& invK,
+                                const torch::Tensor& source_from_target);
 
 }  // namespace movedepth::net

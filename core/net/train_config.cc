@@ -50,6 +50,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("velocity_warmup_steps", &c.velocity_warmup_steps, 0, 100000000));
   MOVEDEPTH_RETURN_IF_ERROR(f.Int("max_frame_gap", &c.max_frame_gap, 1, 100));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("wide_sources", &c.wide_sources));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Double("wide_sources_below_px", &c.wide_sources_below_px, 0.0, 1000.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("velocity_weight", &c.velocity_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_consistency_weight", &c.pose_consistency_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("pose_supervision_weight", &c.pose_supervision_weight, 0.0, 100.0));
@@ -118,6 +119,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "velocity_warmup_steps" << YAML::Value << c.velocity_warmup_steps;
   e << YAML::Key << "max_frame_gap" << YAML::Value << c.max_frame_gap;
   e << YAML::Key << "wide_sources" << YAML::Value << c.wide_sources;
+  e << YAML::Key << "wide_sources_below_px" << YAML::Value << c.wide_sources_below_px;
   e << YAML::Key << "velocity_weight" << YAML::Value << c.velocity_weight;
   e << YAML::Key << "pose_consistency_weight" << YAML::Value << c.pose_consistency_weight;
   e << YAML::Key << "pose_supervision_weight" << YAML::Value << c.pose_supervision_weight;

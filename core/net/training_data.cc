@@ -469,6 +469,16 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     transforms.push_back(ComposeSteps(m2_from_m1, t_m1));
     transforms.push_back(ComposeSteps(p2_from_p1, t_p1));
     for (int f = 0; f < 2; ++f) unavailable.push_back(((1 - b.wide_valid.select(1, f)) * 1e3).view({bs, 1, 1, 1}));
+    if (c.wide_sources_below_px > 0) {  // only where the one-step parallax is small
+      const torch::Tensor up = F::interpolate(
+          disp[0].detach(),
+          F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kBilinear).align_corners(false));
+      const torch::Tensor depth0 = net::DispToDepth(up, p.min_depth, p.max_depth);
+      const torch::Tensor shift = torch::max(net::ReprojectionShift(depth0, b.K, b.invK, t_m1),
+                                             net::ReprojectionShift(depth0, b.K, b.invK, t_p1));
+      const torch::Tensor gated_off = (shift >= c.wide_sources_below_px).to(shift.scalar_type()) * 1e3;
+      for (int k = 2; k < 4; ++k) unavailable[k] = unavailable[k] + gated_off;
+    }
   }
   const int n_sources = static_cast<int>(targets.size());
   auto masked = [&](const torch::Tensor& pe, int k) { return unavailable[k].defined() ? pe + unavailable[k] : pe; };

@@ -27,6 +27,10 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(velocity_start >= 0) || velocity_start > 1) return bad("velocity_start", "must be in [0, 1]");
   if (mono_scales < 1 || mono_scales > 4) return bad("mono_scales", "must be in 1..4");
   if (max_frame_gap < 1 || max_frame_gap > 100) return bad("max_frame_gap", "must be in 1..100");
+  if (!(wide_sources_below_px >= 0) || wide_sources_below_px > 1000) {
+    return bad("wide_sources_below_px", "must be in [0, 1000] (0 = every pixel)");
+  }
+  if (wide_sources_below_px > 0 && !wide_sources) return bad("wide_sources_below_px", "needs wide_sources: true");
   if (!(flip_prob >= 0) || flip_prob > 1) return bad("flip_prob", "must be in [0, 1]");
   if (!(color_jitter_prob >= 0) || color_jitter_prob > 1) return bad("color_jitter_prob", "must be in [0, 1]");
   if (!(ema_decay >= 0) || ema_decay >= 1) return bad("ema_decay", "must be in [0, 1) (0 = off)");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <opencv2/ximgproc.hpp>
 
 namespace movedepth {
 namespace {
@@ -32,6 +33,14 @@ Status DepthCalibrationOptions::Validate(const std::string& ctx) const {
   if (max_bins < 1) return InvalidArgument(ctx + ".max_bins must be >= 1");
   if (!(max_correction > 0 && max_correction <= 2))
     return InvalidArgument(ctx + ".max_correction must be in (0, 2]");
+  if (!(local_lambda >= 0 && local_lambda <= 1e6))
+    return InvalidArgument(ctx + ".local_lambda must be in [0, 1e6] (0 = off)");
+  if (!(local_dead_zone >= 0 && local_dead_zone <= 1))
+    return InvalidArgument(ctx + ".local_dead_zone must be in [0, 1]");
+  if (!(local_sigma_color > 0 && local_sigma_color <= 255))
+    return InvalidArgument(ctx + ".local_sigma_color must be in (0, 255]");
+  if (enabled && !curve && local_lambda <= 0)
+    return InvalidArgument(ctx + ".curve: false needs local_lambda > 0 (else nothing is done)");
   return Status::Ok();
 }
 
@@ -146,6 +155,70 @@ void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
     if (!(d > 0) || !std::isfinite(d)) continue;
     samples->push_back({d, q.depth_m, q.weight});
   }
+}
+
+LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
+                                          const std::vector<SparseDepthPoint>& points, double scale,
+                                          const DepthCalibrationOptions& o, cv::Mat* depth_m) {
+  CV_Assert(depth_m && depth_m->type() == CV_32F && image.type() == CV_8UC3 &&
+            image.size() == depth_m->size());
+  LocalCorrectionStats st;
+  if (!(o.local_lambda > 0) || points.empty()) return st;
+  cv::Mat& d = *depth_m;
+  // Weights in units of the frame's mean point weight.
+  double wsum = 0;
+  for (const SparseDepthPoint& q : points) wsum += q.weight > 0 ? q.weight : 0;
+  if (!(wsum > 0)) return st;
+  const double wmean = wsum / points.size();
+  cv::Mat acc(d.size(), CV_32FC2, cv::Scalar(0, 0));  // (weight x log ratio, weight)
+  const double log_scale = std::log(scale > 0 ? scale : 1.0);
+  for (const SparseDepthPoint& q : points) {
+    const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
+    if (u < 0 || v < 0 || u >= d.cols || v >= d.rows || !(q.weight > 0) || !(q.depth_m > 0))
+      continue;
+    const float di = d.at<float>(v, u);
+    if (!(di > 0) || !std::isfinite(di)) continue;
+    const double r0 =
+        std::clamp(std::log(q.depth_m / di) - log_scale, -o.max_correction, o.max_correction);
+    // Within the dead zone the point agrees with the depth: it holds the pixels around it.
+    const double r =
+        r0 > 0 ? std::max(0.0, r0 - o.local_dead_zone) : std::min(0.0, r0 + o.local_dead_zone);
+    const double w = q.weight / wmean;
+    cv::Vec2f& a = acc.at<cv::Vec2f>(v, u);
+    a[0] += static_cast<float>(w * r);
+    a[1] += static_cast<float>(w);
+    ++st.points;
+  }
+  if (st.points == 0) return st;
+  cv::Mat spread;
+  cv::ximgproc::fastGlobalSmootherFilter(image, acc, spread, o.local_lambda, o.local_sigma_color);
+  // One point's own peak on a flat image: the spread weight that counts as one point.
+  cv::Mat flat(cv::Size(63, 63), CV_8UC3, cv::Scalar(128, 128, 128)),
+      impulse = cv::Mat::zeros(flat.size(), CV_32F), peak;
+  impulse.at<float>(31, 31) = 1.0f;
+  cv::ximgproc::fastGlobalSmootherFilter(flat, impulse, peak, o.local_lambda, o.local_sigma_color);
+  const double one = std::max(1e-12, static_cast<double>(peak.at<float>(31, 31)));
+  double sum_abs = 0;
+  int64_t n = 0, changed = 0;
+  for (int y = 0; y < d.rows; ++y) {
+    float* row = d.ptr<float>(y);
+    const cv::Vec2f* s = spread.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < d.cols; ++x) {
+      if (!(row[x] > 0) || !std::isfinite(row[x])) continue;
+      ++n;
+      const double w = s[x][1];
+      if (!(w > 1e-9 * one)) continue;
+      const double c = 1.0 - std::exp(-w / one);
+      const double lr =
+          std::clamp(static_cast<double>(s[x][0]) / w, -o.max_correction, o.max_correction) * c;
+      row[x] = static_cast<float>(row[x] * std::exp(lr));
+      sum_abs += std::abs(lr);
+      changed += std::abs(lr) > std::log(1.05);
+    }
+  }
+  st.mean_abs_log = n ? sum_abs / n : 0;
+  st.changed_share = n ? static_cast<double>(changed) / n : 0;
+  return st;
 }
 
 }  // namespace movedepth

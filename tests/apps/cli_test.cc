@@ -596,9 +596,10 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   const std::string common = ShippedSampleReconstruct(12);
   const std::string on = " --set depth_calibration.enabled=true --set depth_calibration.min_points=100"
                          " --set depth_calibration.points_per_bin=40";
-  CliRun plain = Movedepth(common + " --out " + (tmp / "plain"), tmp);
+  CliRun plain = Movedepth(common + " --set depth_calibration.enabled=false --out " + (tmp / "plain"), tmp);
   ASSERT_EQ(plain.code, 0) << plain.err;
-  CliRun cal = Movedepth(common + on + " --out " + (tmp / "cal"), tmp);
+  CliRun cal = Movedepth(common + on + " --set depth_calibration.local_lambda=0 --set depth_calibration.curve=true --out " +
+                             (tmp / "cal"), tmp);
   ASSERT_EQ(cal.code, 0) << cal.err;
   const nlohmann::json p = ReadJsonFile(tmp / "plain/summary.json"), c = ReadJsonFile(tmp / "cal/summary.json");
   EXPECT_TRUE(p["depth_calibration"].is_null());
@@ -624,7 +625,8 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
     changed += cv::norm(*dp, *dcal, cv::NORM_L1) / dp->total();
   }
   EXPECT_GT(changed, 0.001);  // metres per pixel: the curve is not the identity
-  CliRun few = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.min_points=100000 --out " +
+  CliRun few = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=true"
+                                  " --set depth_calibration.local_lambda=0 --set depth_calibration.min_points=100000 --out " +
                              (tmp / "few"), tmp);
   ASSERT_EQ(few.code, 0) << few.err;
   const nlohmann::json fj = ReadJsonFile(tmp / "few/summary.json")["depth_calibration"];
@@ -635,8 +637,39 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   EXPECT_EQ(cv::norm(*d_plain, *d_few, cv::NORM_INF), 0.0);
   CliRun bad = Movedepth(common + " --set depth_calibration.enabled=true --set geometry.enabled=false --out " +
                              (tmp / "bad"), tmp);
-  EXPECT_NE(bad.code, 0);
-  EXPECT_NE(bad.err.find("depth_calibration.enabled needs geometry.enabled"), std::string::npos) << bad.err;
+  ASSERT_EQ(bad.code, 0) << bad.err;  // skipped, and the summary says why
+  const nlohmann::json bj = ReadJsonFile(tmp / "bad/summary.json")["depth_calibration"];
+  EXPECT_FALSE(bj["applied"].get<bool>()) << bj.dump();
+  EXPECT_NE(bj["note"].get<std::string>().find("geometry.enabled"), std::string::npos) << bj.dump();
+
+  // The local correction alone: each frame moved by its own points, within the bound, no curve.
+  CliRun local = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
+                                    " --set depth_calibration.local_lambda=3000 --out " + (tmp / "local"), tmp);
+  ASSERT_EQ(local.code, 0) << local.err;
+  const nlohmann::json lj = ReadJsonFile(tmp / "local/summary.json")["depth_calibration"];
+  EXPECT_FALSE(lj["applied"].get<bool>()) << lj.dump();  // the curve
+  ASSERT_TRUE(lj["local"].is_object()) << lj.dump();
+  EXPECT_GT(lj["local"]["points"].get<int>(), 100) << lj.dump();
+  EXPECT_GT(lj["local"]["changed_over_5_percent_share"].get<double>(), 0.0) << lj.dump();
+  double moved = 0;
+  for (int f : {3, 8}) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "/depth/%06d.png", f);
+    auto dp = ReadDepthPng(tmp / "plain" + name), dl = ReadDepthPng(tmp / "local" + name);
+    ASSERT_TRUE(dp.ok() && dl.ok());
+    cv::Mat ratio;
+    cv::divide(*dl, cv::max(*dp, 1e-3), ratio);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(ratio, &lo, &hi, nullptr, nullptr, *dp > 0.5);
+    EXPECT_GE(lo, std::exp(-0.5) - 0.01) << f;  // max_correction 0.5
+    EXPECT_LE(hi, std::exp(0.5) + 0.01) << f;
+    moved += cv::norm(*dp, *dl, cv::NORM_L1) / dp->total();
+  }
+  EXPECT_GT(moved, 0.001);
+  CliRun nothing = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
+                                      " --set depth_calibration.local_lambda=0 --out " + (tmp / "nothing"), tmp);
+  EXPECT_NE(nothing.code, 0);
+  EXPECT_NE(nothing.err.find("depth_calibration.curve"), std::string::npos) << nothing.err;
 }
 
 // The README's main job on the committed sample (the stages this build has).

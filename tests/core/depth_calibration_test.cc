@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core.hpp>
 #include <random>
 
 namespace movedepth {
@@ -137,6 +138,86 @@ TEST(DepthCalibration, OptionsNameTheKey) {
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("f.yaml: depth_calibration.max_correction"), std::string::npos)
       << s.message();
+}
+
+TEST(DepthCalibration, LocalOptionsNameTheKey) {
+  DepthCalibrationOptions o;
+  EXPECT_TRUE(o.Validate("f").ok());  // the defaults: the local correction alone
+  EXPECT_TRUE(o.enabled && !o.curve && o.local_lambda > 0);
+  o.local_lambda = -1;
+  EXPECT_NE(o.Validate("f").message().find("f.local_lambda"), std::string::npos);
+  o.local_lambda = 100;
+  o.local_sigma_color = 0;
+  EXPECT_NE(o.Validate("f").message().find("f.local_sigma_color"), std::string::npos);
+  o.local_sigma_color = 10;
+  o.curve = false;
+  EXPECT_TRUE(o.Validate("f").ok());
+  o.local_lambda = 0;
+  o.enabled = false;
+  EXPECT_TRUE(o.Validate("f").ok());  // off: nothing to check
+  o.enabled = true;
+  EXPECT_NE(o.Validate("f").message().find("f.curve"), std::string::npos);
+}
+
+// A thin dark pole in front of a bright wall, both at the wall's 20 m in the prediction (the
+// network missed the pole); points on the pole say 8 m. The local correction brings the pole
+// near 8 m along its length, and the wall beside it, across the colour edge, barely moves.
+TEST(DepthCalibration, LocalCorrectionFollowsTheColoursOfItsPoints) {
+  const int w = 160, h = 120, x0 = 78, x1 = 84;  // the pole: columns [78, 84)
+  cv::Mat image(h, w, CV_8UC3, cv::Scalar(200, 200, 200));
+  image.colRange(x0, x1).setTo(cv::Scalar(30, 30, 30));
+  cv::Mat depth(h, w, CV_32F, cv::Scalar(20.0f));
+  depth.at<float>(0, 0) = 0.0f;  // no depth: left alone
+  std::vector<SparseDepthPoint> points;
+  for (int v : {20, 50, 80, 100}) points.push_back({81.0f, static_cast<float>(v), 8.0f, 1.0f});
+  DepthCalibrationOptions o;
+  o.local_lambda = 400;
+  o.local_sigma_color = 10;
+  o.max_correction = 1.5;
+  cv::Mat d = depth.clone();
+  const LocalCorrectionStats st = ApplyLocalCorrection(image, points, 1.0, o, &d);
+  EXPECT_EQ(st.points, 4);
+  EXPECT_GT(st.changed_share, 0.01);
+  EXPECT_EQ(d.at<float>(0, 0), 0.0f);
+  for (int v : {20, 35, 65, 100}) {  // on the pole, at and between the points
+    EXPECT_NEAR(d.at<float>(v, 80), 8.0f, 8.0f * 0.15f) << v;
+  }
+  for (int v : {20, 50, 100}) {  // the wall, a few pixels beside the pole
+    EXPECT_NEAR(d.at<float>(v, x0 - 4), 20.0f, 20.0f * 0.02f) << v;
+    EXPECT_NEAR(d.at<float>(v, x1 + 3), 20.0f, 20.0f * 0.02f) << v;
+  }
+  // Without the edge (one colour) the same points pull the wall beside them too.
+  cv::Mat flat(h, w, CV_8UC3, cv::Scalar(200, 200, 200)), df = depth.clone();
+  ApplyLocalCorrection(flat, points, 1.0, o, &df);
+  EXPECT_LT(df.at<float>(50, x0 - 4), 20.0f * 0.8f);
+  // The pull fades with the distance from the points: 300 pixels away nothing moves.
+  cv::Mat wide_flat(h, 400, CV_8UC3, cv::Scalar(200, 200, 200)),
+      dwf(h, 400, CV_32F, cv::Scalar(20.0f));
+  ApplyLocalCorrection(wide_flat, points, 1.0, o, &dwf);
+  EXPECT_LT(dwf.at<float>(50, 60), dwf.at<float>(50, 160));
+  EXPECT_NEAR(dwf.at<float>(50, 381), 20.0f, 20.0f * 0.005f);
+  // The scale divisor: points that agree with the depth up to the video's scale change nothing.
+  std::vector<SparseDepthPoint> agree = points;
+  for (SparseDepthPoint& q : agree) q.depth_m = 20.0f * 1.1f;
+  cv::Mat da = depth.clone();
+  ApplyLocalCorrection(image, agree, 1.1, o, &da);
+  EXPECT_LT(cv::norm(da, depth, cv::NORM_INF), 20.0 * 1e-4);
+  // Each ratio is bounded by max_correction.
+  std::vector<SparseDepthPoint> wild = points;
+  for (SparseDepthPoint& q : wild) q.depth_m = 0.02f;
+  o.max_correction = 0.5;
+  cv::Mat dw = depth.clone();
+  ApplyLocalCorrection(image, wild, 1.0, o, &dw);
+  double lo = 0;
+  cv::minMaxLoc(dw, &lo, nullptr, nullptr, nullptr, dw > 0);
+  EXPECT_GE(lo, 20.0 * std::exp(-0.5) * 0.999);
+  // No points, or the correction off: nothing changes.
+  cv::Mat dn = depth.clone();
+  EXPECT_EQ(ApplyLocalCorrection(image, {}, 1.0, o, &dn).points, 0);
+  EXPECT_EQ(cv::norm(dn, depth, cv::NORM_INF), 0.0);
+  o.local_lambda = 0;
+  EXPECT_EQ(ApplyLocalCorrection(image, points, 1.0, o, &dn).points, 0);
+  EXPECT_EQ(cv::norm(dn, depth, cv::NORM_INF), 0.0);
 }
 
 }  // namespace

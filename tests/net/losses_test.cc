@@ -96,5 +96,34 @@ TEST(Warp, KnownPoseAndDepthLineUp) {
   EXPECT_LT(worst, 0.01);  // bilinear sampling of the smooth image
 }
 
+// The shift is the distance from each pixel to its projection: fx tx / d for a sideways step at
+// constant depth, 0 at the focus of expansion of a forward step and growing away from it, and the
+// same projection the warp samples at.
+TEST(Warp, ReprojectionShiftIsTheParallax) {
+  const int64_t h = 24, w = 40;
+  const double fx = 50, fy = 48, cx = 19.5, cy = 11.5;
+  const torch::Tensor K = torch::tensor({{fx, 0.0, cx, 0.0}, {0.0, fy, cy, 0.0}, {0.0, 0.0, 1.0, 0.0}, {0.0, 0.0, 0.0, 1.0}},
+                                        torch::kFloat).unsqueeze(0);
+  const torch::Tensor invK = torch::inverse(K);
+  const double depth = 10.0;
+  const torch::Tensor d = torch::full({1, 1, h, w}, depth);
+  torch::Tensor side = torch::eye(4).unsqueeze(0);
+  side[0][0][3] = 0.4;
+  const torch::Tensor s = ReprojectionShift(d, K, invK, side);
+  ASSERT_EQ(s.sizes(), (std::vector<int64_t>{1, 1, h, w}));
+  EXPECT_LT((s - fx * 0.4 / depth).abs().max().item<double>(), 1e-4);
+  EXPECT_LT(ReprojectionShift(d * 2, K, invK, side).max().item<double>(), s.min().item<double>() * 0.51);
+  torch::Tensor ahead = torch::eye(4).unsqueeze(0);
+  ahead[0][2][3] = -1.0;  // the source is 1 unit ahead: points come nearer, the image expands
+  const torch::Tensor f = ReprojectionShift(d, K, invK, ahead);
+  for (int64_t y : {0L, 5L, 20L}) {
+    for (int64_t x : {0L, 13L, 39L}) {
+      const double r = std::hypot(x - cx, y - cy);
+      EXPECT_NEAR(f[0][0][y][x].item<double>(), r * (depth / (depth - 1.0) - 1.0), 1e-3) << x << "," << y;
+    }
+  }
+  EXPECT_FALSE(ReprojectionShift(d.clone().requires_grad_(true), K, invK, ahead).requires_grad());
+}
+
 }  // namespace
 }  // namespace movedepth::net

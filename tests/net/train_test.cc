@@ -444,6 +444,27 @@ TEST(Train, WideSourcesJoinTheMonocularLoss) {
     return tr::TrainingLosses(*model, bb, cc, 0).mono.item<double>();
   };
   EXPECT_NEAR(three_loss(true), three_loss(false), 1e-7);
+
+  // wide_sources_below_px: a bound no pixel's parallax is under leaves the plain loss; one every
+  // pixel's is under leaves the ungated wide loss; one in between gives neither.
+  auto gated_loss = [&](double below_px) {
+    TrainConfig cc = lc;
+    cc.wide_sources = true;
+    cc.wide_sources_below_px = below_px;
+    cc.batch_size = static_cast<int>(std::min<size_t>(inner.size(), 3));
+    torch::NoGradGuard ng;
+    return tr::TrainingLosses(*model, tr::MakeBatch(t.seqs, inner, cc, 0, torch::kCPU, ProfileIntrinsicsRule(t.p)), cc, 0)
+        .mono.item<double>();
+  };
+  const double plain = mono_loss(inner, false), wide = mono_loss(inner, true);
+  EXPECT_NEAR(gated_loss(1e-9), plain, 1e-7);
+  EXPECT_NEAR(gated_loss(1000), wide, 1e-7);
+  int neither = 0;  // the untrained model's parallax is small: some bound must fall inside its range
+  for (double px : {1e-3, 1e-2, 0.03, 0.1, 0.3, 1.0, 3.0}) {
+    const double between = gated_loss(px);
+    neither += std::abs(between - plain) > 1e-7 && std::abs(between - wide) > 1e-7;
+  }
+  EXPECT_GT(neither, 0);
 }
 
 // pose_consistency_weight: the term is PoseNet's |output| for the pair (0, 0) plus |(0, -1) +

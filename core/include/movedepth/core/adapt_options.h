@@ -52,6 +52,9 @@ struct AdaptOptions {
   // Frames t-2 and t+2 in the monocular loss too, with composed one-step poses (TrainConfig::
   // wide_sources). The held-out checks keep (t-1, t+1).
   bool wide_sources = false;
+  // ... only where the one-step parallax is below this many pixels (TrainConfig::
+  // wide_sources_below_px); 0 = every pixel.
+  double wide_sources_below_px = 0.0;
   // Augmentation of the training triplets (TrainConfig's flips and colour jitter). Off: adapting
   // to one video fits that video's own images, and the held-out triplets are not augmented either.
   // Measured (README, session 16): the held-out loss ends lower on KITTI 0013, the dashcam MP4,

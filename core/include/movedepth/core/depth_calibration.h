@@ -19,8 +19,9 @@
 namespace movedepth {
 
 struct DepthCalibrationOptions {
-  // Off: measured in the README (session 24), no better on the synthetic drives.
-  bool enabled = false;
+  // On (session 26): the local correction below, the curve off (README). Needs the feature tracks
+  // (reconstruct's geometry stage); without them it is skipped.
+  bool enabled = true;
   int min_points = 500;         // fewer usable points: no correction (the reason says so)
   int points_per_bin = 300;     // at least this many points a bin ...
   int max_bins = 12;            // ... and at most this many bins
@@ -28,6 +29,25 @@ struct DepthCalibrationOptions {
   // true: the correction's weighted median over the points is 1, so it changes the depth's
   // shape, not its scale (the scale stays the odometry's: speed or camera height).
   bool keep_scale = true;
+  // The curve above; false = the local correction alone (the default: the curve measured no
+  // better on the synthetic drives, README session 24).
+  bool curve = false;
+  // A local correction of each frame after the curve (0 = off). The log ratio reference / depth
+  // at the frame's points is spread over the frame by an edge-aware smoother guided by the frame's
+  // colours (OpenCV's fast global smoother: `local_lambda` its smoothness, `local_sigma_color` the
+  // colour difference, in 8-bit levels, across which it stops), normalised by the points' spread
+  // weight, and added to the log depth with confidence 1 - exp(-spread / one point's own peak).
+  // Aimed at thin structures and small objects the network misses at its input size: the points
+  // on them correct the pixels of their colour around them, and nothing far from any point moves.
+  // With keep_scale the ratios are first divided by the video's median (the shape changes, not
+  // the scale); each |log ratio| is clamped to max_correction.
+  // Measured (README, session 26): 300 to 30,000 all help the synthetic drives, 3,000 and more
+  // equally; sigma 5 less, 20 the same as 10.
+  double local_lambda = 3000.0;
+  double local_sigma_color = 10.0;
+  // |log ratio| a point may have and still agree with the depth: each point's log ratio is moved
+  // this much toward 0 (a point inside the zone holds the pixels around it at their depth).
+  double local_dead_zone = 0.0;
 
   // Ranges; messages name `context`.<key> (the reconstruct YAML's depth_calibration.* keys).
   Status Validate(const std::string& context = "depth_calibration") const;
@@ -65,5 +85,19 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
 void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
                                    const std::vector<SparseDepthPoint>& points,
                                    std::vector<DepthCalibrationSample>* samples);
+
+// What a local correction did to one frame.
+struct LocalCorrectionStats {
+  int points = 0;            // points used
+  double mean_abs_log = 0;   // mean |log(corrected / depth)| over the pixels with depth
+  double changed_share = 0;  // share of those pixels changed by more than 5 %
+};
+
+// The local correction (DepthCalibrationOptions::local_*) of one frame, in place: `depth_m`
+// CV_32F metres (0 = no depth, left alone), `image` the frame, 8-bit BGR of the same size; the
+// points' log ratios are divided by `scale` first. No points: nothing changes.
+LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
+                                          const std::vector<SparseDepthPoint>& points, double scale,
+                                          const DepthCalibrationOptions& options, cv::Mat* depth_m);
 
 }  // namespace movedepth

@@ -73,6 +73,12 @@ struct TrainConfig {
   // surfaces and a second chance past an occlusion. Samples whose t-2 or t+2 is outside the sequence
   // use t-1 / t+1 alone. Costs two PoseNet passes and two warps a sample. false = the spec.
   bool wide_sources = false;
+  // With wide_sources: frames t-2 and t+2 only at the pixels whose one-step parallax is below this
+  // many pixels (at the loss's resolution): the larger of the shifts that t-1's and t+1's warps give
+  // the pixel with the current depth (detached). Far surfaces and those near the focus of expansion
+  // get the wider baseline; near ones, which t+-2 occludes or loses at the border, keep t-1 / t+1.
+  // The auto-mask's identity term leaves them out at the same pixels. 0 = every pixel.
+  double wide_sources_below_px = 0.0;
   // Velocity supervision (PackNet-SfM; not in the paper): weight of | velocity_ratio x |t| - v dt |
   // (metres) on frame pairs whose speed is known (KITTI OXTS, a speed log). 0 = off (the spec).
   // With it on, known speeds also set the cost volume's velocity, as inference does.
