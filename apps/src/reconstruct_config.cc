@@ -176,6 +176,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
              "the sparse depth term only where the speed is known (without it the camera height sets the scale)");
   t->AddDouble("adapt.sparse_depth_weight", &a.sparse_depth_weight, 0, 100,
                "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
+  t->AddInt("adapt.pre_pass_max_features", &a.pre_pass_max_features, 0, 100000,
+            "corners per frame of the pre-pass's tracks (0 = geometry.max_features)");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
   t->AddBool("adapt.track_check", &a.track_check,
              "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");

@@ -147,10 +147,15 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
     return SparseDepthFrames();
   }
   const auto t0 = std::chrono::steady_clock::now();
-  log.info("adaptation pre-pass: poses and feature tracks with the base model");
+  ReconstructConfig pre_config = config;  // the pre-pass's own corner budget
+  if (config.adapt_options.pre_pass_max_features > 0) {
+    pre_config.geometry_options.max_features = config.adapt_options.pre_pass_max_features;
+  }
+  log.info("adaptation pre-pass: poses and feature tracks with the base model ({} corners a frame)",
+           pre_config.geometry_options.max_features);
   SparseDepthFrames per_kept_frame;
   MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
-                             RunFrontEnd(in, config, /*layout=*/nullptr, progress, log, &per_kept_frame));
+                             RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log, &per_kept_frame));
   SparseDepthFrames sparse(in.end - in.first);
   if (poses) {
     poses->assign(sparse.size(), std::nullopt);

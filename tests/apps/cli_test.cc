@@ -421,6 +421,16 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
                            tmp);
   ASSERT_EQ(alone.code, 0) << alone.err;
   EXPECT_EQ(ReadJsonFile(tmp / "alone/m_report.json")["sparse_depth_points"], a["sparse_depth_points"]);
+  // The pre-pass has its own corner budget (adapt.pre_pass_max_features): the front end's
+  // (geometry.max_features) does not move it, and with 0 it follows the front end's.
+  CliRun own = Movedepth(common + " --set geometry.max_features=48 --out " + (tmp / "own"), tmp);
+  ASSERT_EQ(own.code, 0) << own.err;
+  EXPECT_EQ(ReadJsonFile(tmp / "own/summary.json")["adaptation"]["sparse_depth_points"], a["sparse_depth_points"]);
+  CliRun follows = Movedepth(
+      common + " --set geometry.max_features=48 --set adapt.pre_pass_max_features=0 --out " + (tmp / "follows"), tmp);
+  ASSERT_EQ(follows.code, 0) << follows.err;
+  EXPECT_LT(ReadJsonFile(tmp / "follows/summary.json")["adaptation"]["sparse_depth_points"].get<int>(),
+            a["sparse_depth_points"].get<int>() / 2);
   CliRun off = Movedepth(common + " --set geometry.enabled=false --out " + (tmp / "off"), tmp);
   ASSERT_EQ(off.code, 0) << off.err;
   EXPECT_EQ(ReadJsonFile(tmp / "off/summary.json")["adaptation"]["sparse_depth_points"], 0);

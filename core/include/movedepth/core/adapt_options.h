@@ -82,6 +82,11 @@ struct AdaptOptions {
   // sample worse (0.1260). KITTI 0013, scored only: 0.1348 / 0.1465 -> 0.1265 / 0.1349 (metric /
   // median-scaled). Also without speed unless sparse_depth_needs_speed.
   double sparse_depth_weight = 0.1;
+  // Corners per frame of the pre-pass's feature tracks (its sparse depth, track check and poses);
+  // 0 = geometry.max_features. Its own budget, so that the front end's (the trajectory and the
+  // depth calibration's points) can change without changing the adaptation: 1,000 in the pre-pass
+  // made synthetic seed 2003 worse (README session 24).
+  int pre_pass_max_features = 500;
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
   // The sparse depth term only where the input's speed is known (OXTS, a speed log). Without speed
   // the reconstruction's scale comes from the camera height of the adapted depth, and the term
