@@ -79,7 +79,7 @@ depth_calibration:      # the written depth corrected by the tracks triangulated
   max_bins: 12          # ... and at most this many
   max_correction: 0.5   # |log factor| of any knot or local ratio at most (x0.61 .. x1.65)
   keep_scale: true      # the correction's median over the points is 1: shape only, the scale stays the odometry's
-  local_lambda: 3000    # each frame corrected by its own points, spread edge-aware over its colours (0 = off)
+  local_lambda: 1000    # each frame corrected by its own points, spread edge-aware over its colours (0 = off)
   local_sigma_color: 10 # colour difference (8-bit levels) where the local correction stops
   local_dead_zone: 0.0  # |log ratio| within which a point agrees with the depth
 network:

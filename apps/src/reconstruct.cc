@@ -126,7 +126,7 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
   times.Add("depth_and_odometry", Seconds(t));
   nlohmann::json calibration = nullptr;
   if (config.depth_calibration.enabled && !config.geometry) {
-    log.warn("depth_calibration: skipped, it needs geometry.enabled (the feature tracks)");
+    log.info("depth_calibration: skipped, it needs geometry.enabled (the feature tracks)");
     calibration = {{"applied", false}, {"note", "skipped: geometry.enabled is false (no feature tracks)"}};
   }
   if (calibrate) {

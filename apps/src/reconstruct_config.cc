@@ -112,8 +112,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
 
   DepthCalibrationOptions& dc = c->depth_calibration;
   t->AddBool("depth_calibration.enabled", &dc.enabled,
-             "the written depth corrected by the tracks triangulated with the final poses (one curve per video)");
-  t->AddInt("depth_calibration.min_points", &dc.min_points, 1, 100000000, "fewer usable points: no correction");
+             "the written depth corrected by the tracks triangulated with the final poses (curve and/or local)");
+  t->AddInt("depth_calibration.min_points", &dc.min_points, 1, 100000000, "fewer usable points: no curve");
   t->AddInt("depth_calibration.points_per_bin", &dc.points_per_bin, 1, 100000000, "points per bin of the curve, at least");
   t->AddInt("depth_calibration.max_bins", &dc.max_bins, 1, 1000, "bins (knots) of the curve, at most");
   t->AddDouble("depth_calibration.max_correction", &dc.max_correction, 1e-6, 2, "|log factor| of any knot at most");

@@ -359,16 +359,16 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   }
   const bool local = o.local_lambda > 0;
   nlohmann::json out = {{"points", fitted.points}, {"median_factor", median_factor}, {"keep_scale", o.keep_scale},
-                        {"curve", o.curve}, {"knots", knots}, {"applied", !cal.identity()},
-                        {"note", o.curve ? fitted.note : "curve off"}};
+                        {"curve", o.curve}, {"knots", knots}, {"curve_applied", !cal.identity()},
+                        {"applied", !cal.identity()}, {"note", o.curve ? fitted.note : "curve off"}};
   if (o.curve && cal.identity()) log.warn("depth calibration: {}", fitted.note);
   if (!cal.identity()) {
     log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, median_factor, curve);
   }
   if (cal.identity() && !local) return out;
-  // With the curve applied and keep_scale its median is already 1; without the curve the local
-  // ratios are divided by the video's median.
-  const double local_scale = o.keep_scale && cal.identity() && fitted.points > 0 ? median_factor : 1.0;
+  // keep_scale: the local ratios are divided by the video's median ratio (the curve, when applied,
+  // keeps that median too), so the video's scale stays the odometry's.
+  const double local_scale = o.keep_scale && fitted.points > 0 ? median_factor : 1.0;
   double sum_abs = 0, sum_changed = 0;
   int local_points = 0, local_frames = 0;
   for (int j = 0; j < n; ++j) {
@@ -376,9 +376,13 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
     if (!cal.identity()) cal.ApplyInPlace(d);
     if (local && j < static_cast<int>(tracks.size()) && !tracks[j].empty()) {
       MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-      cv::Mat image = f.image;
-      if (image.size() != d.size()) cv::resize(f.image, image, d.size(), 0, 0, cv::INTER_AREA);
-      const LocalCorrectionStats st = ApplyLocalCorrection(image, tracks[j], local_scale, o, &d);
+      if (f.image.size() != d.size() || f.image.type() != CV_8UC3) {
+        return InvalidArgument(layout.DepthPng(j) + ": depth " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
+                               " but frame " + std::to_string(fe.source_indices[j]) + " is " +
+                               std::to_string(f.image.cols) + "x" + std::to_string(f.image.rows) +
+                               " (the local depth correction needs both at the input's size)");
+      }
+      const LocalCorrectionStats st = ApplyLocalCorrection(f.image, tracks[j], local_scale, o, &d);
       local_points += st.points;
       local_frames += st.points > 0;
       sum_abs += st.mean_abs_log;
@@ -387,6 +391,7 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
     MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), d));
   }
   if (local) {
+    out["applied"] = !cal.identity() || local_frames > 0;
     out["local"] = {{"lambda", o.local_lambda}, {"sigma_color", o.local_sigma_color}, {"frames", local_frames},
                     {"points", local_points}, {"scale_divided", local_scale},
                     {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},

@@ -91,7 +91,8 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
 // depth_calibration: fits one correction curve of the written depth (layout's depth PNGs) to
 // `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
 // (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's
-// median, a note where the correction is the identity (too few points: nothing rewritten).
+// median, `curve_applied`, `applied` (the curve or the local correction changed the depth), a note
+// where the curve is the identity (too few points).
 // With depth_calibration.local_lambda > 0 each frame is then corrected locally by its own points
 // (its image read again from `in.source`), and "local" reports what that did.
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,

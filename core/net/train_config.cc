@@ -84,6 +84,9 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   if (c.pose_only && c.mvs_only) {
     return InvalidArgument(path + ": keys 'pose_only' and 'mvs_only' exclude each other (each trains one branch alone)");
   }
+  if (c.wide_sources_below_px > 0 && !c.wide_sources) {
+    return InvalidArgument(path + ": key 'wide_sources_below_px' needs 'wide_sources: true'");
+  }
   return c;
 }
 

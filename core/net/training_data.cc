@@ -476,7 +476,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       const torch::Tensor depth0 = net::DispToDepth(up, p.min_depth, p.max_depth);
       const torch::Tensor shift = torch::max(net::ReprojectionShift(depth0, b.K, b.invK, t_m1),
                                              net::ReprojectionShift(depth0, b.K, b.invK, t_p1));
-      const torch::Tensor gated_off = (shift >= c.wide_sources_below_px).to(shift.scalar_type()) * 1e3;
+      const torch::Tensor gated_off = (shift < c.wide_sources_below_px).logical_not().to(shift.scalar_type()) * 1e3;
       for (int k = 2; k < 4; ++k) unavailable[k] = unavailable[k] + gated_off;
     }
   }

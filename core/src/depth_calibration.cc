@@ -35,8 +35,8 @@ Status DepthCalibrationOptions::Validate(const std::string& ctx) const {
     return InvalidArgument(ctx + ".max_correction must be in (0, 2]");
   if (!(local_lambda >= 0 && local_lambda <= 1e6))
     return InvalidArgument(ctx + ".local_lambda must be in [0, 1e6] (0 = off)");
-  if (!(local_dead_zone >= 0 && local_dead_zone <= 1))
-    return InvalidArgument(ctx + ".local_dead_zone must be in [0, 1]");
+  if (!(local_dead_zone >= 0 && local_dead_zone < max_correction))
+    return InvalidArgument(ctx + ".local_dead_zone must be in [0, max_correction)");
   if (!(local_sigma_color > 0 && local_sigma_color <= 255))
     return InvalidArgument(ctx + ".local_sigma_color must be in (0, 255]");
   if (enabled && !curve && local_lambda <= 0)
@@ -104,18 +104,19 @@ DepthCalibration FitDepthCalibration(const std::vector<DepthCalibrationSample>& 
                  std::log(static_cast<double>(p.reference_m) / p.predicted_m), p.weight});
   }
   cal.points = static_cast<int>(s.size());
-  if (cal.points < o.min_points) {
-    cal.note = std::to_string(cal.points) +
-               " usable points, fewer than depth_calibration.min_points (" +
-               std::to_string(o.min_points) + "): no correction";
-    return cal;
-  }
-  std::sort(s.begin(), s.end(), [](const LogSample& a, const LogSample& b) { return a.x < b.x; });
+  // The median ratio even with too few points for a curve (the local correction's scale).
   std::vector<std::pair<double, double>> all;
   all.reserve(s.size());
   for (const LogSample& p : s) all.emplace_back(p.r, p.w);
-  const double median_r = WeightedMedian(all);
+  const double median_r = s.empty() ? 0.0 : WeightedMedian(all);
   cal.median_factor = std::exp(median_r);
+  if (cal.points < o.min_points) {
+    cal.note = std::to_string(cal.points) +
+               " usable points, fewer than depth_calibration.min_points (" +
+               std::to_string(o.min_points) + "): no curve";
+    return cal;
+  }
+  std::sort(s.begin(), s.end(), [](const LogSample& a, const LogSample& b) { return a.x < b.x; });
   const int bins = std::max(1, std::min(o.max_bins, cal.points / o.points_per_bin));
   std::vector<double> kx, kr;
   for (int b = 0; b < bins; ++b) {
@@ -157,6 +158,20 @@ void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
   }
 }
 
+double LocalCorrectionUnitPeak(const DepthCalibrationOptions& o) {
+  // On a flat guide the smoother's passes along rows and columns are the same 1-D solve, so a
+  // point's 2-D response is the outer product of its 1-D one: its peak is the 1-D peak squared.
+  // The row reaches 8 decay lengths (sqrt(lambda)) each side, so no border cuts the spread.
+  const int half =
+      static_cast<int>(std::min(1.0e5, std::ceil(8.0 * std::sqrt(o.local_lambda)))) + 1;
+  cv::Mat flat(1, 2 * half + 1, CV_8UC3, cv::Scalar(128, 128, 128));
+  cv::Mat impulse = cv::Mat::zeros(flat.size(), CV_32F), peak;
+  impulse.at<float>(0, half) = 1.0f;
+  cv::ximgproc::fastGlobalSmootherFilter(flat, impulse, peak, o.local_lambda, o.local_sigma_color);
+  const double p = peak.at<float>(0, half);
+  return std::max(1e-30, p * p);
+}
+
 LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
                                           const std::vector<SparseDepthPoint>& points, double scale,
                                           const DepthCalibrationOptions& o, cv::Mat* depth_m) {
@@ -165,17 +180,20 @@ LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
   LocalCorrectionStats st;
   if (!(o.local_lambda > 0) || points.empty()) return st;
   cv::Mat& d = *depth_m;
-  // Weights in units of the frame's mean point weight.
+  const double log_scale = std::log(scale > 0 && std::isfinite(scale) ? scale : 1.0);
+  // The usable points: finite, inside the image, on a pixel with depth.
+  struct Used {
+    int u, v;
+    double r, w;
+  };
+  std::vector<Used> used;
   double wsum = 0;
-  for (const SparseDepthPoint& q : points) wsum += q.weight > 0 ? q.weight : 0;
-  if (!(wsum > 0)) return st;
-  const double wmean = wsum / points.size();
-  cv::Mat acc(d.size(), CV_32FC2, cv::Scalar(0, 0));  // (weight x log ratio, weight)
-  const double log_scale = std::log(scale > 0 ? scale : 1.0);
   for (const SparseDepthPoint& q : points) {
-    const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
-    if (u < 0 || v < 0 || u >= d.cols || v >= d.rows || !(q.weight > 0) || !(q.depth_m > 0))
+    if (!std::isfinite(q.u) || !std::isfinite(q.v) || !std::isfinite(q.depth_m) ||
+        !std::isfinite(q.weight) || !(q.weight > 0) || !(q.depth_m > 0))
       continue;
+    const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
+    if (u < 0 || v < 0 || u >= d.cols || v >= d.rows) continue;
     const float di = d.at<float>(v, u);
     if (!(di > 0) || !std::isfinite(di)) continue;
     const double r0 =
@@ -183,21 +201,21 @@ LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
     // Within the dead zone the point agrees with the depth: it holds the pixels around it.
     const double r =
         r0 > 0 ? std::max(0.0, r0 - o.local_dead_zone) : std::min(0.0, r0 + o.local_dead_zone);
-    const double w = q.weight / wmean;
-    cv::Vec2f& a = acc.at<cv::Vec2f>(v, u);
-    a[0] += static_cast<float>(w * r);
-    a[1] += static_cast<float>(w);
-    ++st.points;
+    used.push_back({u, v, r, q.weight});
+    wsum += q.weight;
   }
-  if (st.points == 0) return st;
+  if (used.empty()) return st;
+  const double wmean = wsum / used.size();            // weights in units of the mean used weight
+  cv::Mat acc(d.size(), CV_32FC2, cv::Scalar(0, 0));  // (weight x log ratio, weight)
+  for (const Used& p : used) {
+    cv::Vec2f& a = acc.at<cv::Vec2f>(p.v, p.u);
+    a[0] += static_cast<float>(p.w / wmean * p.r);
+    a[1] += static_cast<float>(p.w / wmean);
+  }
+  st.points = static_cast<int>(used.size());
   cv::Mat spread;
   cv::ximgproc::fastGlobalSmootherFilter(image, acc, spread, o.local_lambda, o.local_sigma_color);
-  // One point's own peak on a flat image: the spread weight that counts as one point.
-  cv::Mat flat(cv::Size(63, 63), CV_8UC3, cv::Scalar(128, 128, 128)),
-      impulse = cv::Mat::zeros(flat.size(), CV_32F), peak;
-  impulse.at<float>(31, 31) = 1.0f;
-  cv::ximgproc::fastGlobalSmootherFilter(flat, impulse, peak, o.local_lambda, o.local_sigma_color);
-  const double one = std::max(1e-12, static_cast<double>(peak.at<float>(31, 31)));
+  const double one = LocalCorrectionUnitPeak(o);  // the spread weight that counts as one point
   double sum_abs = 0;
   int64_t n = 0, changed = 0;
   for (int y = 0; y < d.rows; ++y) {
@@ -207,7 +225,7 @@ LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
       if (!(row[x] > 0) || !std::isfinite(row[x])) continue;
       ++n;
       const double w = s[x][1];
-      if (!(w > 1e-9 * one)) continue;
+      if (!(w > 1e-9 * one) || !std::isfinite(w) || !std::isfinite(s[x][0])) continue;
       const double c = 1.0 - std::exp(-w / one);
       const double lr =
           std::clamp(static_cast<double>(s[x][0]) / w, -o.max_correction, o.max_correction) * c;

@@ -654,11 +654,17 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
 
   // The local correction alone: each frame moved by its own points, within the bound, no curve.
   CliRun local = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
-                                    " --set depth_calibration.local_lambda=3000 --out " + (tmp / "local"), tmp);
+                                    " --set depth_calibration.local_lambda=1000 --set depth_calibration.min_points=100000"
+                                    " --out " + (tmp / "local"), tmp);
   ASSERT_EQ(local.code, 0) << local.err;
   const nlohmann::json lj = ReadJsonFile(tmp / "local/summary.json")["depth_calibration"];
-  EXPECT_FALSE(lj["applied"].get<bool>()) << lj.dump();  // the curve
+  EXPECT_FALSE(lj["curve_applied"].get<bool>()) << lj.dump();
+  EXPECT_TRUE(lj["applied"].get<bool>()) << lj.dump();
   ASSERT_TRUE(lj["local"].is_object()) << lj.dump();
+  // keep_scale: the ratios are divided by the video's median, also with fewer points than a curve needs.
+  EXPECT_NE(lj["note"].get<std::string>().find("curve off"), std::string::npos) << lj.dump();
+  EXPECT_DOUBLE_EQ(lj["local"]["scale_divided"].get<double>(), lj["median_factor"].get<double>());
+  EXPECT_NE(lj["median_factor"].get<double>(), 1.0);
   EXPECT_GT(lj["local"]["points"].get<int>(), 100) << lj.dump();
   EXPECT_GT(lj["local"]["changed_over_5_percent_share"].get<double>(), 0.0) << lj.dump();
   double moved = 0;

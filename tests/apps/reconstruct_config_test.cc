@@ -97,6 +97,21 @@ TEST(ReconstructConfig, CrossFieldChecksNameTheFileAndRemovedKeysSayWhy) {
   c = LoadReconstructConfig(dir / "r.yaml");
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("'scale.fallback_ratio' was removed"), std::string::npos) << c.status().message();
+  // Keys that need another, and values the code cannot use, name their key.
+  const std::pair<const char*, const char*> bad[] = {
+      {"adapt:\n  wide_sources_below_px: 2\n", "adapt.wide_sources_below_px"},
+      {"adapt:\n  pre_pass_max_features: 5\n", "adapt.pre_pass_max_features"},
+      {"depth_calibration:\n  local_dead_zone: 0.5\n", "depth_calibration.local_dead_zone"},
+      {"depth_calibration:\n  curve: false\n  local_lambda: 0\n", "depth_calibration.curve"},
+  };
+  for (const auto& [yaml, key] : bad) {
+    WriteText(dir / "r.yaml", yaml);
+    c = LoadReconstructConfig(dir / "r.yaml");
+    ASSERT_FALSE(c.ok()) << yaml;
+    EXPECT_NE(c.status().message().find(key), std::string::npos) << c.status().message();
+  }
+  WriteText(dir / "r.yaml", "adapt:\n  wide_sources: true\n  wide_sources_below_px: 2\n");
+  EXPECT_TRUE(LoadReconstructConfig(dir / "r.yaml").ok());
   WriteText(dir / "r.yaml", "# only a comment\n");
   c = LoadReconstructConfig(dir / "r.yaml");
   EXPECT_TRUE(c.ok()) << "every key is optional: " << c.status().message();

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <random>
 
@@ -218,6 +219,32 @@ TEST(DepthCalibration, LocalCorrectionFollowsTheColoursOfItsPoints) {
   o.local_lambda = 0;
   EXPECT_EQ(ApplyLocalCorrection(image, points, 1.0, o, &dn).points, 0);
   EXPECT_EQ(cv::norm(dn, depth, cv::NORM_INF), 0.0);
+}
+
+// An isolated point on a flat image gets confidence 1 - 1/e at its own pixel, whatever lambda is
+// (the reference peak is measured without a border cutting the spread).
+TEST(DepthCalibration, AnIsolatedPointGetsTheDocumentedConfidence) {
+  for (double lambda : {300.0, 3000.0}) {
+    const int size = 8 * static_cast<int>(std::sqrt(lambda)) + 1, c = size / 2;
+    cv::Mat flat(size, size, CV_8UC3, cv::Scalar(120, 120, 120));
+    cv::Mat d(size, size, CV_32F, cv::Scalar(10.0f));
+    DepthCalibrationOptions o;
+    o.local_lambda = lambda;
+    const std::vector<SparseDepthPoint> one = {
+        {static_cast<float>(c), static_cast<float>(c), 8.0f, 2.5f}};
+    ApplyLocalCorrection(flat, one, 1.0, o, &d);
+    const double expected = std::log(8.0 / 10.0) * (1.0 - std::exp(-1.0));
+    EXPECT_NEAR(std::log(d.at<float>(c, c) / 10.0), expected, 0.03 * std::abs(expected)) << lambda;
+  }
+  // Non-finite points are skipped.
+  cv::Mat flat(40, 40, CV_8UC3, cv::Scalar(120, 120, 120)), d(40, 40, CV_32F, cv::Scalar(10.0f));
+  DepthCalibrationOptions o;
+  const float nan = std::numeric_limits<float>::quiet_NaN(),
+              inf = std::numeric_limits<float>::infinity();
+  const std::vector<SparseDepthPoint> junk = {
+      {nan, 5, 8, 1}, {5, 5, nan, 1}, {5, 5, 8, inf}, {5, 5, 8, nan}};
+  EXPECT_EQ(ApplyLocalCorrection(flat, junk, 1.0, o, &d).points, 0);
+  EXPECT_EQ(cv::countNonZero(d != 10.0f), 0);
 }
 
 }  // namespace

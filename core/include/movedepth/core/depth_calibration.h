@@ -1,12 +1,15 @@
 // A depth map's calibration against reference depths of the same sequence: the feature tracks
 // triangulated over the whole video (SparseDepthPoint) against the network's depth at their pixels.
 //
-// The correction is a function of the predicted depth alone, the same for every frame: in log
-// depth, a piecewise-linear curve through the weighted median of log(reference / predicted) of
-// equal-count bins of the predicted depth, flat beyond the first and last bins' centres. A frame's
-// few points cannot fit a curve (their spread is the network's error at corners, often on depth
-// edges); the whole video's thousands can. It corrects a depth-dependent bias (e.g. far depth
-// compressed), not a frame's error. Plain data; no ownership.
+// Two corrections, each optional (DepthCalibrationOptions):
+// - The curve: a function of the predicted depth alone, the same for every frame. In log depth, a
+//   piecewise-linear curve through the weighted median of log(reference / predicted) of
+//   equal-count bins of the predicted depth, flat beyond the first and last bins' centres. It
+//   corrects a depth-dependent bias (e.g. far depth compressed), not a frame's error.
+// - The local correction (the default): each frame by its own points, spread edge-aware over the
+//   frame's colours (ApplyLocalCorrection). It corrects what the network misses around a point
+//   (thin structures, small objects), and leaves alone what is far from every point.
+// Plain data; no ownership.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -22,7 +25,8 @@ struct DepthCalibrationOptions {
   // On (session 26): the local correction below, the curve off (README). Needs the feature tracks
   // (reconstruct's geometry stage); without them it is skipped.
   bool enabled = true;
-  int min_points = 500;         // fewer usable points: no correction (the reason says so)
+  int min_points =
+      500;  // fewer usable points: no curve (the local correction still runs) (the reason says so)
   int points_per_bin = 300;     // at least this many points a bin ...
   int max_bins = 12;            // ... and at most this many bins
   double max_correction = 0.5;  // |log factor| of any knot at most this (0.5: x0.61 .. x1.65)
@@ -41,9 +45,9 @@ struct DepthCalibrationOptions {
   // on them correct the pixels of their colour around them, and nothing far from any point moves.
   // With keep_scale the ratios are first divided by the video's median (the shape changes, not
   // the scale); each |log ratio| is clamped to max_correction.
-  // Measured (README, session 26): 300 to 30,000 all help the synthetic drives, 3,000 and more
-  // equally; sigma 5 less, 20 the same as 10.
-  double local_lambda = 3000.0;
+  // Measured (README, session 26), seeds 2003 / 2002: 300 to 10,000 all help the synthetic
+  // drives, 1,000 the most on average.
+  double local_lambda = 1000.0;
   double local_sigma_color = 10.0;
   // |log ratio| a point may have and still agree with the depth: each point's log ratio is moved
   // this much toward 0 (a point inside the zone holds the pixels around it at their depth).
@@ -94,8 +98,11 @@ struct LocalCorrectionStats {
 };
 
 // The local correction (DepthCalibrationOptions::local_*) of one frame, in place: `depth_m`
-// CV_32F metres (0 = no depth, left alone), `image` the frame, 8-bit BGR of the same size; the
-// points' log ratios are divided by `scale` first. No points: nothing changes.
+// CV_32F metres (0 = no depth, left alone), `image` the frame, 8-bit BGR of the same size, the
+// points in that image's pixels; each point's ratio reference / depth is divided by `scale` first
+// (with keep_scale, the video's median: the video's scale stays, a region's moves to its points).
+// Points with a non-finite field, outside the image or on a pixel without depth are skipped. No
+// usable point: nothing changes. An isolated point on a flat image gets confidence 1 - 1/e.
 LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
                                           const std::vector<SparseDepthPoint>& points, double scale,
                                           const DepthCalibrationOptions& options, cv::Mat* depth_m);
