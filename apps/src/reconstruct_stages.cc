@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
-#include <opencv2/imgproc.hpp>
 
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
@@ -346,7 +345,7 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
     AppendDepthCalibrationSamples(d, tracks[j], &samples);
   }
-  DepthCalibration fitted = FitDepthCalibration(samples, o);
+  const DepthCalibration fitted = FitDepthCalibration(samples, o);
   const double median_factor = fitted.median_factor;
   const DepthCalibration cal = o.curve ? fitted : DepthCalibration{};
   nlohmann::json knots = nlohmann::json::array();
@@ -360,7 +359,7 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   const bool local = o.local_lambda > 0;
   nlohmann::json out = {{"points", fitted.points}, {"median_factor", median_factor}, {"keep_scale", o.keep_scale},
                         {"curve", o.curve}, {"knots", knots}, {"curve_applied", !cal.identity()},
-                        {"applied", !cal.identity()}, {"note", o.curve ? fitted.note : "curve off"}};
+                        {"applied", false}, {"note", o.curve ? fitted.note : "curve off"}};
   if (o.curve && cal.identity()) log.warn("depth calibration: {}", fitted.note);
   if (!cal.identity()) {
     log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, median_factor, curve);
@@ -390,8 +389,8 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
     }
     MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout.DepthPng(j), d));
   }
+  out["applied"] = !cal.identity() || local_frames > 0;
   if (local) {
-    out["applied"] = !cal.identity() || local_frames > 0;
     out["local"] = {{"lambda", o.local_lambda}, {"sigma_color", o.local_sigma_color}, {"frames", local_frames},
                     {"points", local_points}, {"scale_divided", local_scale},
                     {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},

@@ -158,6 +158,8 @@ void AppendDepthCalibrationSamples(const cv::Mat& depth_m,
   }
 }
 
+namespace {
+
 double LocalCorrectionUnitPeak(const DepthCalibrationOptions& o) {
   // On a flat guide the smoother's passes along rows and columns are the same 1-D solve, so a
   // point's 2-D response is the outer product of its 1-D one: its peak is the 1-D peak squared.
@@ -171,6 +173,8 @@ double LocalCorrectionUnitPeak(const DepthCalibrationOptions& o) {
   const double p = peak.at<float>(0, half);
   return std::max(1e-30, p * p);
 }
+
+}  // namespace
 
 LocalCorrectionStats ApplyLocalCorrection(const cv::Mat& image,
                                           const std::vector<SparseDepthPoint>& points, double scale,

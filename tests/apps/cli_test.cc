@@ -622,11 +622,14 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
     curve.knot_factor.push_back(k["factor"].get<double>());
   }
   ASSERT_GE(curve.knot_depth_m.size(), 2u);
-  double changed = 0;
-  for (int f : {3, 8}) {
+  auto depth_of = [&](const std::string& run, int f) {
     char name[32];
     std::snprintf(name, sizeof(name), "/depth/%06d.png", f);
-    auto dp = ReadDepthPng(tmp / "plain" + name), dcal = ReadDepthPng(tmp / "cal" + name);
+    return ReadDepthPng(tmp / run + name);
+  };
+  double changed = 0;
+  for (int f : {3, 8}) {
+    auto dp = depth_of("plain", f), dcal = depth_of("cal", f);
     ASSERT_TRUE(dp.ok() && dcal.ok());
     cv::Mat expected = dp->clone();
     curve.ApplyInPlace(expected);
@@ -642,7 +645,7 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   const nlohmann::json fj = ReadJsonFile(tmp / "few/summary.json")["depth_calibration"];
   EXPECT_FALSE(fj["applied"].get<bool>());
   EXPECT_NE(fj["note"].get<std::string>().find("min_points"), std::string::npos) << fj.dump();
-  auto d_plain = ReadDepthPng(tmp / "plain/depth/000008.png"), d_few = ReadDepthPng(tmp / "few/depth/000008.png");
+  auto d_plain = depth_of("plain", 8), d_few = depth_of("few", 8);
   ASSERT_TRUE(d_plain.ok() && d_few.ok());
   EXPECT_EQ(cv::norm(*d_plain, *d_few, cv::NORM_INF), 0.0);
   CliRun bad = Movedepth(common + " --set depth_calibration.enabled=true --set geometry.enabled=false --out " +
@@ -669,9 +672,7 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   EXPECT_GT(lj["local"]["changed_over_5_percent_share"].get<double>(), 0.0) << lj.dump();
   double moved = 0;
   for (int f : {3, 8}) {
-    char name[32];
-    std::snprintf(name, sizeof(name), "/depth/%06d.png", f);
-    auto dp = ReadDepthPng(tmp / "plain" + name), dl = ReadDepthPng(tmp / "local" + name);
+    auto dp = depth_of("plain", f), dl = depth_of("local", f);
     ASSERT_TRUE(dp.ok() && dl.ok());
     cv::Mat ratio;
     cv::divide(*dl, cv::max(*dp, 1e-3), ratio);
