@@ -9,6 +9,7 @@ add_library(movedepth_mapping
   src/bundle_adjustment.cc
   src/cloud_readers.cc
   src/consistency.cc
+  src/flow_depth.cc
   src/fusion.cc
   src/geometric_refinement.cc
   src/lidar_registration.cc

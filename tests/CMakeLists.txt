@@ -41,6 +41,7 @@ movedepth_test(mapping_tests
   mapping/bundle_adjustment_test.cc
   mapping/consistency_test.cc
   mapping/cloud_readers_test.cc
+  mapping/flow_depth_test.cc
   mapping/fusion_test.cc
   mapping/geometric_refinement_test.cc
   mapping/lidar_registration_test.cc

@@ -126,6 +126,21 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "colour difference (8-bit levels) across which the local correction stops");
   t->AddDouble("depth_calibration.local_dead_zone", &dc.local_dead_zone, 0, 1,
                "|log ratio| within which a point agrees with the depth (moved this much toward 0)");
+  FlowDepthOptions& fd = c->flow_depth;
+  t->AddBool("depth_calibration.flow", &fd.enabled,
+             "points from dense optical flow to frames t - flow_gap and t + flow_gap join the local correction");
+  t->AddInt("depth_calibration.flow_gap", &fd.gap, 1, 1000, "frames between a frame and its flow sources");
+  t->AddInt("depth_calibration.flow_step_px", &fd.step_px, 1, 1000, "one flow point tried every this many pixels");
+  t->AddDouble("depth_calibration.flow_min_parallax_px", &fd.min_parallax_px, 1e-3, 1e4,
+               "parallax (pixels from the point at infinity) a flow point needs");
+  t->AddDouble("depth_calibration.flow_max_epipolar_px", &fd.max_epipolar_px, 1e-3, 1e3,
+               "distance of the flow's end from the epipolar line, at most (pixels)");
+  t->AddDouble("depth_calibration.flow_max_forward_backward_px", &fd.max_forward_backward_px, 1e-3, 1e3,
+               "forward-backward flow disagreement, at most (pixels)");
+  t->AddDouble("depth_calibration.flow_min_gradient", &fd.min_gradient, 0, 1e4,
+               "image gradient (8-bit levels per pixel) a flow point needs");
+  t->AddDouble("depth_calibration.flow_min_depth_m", &fd.min_depth_m, 1e-3, 1e5, "flow points' depth, at least");
+  t->AddDouble("depth_calibration.flow_max_depth_m", &fd.max_depth_m, 1e-3, 1e5, "flow points' depth, at most");
 
   RenderConfig& r = c->render;
   t->AddBool("render.depth_video", &r.depth_video, "videos/depth.mp4: RGB | depth | U");
@@ -210,6 +225,11 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(c.sparse_depth_options.Validate(source + ": geometry"));
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   MOVEDEPTH_RETURN_IF_ERROR(c.depth_calibration.Validate(source + ": depth_calibration"));
+  MOVEDEPTH_RETURN_IF_ERROR(c.flow_depth.Validate(source + ": depth_calibration"));
+  if (c.flow_depth.enabled && c.depth_calibration.enabled && !(c.depth_calibration.local_lambda > 0)) {
+    return InvalidArgument(source + ": depth_calibration.flow needs depth_calibration.local_lambda > 0 (the flow "
+                           "points only join the local correction)");
+  }
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

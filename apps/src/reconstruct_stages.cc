@@ -370,18 +370,72 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   const double local_scale = o.keep_scale && fitted.points > 0 ? median_factor : 1.0;
   double sum_abs = 0, sum_changed = 0;
   int local_points = 0, local_frames = 0;
+  // Flow points (depth_calibration.flow): frames of the window t - gap .. t + gap decoded once each,
+  // the flows of each pair (t, t + gap) computed once and used by both of its frames.
+  const FlowDepthOptions& fo = config.flow_depth;
+  const bool flow = local && fo.enabled;
+  const Intrinsics k = in.source->intrinsics();
+  std::map<int, cv::Mat> images;
+  std::map<int, FlowPair> flows;  // key t: the pair (t, t + gap)
+  auto image_of = [&](int j) -> Result<const cv::Mat*> {
+    auto it = images.find(j);
+    if (it == images.end()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
+      if (f.image.type() != CV_8UC3 || (flow && (f.image.cols != k.width || f.image.rows != k.height))) {
+        return InvalidArgument("frame " + std::to_string(fe.source_indices[j]) + " is " + std::to_string(f.image.cols) +
+                               "x" + std::to_string(f.image.rows) + ", not the intrinsics' " + std::to_string(k.width) +
+                               "x" + std::to_string(k.height) + " 8-bit BGR (the local depth correction and its flow)");
+      }
+      it = images.emplace(j, std::move(f.image)).first;
+    }
+    return &it->second;
+  };
+  int flow_points = 0, flow_frames = 0;
+  int64_t flow_candidates = 0;
+  double flow_s = 0;
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
     if (!cal.identity()) cal.ApplyInPlace(d);
-    if (local && j < static_cast<int>(tracks.size()) && !tracks[j].empty()) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-      if (f.image.size() != d.size() || f.image.type() != CV_8UC3) {
+    while (!images.empty() && images.begin()->first < j - (flow ? fo.gap : 0)) images.erase(images.begin());
+    while (!flows.empty() && flows.begin()->first < j - fo.gap) flows.erase(flows.begin());
+    std::vector<SparseDepthPoint> points = j < static_cast<int>(tracks.size()) ? tracks[j] : std::vector<SparseDepthPoint>{};
+    if (flow) {
+      const auto t0 = Clock::now();
+      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
+      int added = 0;
+      for (const int s : {j - fo.gap, j + fo.gap}) {
+        if (s < 0 || s >= n) continue;
+        const int key = std::min(j, s);
+        auto it = flows.find(key);
+        if (it == flows.end()) {
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + fo.gap));
+          MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair fp, ComputeFlowPair(*a, *b));
+          it = flows.emplace(key, std::move(fp)).first;
+        }
+        const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
+        const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
+        const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
+        FlowDepthStats fst;
+        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> fp,
+                                   FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &fst));
+        flow_candidates += fst.candidates;
+        added += static_cast<int>(fp.size());
+        points.insert(points.end(), fp.begin(), fp.end());
+      }
+      flow_points += added;
+      flow_frames += added > 0;
+      flow_s += Seconds(t0);
+    }
+    if (local && !points.empty()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* image, image_of(j));
+      if (image->size() != d.size()) {
         return InvalidArgument(layout.DepthPng(j) + ": depth " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
                                " but frame " + std::to_string(fe.source_indices[j]) + " is " +
-                               std::to_string(f.image.cols) + "x" + std::to_string(f.image.rows) +
+                               std::to_string(image->cols) + "x" + std::to_string(image->rows) +
                                " (the local depth correction needs both at the input's size)");
       }
-      const LocalCorrectionStats st = ApplyLocalCorrection(f.image, tracks[j], local_scale, o, &d);
+      const LocalCorrectionStats st = ApplyLocalCorrection(*image, points, local_scale, o, &d);
       local_points += st.points;
       local_frames += st.points > 0;
       sum_abs += st.mean_abs_log;
@@ -395,6 +449,13 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
                     {"points", local_points}, {"scale_divided", local_scale},
                     {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},
                     {"changed_over_5_percent_share", local_frames ? sum_changed / local_frames : 0.0}};
+    if (flow) {
+      out["local"]["flow"] = {{"gap", fo.gap}, {"frames", flow_frames}, {"points", flow_points},
+                              {"candidates", flow_candidates}, {"seconds", flow_s}};
+      log.info("depth calibration, flow: {} points in {} frames ({:.1f} % of {} pixels tried, gap {}), {:.1f} s",
+               flow_points, flow_frames, flow_candidates ? 100.0 * flow_points / flow_candidates : 0.0, flow_candidates,
+               fo.gap, flow_s);
+    }
     log.info("depth calibration, local: {} frames, {} points, mean |log correction| {:.4f}, {:.1f} % of pixels changed > 5 %",
              local_frames, local_points, local_frames ? sum_abs / local_frames : 0.0,
              local_frames ? 100.0 * sum_changed / local_frames : 0.0);

@@ -683,6 +683,35 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
     moved += cv::norm(*dp, *dl, cv::NORM_L1) / dp->total();
   }
   EXPECT_GT(moved, 0.001);
+  // Flow points join the tracks: many more points, the depth moves again, within the same bound.
+  CliRun flow = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
+                                   " --set depth_calibration.local_lambda=1000 --set depth_calibration.min_points=100000"
+                                   " --set depth_calibration.flow=true --out " + (tmp / "flow"), tmp);
+  ASSERT_EQ(flow.code, 0) << flow.err;
+  const nlohmann::json fl = ReadJsonFile(tmp / "flow/summary.json")["depth_calibration"]["local"];
+  ASSERT_TRUE(fl["flow"].is_object()) << fl.dump();
+  EXPECT_GE(fl["flow"]["frames"].get<int>(), 8) << fl.dump();  // of 12 (the first frames barely move)
+  EXPECT_GT(fl["flow"]["points"].get<int>(), 5 * lj["local"]["points"].get<int>()) << fl.dump();
+  // Every flow point lies on a pixel with depth, so all of them are used, beside the tracks'.
+  EXPECT_EQ(fl["points"].get<int>(), lj["local"]["points"].get<int>() + fl["flow"]["points"].get<int>()) << fl.dump();
+  EXPECT_DOUBLE_EQ(fl["scale_divided"].get<double>(), lj["local"]["scale_divided"].get<double>());  // tracks' median
+  double flow_moved = 0;
+  for (int f : {3, 8}) {
+    auto dl = depth_of("local", f), dfl = depth_of("flow", f), dp = depth_of("plain", f);
+    ASSERT_TRUE(dl.ok() && dfl.ok() && dp.ok());
+    cv::Mat ratio;
+    cv::divide(*dfl, cv::max(*dp, 1e-3), ratio);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(ratio, &lo, &hi, nullptr, nullptr, *dp > 0.5);
+    EXPECT_GE(lo, std::exp(-0.5) - 0.01) << f;
+    EXPECT_LE(hi, std::exp(0.5) + 0.01) << f;
+    flow_moved += cv::norm(*dl, *dfl, cv::NORM_L1) / dl->total();
+  }
+  EXPECT_GT(flow_moved, 0.001);
+  CliRun flow_alone = Movedepth(common + " --set depth_calibration.curve=true --set depth_calibration.local_lambda=0"
+                                         " --set depth_calibration.flow=true --out " + (tmp / "flow_alone"), tmp);
+  EXPECT_NE(flow_alone.code, 0);
+  EXPECT_NE(flow_alone.err.find("depth_calibration.flow needs"), std::string::npos) << flow_alone.err;
   CliRun nothing = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
                                       " --set depth_calibration.local_lambda=0 --out " + (tmp / "nothing"), tmp);
   EXPECT_NE(nothing.code, 0);

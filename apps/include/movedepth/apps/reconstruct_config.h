@@ -18,6 +18,7 @@
 #include "movedepth/core/option_table.h"
 #include "movedepth/core/status.h"
 #include "movedepth/mapping/consistency.h"
+#include "movedepth/mapping/flow_depth.h"
 #include "movedepth/mapping/fusion.h"
 #include "movedepth/mapping/geometric_refinement.h"
 #include "movedepth/mapping/odometry.h"
@@ -70,6 +71,10 @@ struct ReconstructConfig {
   // After the front end, the written depth is corrected by the feature tracks triangulated with
   // the final poses (one curve for the whole video, core/depth_calibration.h); needs geometry.
   DepthCalibrationOptions depth_calibration;
+  // depth_calibration.flow*: points from dense optical flow to the frames gap before and after,
+  // triangulated with the final poses (mapping/flow_depth.h), join the tracks in the local
+  // correction (not the curve, not the video's median); needs depth_calibration.local_lambda > 0.
+  FlowDepthOptions flow_depth;
   FusionOptions fusion;       // threads and spill_dir are set at run time
   // Before fusion, each frame's depth is checked against its neighbours' depth maps
   // (mapping.consistency_*); pixels they do not reproduce are left out of the map. pixel_stride
