@@ -89,6 +89,8 @@ depth_calibration:      # the written depth corrected by the tracks triangulated
   flow_max_epipolar_px: 1.0     # the flow's end this close to the epipolar line
   flow_max_forward_backward_px: 1.0
   flow_min_gradient: 4  # image gradient (8-bit levels per pixel) a flow point needs
+  flow_max_disagreement: 0.05  # |log| difference of the depths from t - gap and t + gap, at most
+  flow_max_log_ratio_to_depth: 0.3  # |log(flow point / depth)|, the video's median ratio divided out, at most
   flow_min_depth_m: 1.0
   flow_max_depth_m: 80.0
 network:

@@ -139,6 +139,10 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "forward-backward flow disagreement, at most (pixels)");
   t->AddDouble("depth_calibration.flow_min_gradient", &fd.min_gradient, 0, 1e4,
                "image gradient (8-bit levels per pixel) a flow point needs");
+  t->AddDouble("depth_calibration.flow_max_disagreement", &fd.max_disagreement, 1e-6, 10,
+               "|log| difference of the depths from the two sources, at most (else the point is dropped)");
+  t->AddDouble("depth_calibration.flow_max_log_ratio_to_depth", &fd.max_log_ratio_to_depth, 1e-6, 10,
+               "|log(flow point / depth)| (the video's median ratio divided out), at most");
   t->AddDouble("depth_calibration.flow_min_depth_m", &fd.min_depth_m, 1e-3, 1e5, "flow points' depth, at least");
   t->AddDouble("depth_calibration.flow_max_depth_m", &fd.max_depth_m, 1e-3, 1e5, "flow points' depth, at most");
 
@@ -193,6 +197,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
   t->AddInt("adapt.pre_pass_max_features", &a.pre_pass_max_features, 0, 100000,
             "corners per frame of the pre-pass's tracks (0 = geometry.max_features)");
+  t->AddBool("adapt.flow_points", &a.flow_points,
+             "the pre-pass's flow points (depth_calibration.flow_* settings) join its tracks");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
   t->AddBool("adapt.track_check", &a.track_check,
              "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");

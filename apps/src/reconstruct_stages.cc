@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <map>
 
+#include <opencv2/imgproc.hpp>
+
 #include "movedepth/core/file_util.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/trajectory_io.h"
@@ -153,8 +155,42 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   log.info("adaptation pre-pass: poses and feature tracks with the base model ({} corners a frame)",
            pre_config.geometry_options.max_features);
   SparseDepthFrames per_kept_frame;
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
-                             RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log, &per_kept_frame));
+  const bool flow = config.adapt_options.flow_points;
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log,
+                                                             &per_kept_frame, /*keep_quarter_depth=*/flow));
+  if (flow) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(FlowPoints fp, FlowPointsOfFrames(in, pre, config.flow_depth));
+    // Each point against the base model's depth, the video's median ratio divided out.
+    auto depth_at = [&](size_t j, const SparseDepthPoint& q) -> float {
+      const cv::Mat& d = pre.quarter_depth[j];
+      const int u = std::clamp(static_cast<int>(q.u / 4), 0, d.cols - 1), v = std::clamp(static_cast<int>(q.v / 4), 0, d.rows - 1);
+      return d.at<float>(v, u);
+    };
+    std::vector<double> log_ratio;
+    for (size_t j = 0; j < fp.points.size() && j < pre.quarter_depth.size(); ++j) {
+      for (const SparseDepthPoint& q : fp.points[j]) {
+        const float di = depth_at(j, q);
+        if (di > 0) log_ratio.push_back(std::log(q.depth_m / di));
+      }
+    }
+    double median = 0;
+    if (!log_ratio.empty()) {
+      std::nth_element(log_ratio.begin(), log_ratio.begin() + log_ratio.size() / 2, log_ratio.end());
+      median = log_ratio[log_ratio.size() / 2];
+    }
+    int64_t kept = 0;
+    for (size_t j = 0; j < fp.points.size() && j < pre.quarter_depth.size() && j < per_kept_frame.size(); ++j) {
+      for (const SparseDepthPoint& q : fp.points[j]) {
+        const float di = depth_at(j, q);
+        if (di > 0 && std::abs(std::log(q.depth_m / di) - median) <= config.flow_depth.max_log_ratio_to_depth) {
+          per_kept_frame[j].push_back(q);
+          ++kept;
+        }
+      }
+    }
+    log.info("adaptation pre-pass, flow: {}; {} kept within {} in |log| of the base depth (median ratio {:.3f})",
+             FlowPointsLine(fp, config.flow_depth), kept, config.flow_depth.max_log_ratio_to_depth, std::exp(median));
+  }
   SparseDepthFrames sparse(in.end - in.first);
   if (poses) {
     poses->assign(sparse.size(), std::nullopt);
@@ -211,7 +247,8 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 }
 
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth) {
+                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth,
+                                   bool keep_quarter_depth) {
   OdometryOptions oo = config.odometry;
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
@@ -289,6 +326,12 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
       MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), depth * rec->depth_metres_per_unit));
       MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
     }
+    if (keep_quarter_depth) {
+      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
+      cv::Mat q;
+      cv::resize(depth * rec->depth_metres_per_unit, q, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+      fe.quarter_depth.push_back(q);
+    }
     fe.source_indices.push_back(i);
     fe.range_half_width.push_back(r->range_half_width);
     prev2 = std::move(prev);
@@ -334,6 +377,74 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   return fe;
 }
 
+Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe, const FlowDepthOptions& fo) {
+  const auto t0 = Clock::now();
+  const int n = static_cast<int>(fe.source_indices.size());
+  const Intrinsics k = in.source->intrinsics();
+  FlowPoints out;
+  out.points.resize(n);
+  // Frames of the window t - gap .. t + gap decoded once each; the flows of each pair (t, t + gap)
+  // computed once and used by both of its frames.
+  std::map<int, cv::Mat> images;
+  std::map<int, FlowPair> flows;  // key t: the pair (t, t + gap)
+  auto image_of = [&](int j) -> Result<const cv::Mat*> {
+    auto it = images.find(j);
+    if (it == images.end()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
+      if (f.image.type() != CV_8UC3 || f.image.cols != k.width || f.image.rows != k.height) {
+        return InvalidArgument("frame " + std::to_string(fe.source_indices[j]) + " is " + std::to_string(f.image.cols) +
+                               "x" + std::to_string(f.image.rows) + ", not the intrinsics' " + std::to_string(k.width) +
+                               "x" + std::to_string(k.height) + " 8-bit BGR (depth_calibration.flow)");
+      }
+      it = images.emplace(j, std::move(f.image)).first;
+    }
+    return &it->second;
+  };
+  for (int j = 0; j < n; ++j) {
+    while (!images.empty() && images.begin()->first < j - fo.gap) images.erase(images.begin());
+    while (!flows.empty() && flows.begin()->first < j - fo.gap) flows.erase(flows.begin());
+    if (j - fo.gap < 0 || j + fo.gap >= n) continue;  // both sources needed (max_disagreement)
+    MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
+    std::vector<SparseDepthPoint> sides[2];
+    for (const int s : {j - fo.gap, j + fo.gap}) {
+      const int key = std::min(j, s);
+      auto it = flows.find(key);
+      if (it == flows.end()) {
+        MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
+        MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + fo.gap));
+        MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair pair, ComputeFlowPair(*a, *b));
+        it = flows.emplace(key, std::move(pair)).first;
+      }
+      const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
+      const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
+      const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
+      FlowDepthStats st;
+      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> p,
+                                 FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &st));
+      out.candidates += st.candidates;
+      sides[s > j] = std::move(p);
+    }
+    out.points[j] = AgreeingFlowPoints(sides[0], sides[1], fo);
+    out.total += static_cast<int64_t>(out.points[j].size());
+    out.frames += !out.points[j].empty();
+  }
+  out.seconds = Seconds(t0);
+  return out;
+}
+
+nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo) {
+  return {{"gap", fo.gap}, {"frames", fp.frames}, {"points", fp.total}, {"candidates", fp.candidates},
+          {"seconds", fp.seconds}};
+}
+
+std::string FlowPointsLine(const FlowPoints& fp, const FlowDepthOptions& fo) {
+  char line[200];
+  std::snprintf(line, sizeof(line), "%lld points in %d frames (%.1f %% of %lld pixels tried, gap %d), %.1f s",
+                static_cast<long long>(fp.total), fp.frames, fp.candidates ? 100.0 * fp.total / fp.candidates : 0.0,
+                static_cast<long long>(fp.candidates), fo.gap, fp.seconds);
+  return line;
+}
+
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log) {
@@ -370,72 +481,39 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   const double local_scale = o.keep_scale && fitted.points > 0 ? median_factor : 1.0;
   double sum_abs = 0, sum_changed = 0;
   int local_points = 0, local_frames = 0;
-  // Flow points (depth_calibration.flow): frames of the window t - gap .. t + gap decoded once each,
-  // the flows of each pair (t, t + gap) computed once and used by both of its frames.
-  const FlowDepthOptions& fo = config.flow_depth;
-  const bool flow = local && fo.enabled;
-  const Intrinsics k = in.source->intrinsics();
-  std::map<int, cv::Mat> images;
-  std::map<int, FlowPair> flows;  // key t: the pair (t, t + gap)
-  auto image_of = [&](int j) -> Result<const cv::Mat*> {
-    auto it = images.find(j);
-    if (it == images.end()) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-      if (f.image.type() != CV_8UC3 || (flow && (f.image.cols != k.width || f.image.rows != k.height))) {
-        return InvalidArgument("frame " + std::to_string(fe.source_indices[j]) + " is " + std::to_string(f.image.cols) +
-                               "x" + std::to_string(f.image.rows) + ", not the intrinsics' " + std::to_string(k.width) +
-                               "x" + std::to_string(k.height) + " 8-bit BGR (the local depth correction and its flow)");
-      }
-      it = images.emplace(j, std::move(f.image)).first;
-    }
-    return &it->second;
-  };
-  int flow_points = 0, flow_frames = 0;
-  int64_t flow_candidates = 0;
-  double flow_s = 0;
+  const bool flow = local && config.flow_depth.enabled;
+  FlowPoints fp;
+  int64_t fp_dropped = 0;  // flow points farther from the depth than flow_max_log_ratio_to_depth
+  if (flow) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(fp, FlowPointsOfFrames(in, fe, config.flow_depth));
+  }
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
     if (!cal.identity()) cal.ApplyInPlace(d);
-    while (!images.empty() && images.begin()->first < j - (flow ? fo.gap : 0)) images.erase(images.begin());
-    while (!flows.empty() && flows.begin()->first < j - fo.gap) flows.erase(flows.begin());
     std::vector<SparseDepthPoint> points = j < static_cast<int>(tracks.size()) ? tracks[j] : std::vector<SparseDepthPoint>{};
+    int flow_dropped = 0;
     if (flow) {
-      const auto t0 = Clock::now();
-      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
-      int added = 0;
-      for (const int s : {j - fo.gap, j + fo.gap}) {
-        if (s < 0 || s >= n) continue;
-        const int key = std::min(j, s);
-        auto it = flows.find(key);
-        if (it == flows.end()) {
-          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
-          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + fo.gap));
-          MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair fp, ComputeFlowPair(*a, *b));
-          it = flows.emplace(key, std::move(fp)).first;
+      const double bound = config.flow_depth.max_log_ratio_to_depth;
+      for (const SparseDepthPoint& q : fp.points[j]) {
+        const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
+        const float di = u >= 0 && v >= 0 && u < d.cols && v < d.rows ? d.at<float>(v, u) : 0.f;
+        if (di > 0 && std::abs(std::log(q.depth_m / (di * local_scale))) <= bound) {
+          points.push_back(q);
+        } else {
+          ++flow_dropped;
         }
-        const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
-        const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
-        const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
-        FlowDepthStats fst;
-        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> fp,
-                                   FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &fst));
-        flow_candidates += fst.candidates;
-        added += static_cast<int>(fp.size());
-        points.insert(points.end(), fp.begin(), fp.end());
       }
-      flow_points += added;
-      flow_frames += added > 0;
-      flow_s += Seconds(t0);
+      fp_dropped += flow_dropped;
     }
     if (local && !points.empty()) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* image, image_of(j));
-      if (image->size() != d.size()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
+      if (f.image.size() != d.size() || f.image.type() != CV_8UC3) {
         return InvalidArgument(layout.DepthPng(j) + ": depth " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
                                " but frame " + std::to_string(fe.source_indices[j]) + " is " +
-                               std::to_string(image->cols) + "x" + std::to_string(image->rows) +
+                               std::to_string(f.image.cols) + "x" + std::to_string(f.image.rows) +
                                " (the local depth correction needs both at the input's size)");
       }
-      const LocalCorrectionStats st = ApplyLocalCorrection(*image, points, local_scale, o, &d);
+      const LocalCorrectionStats st = ApplyLocalCorrection(f.image, points, local_scale, o, &d);
       local_points += st.points;
       local_frames += st.points > 0;
       sum_abs += st.mean_abs_log;
@@ -450,11 +528,10 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
                     {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},
                     {"changed_over_5_percent_share", local_frames ? sum_changed / local_frames : 0.0}};
     if (flow) {
-      out["local"]["flow"] = {{"gap", fo.gap}, {"frames", flow_frames}, {"points", flow_points},
-                              {"candidates", flow_candidates}, {"seconds", flow_s}};
-      log.info("depth calibration, flow: {} points in {} frames ({:.1f} % of {} pixels tried, gap {}), {:.1f} s",
-               flow_points, flow_frames, flow_candidates ? 100.0 * flow_points / flow_candidates : 0.0, flow_candidates,
-               fo.gap, flow_s);
+      out["local"]["flow"] = FlowPointsJson(fp, config.flow_depth);
+      out["local"]["flow"]["dropped_far_from_depth"] = fp_dropped;
+      log.info("depth calibration, flow: {}; {} dropped as farther than {} in |log| from the depth",
+               FlowPointsLine(fp, config.flow_depth), fp_dropped, config.flow_depth.max_log_ratio_to_depth);
     }
     log.info("depth calibration, local: {} frames, {} points, mean |log correction| {:.4f}, {:.1f} % of pixels changed > 5 %",
              local_frames, local_points, local_frames ? sum_abs / local_frames : 0.0,

@@ -58,6 +58,9 @@ struct FrontEndResult {
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
+  // With keep_quarter_depth: each kept frame's written depth (metres) at a quarter of the input's
+  // size (INTER_AREA), for a pre-pass that writes nothing.
+  std::vector<cv::Mat> quarter_depth;
 };
 
 struct MapOutcome {
@@ -87,7 +90,8 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 // feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists
 // without geometry).
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
+                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr,
+                                   bool keep_quarter_depth = false);
 // depth_calibration: fits one correction curve of the written depth (layout's depth PNGs) to
 // `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
 // (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's
@@ -98,6 +102,18 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log);
+// Flow points (mapping/flow_depth.h) of every kept frame of `fe`, from the flows to the kept
+// frames `fo.gap` before and after it, triangulated with fe's poses (metres); frames re-read from
+// in.source (each decoded once, each pair's flows computed once).
+struct FlowPoints {
+  SparseDepthFrames points;  // per kept frame
+  int frames = 0;            // frames with at least one point
+  int64_t total = 0, candidates = 0;
+  double seconds = 0;
+};
+Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe, const FlowDepthOptions& fo);
+nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo);  // summary.json's figures
+std::string FlowPointsLine(const FlowPoints& fp, const FlowDepthOptions& fo);     // the log's line
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

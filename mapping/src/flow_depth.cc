@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <unordered_map>
 
 namespace movedepth {
 namespace {
@@ -47,6 +49,11 @@ Status FlowDepthOptions::Validate(const std::string& context) const {
   if (!(min_gradient >= 0) || !std::isfinite(min_gradient)) {
     return InvalidArgument(p + "min_gradient must be >= 0");
   }
+  if (!(max_disagreement > 0) || !std::isfinite(max_disagreement)) {
+    return InvalidArgument(p + "max_disagreement must be > 0");
+  }
+  if (!(max_log_ratio_to_depth > 0))
+    return InvalidArgument(p + "max_log_ratio_to_depth must be > 0");
   if (!(min_depth_m > 0) || !(max_depth_m > min_depth_m) || !std::isfinite(max_depth_m)) {
     return InvalidArgument(p + "min_depth_m and flow_max_depth_m must satisfy 0 < min < max");
   }
@@ -131,6 +138,29 @@ Result<std::vector<SparseDepthPoint>> FlowDepthPoints(
   }
   st.kept = static_cast<int>(out.size());
   if (stats) *stats = st;
+  return out;
+}
+
+std::vector<SparseDepthPoint> AgreeingFlowPoints(const std::vector<SparseDepthPoint>& a,
+                                                 const std::vector<SparseDepthPoint>& b,
+                                                 const FlowDepthOptions& o) {
+  auto key = [](const SparseDepthPoint& p) {
+    return (static_cast<int64_t>(std::lround(p.v)) << 32) ^ static_cast<uint32_t>(std::lround(p.u));
+  };
+  std::unordered_map<int64_t, const SparseDepthPoint*> in_b;
+  in_b.reserve(b.size());
+  for (const SparseDepthPoint& p : b) in_b.emplace(key(p), &p);
+  std::vector<SparseDepthPoint> out;
+  for (const SparseDepthPoint& p : a) {
+    const auto it = in_b.find(key(p));
+    if (it == in_b.end() || !(p.depth_m > 0) || !(it->second->depth_m > 0)) continue;
+    const double lr = std::log(static_cast<double>(p.depth_m) / it->second->depth_m);
+    if (!(std::abs(lr) <= o.max_disagreement)) continue;
+    SparseDepthPoint q = p;
+    q.depth_m = static_cast<float>(std::sqrt(static_cast<double>(p.depth_m) * it->second->depth_m));
+    q.weight = 0.5f * (p.weight + it->second->weight);
+    out.push_back(q);
+  }
   return out;
 }
 

@@ -691,9 +691,11 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   const nlohmann::json fl = ReadJsonFile(tmp / "flow/summary.json")["depth_calibration"]["local"];
   ASSERT_TRUE(fl["flow"].is_object()) << fl.dump();
   EXPECT_GE(fl["flow"]["frames"].get<int>(), 8) << fl.dump();  // of 12 (the first frames barely move)
-  EXPECT_GT(fl["flow"]["points"].get<int>(), 5 * lj["local"]["points"].get<int>()) << fl.dump();
-  // Every flow point lies on a pixel with depth, so all of them are used, beside the tracks'.
-  EXPECT_EQ(fl["points"].get<int>(), lj["local"]["points"].get<int>() + fl["flow"]["points"].get<int>()) << fl.dump();
+  EXPECT_GT(fl["flow"]["points"].get<int>(), lj["local"]["points"].get<int>()) << fl.dump();
+  // The flow points not dropped as too far from the depth are used, beside the tracks'.
+  EXPECT_EQ(fl["points"].get<int>(), lj["local"]["points"].get<int>() + fl["flow"]["points"].get<int>() -
+                                         fl["flow"]["dropped_far_from_depth"].get<int>())
+      << fl.dump();
   EXPECT_DOUBLE_EQ(fl["scale_divided"].get<double>(), lj["local"]["scale_divided"].get<double>());  // tracks' median
   double flow_moved = 0;
   for (int f : {3, 8}) {

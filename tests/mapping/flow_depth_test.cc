@@ -91,6 +91,49 @@ TEST(FlowDepth, PointsFromTheFlowAndTheTruePoseHaveTheTrueDepth) {
   EXPECT_LE(f.median_rel, s.median_rel);
 }
 
+TEST(FlowDepth, TwoSourcesKeepWhatTheyAgreeOn) {
+  SparseDepthPoint a1{10, 20, 8.0f, 2.0f}, a2{14, 20, 10.0f, 1.0f}, a3{18, 20, 12.0f, 1.0f};
+  SparseDepthPoint b1{10, 20, 8.4f, 4.0f}, b2{14, 20, 12.0f, 1.0f}, b4{30, 40, 5.0f, 1.0f};
+  FlowDepthOptions o;  // max_disagreement 0.05
+  const std::vector<SparseDepthPoint> kept = AgreeingFlowPoints({a1, a2, a3}, {b1, b2, b4}, o);
+  ASSERT_EQ(kept.size(), 1u);  // a2/b2 disagree by 18 %, a3 and b4 have no partner
+  EXPECT_EQ(kept[0].u, 10);
+  EXPECT_EQ(kept[0].v, 20);
+  EXPECT_NEAR(kept[0].depth_m, std::sqrt(8.0 * 8.4), 1e-5);
+  EXPECT_FLOAT_EQ(kept[0].weight, 3.0f);
+  o.max_disagreement = 0.2;
+  EXPECT_EQ(AgreeingFlowPoints({a1, a2, a3}, {b1, b2, b4}, o).size(), 2u);
+
+  // On the sample: the frame before and the frame after, each with its own flow and pose.
+  auto src = KittiRawSource::Open(SampleDrive(), 2);
+  ASSERT_TRUE(src.ok()) << src.status().message();
+  const Intrinsics k = (*src)->intrinsics();
+  const int ref = 14;
+  const SampleFrame r = LoadSampleFrame(**src, ref), before = LoadSampleFrame(**src, ref - 2),
+                    after = LoadSampleFrame(**src, ref + 2);
+  auto moving = synth_layout::ReadMovingMask(SampleDrive(), ref);
+  ASSERT_TRUE(moving.ok());
+  FlowDepthOptions fo;
+  fo.step_px = 2;
+  std::vector<SparseDepthPoint> side[2];
+  int i = 0;
+  for (const SampleFrame* other : {&before, &after}) {
+    Result<FlowPair> flow = ComputeFlowPair(r.image, other->image);
+    ASSERT_TRUE(flow.ok());
+    auto pts =
+        FlowDepthPoints(r.image, flow->a_to_b, flow->b_to_a, k, other->pose.inverse() * r.pose, fo);
+    ASSERT_TRUE(pts.ok()) << pts.status().message();
+    side[i++] = *pts;
+  }
+  const std::vector<SparseDepthPoint> both = AgreeingFlowPoints(side[0], side[1], fo);
+  const Scored s0 = Score(side[0], r.gt, *moving), s1 = Score(side[1], r.gt, *moving),
+               sb = Score(both, r.gt, *moving);
+  std::printf("before %d points (median %.4f), after %d (%.4f), both agreeing %d (%.4f)\n",
+              s0.points, s0.median_rel, s1.points, s1.median_rel, sb.points, sb.median_rel);
+  EXPECT_GT(sb.points, std::min(s0.points, s1.points) / 4);
+  EXPECT_LT(sb.median_rel, std::min(s0.median_rel, s1.median_rel));
+}
+
 TEST(FlowDepth, AFlatImageGivesNoPointsAndBadInputIsAnError) {
   auto src = KittiRawSource::Open(SampleDrive(), 2);
   ASSERT_TRUE(src.ok()) << src.status().message();

@@ -40,6 +40,17 @@ struct FlowDepthOptions {
   double max_forward_backward_px = 1.0;
   double min_gradient = 4.0;
   double min_depth_m = 1.0, max_depth_m = 80.0;
+  // A frame's point is kept only where its flows to both sources (t - gap and t + gap) give it a
+  // depth and the two agree: |log(d1 / d2)| <= max_disagreement (their geometric mean is kept).
+  // Measured on KITTI 0013 (README): single-source points have a long tail of gross errors (mean
+  // |d / LiDAR - 1| 0.21 against a median of 0.03); points both sources agree on within 3 %, 0.047.
+  double max_disagreement = 0.05;
+  // Applied by the caller (reconstruct's local correction), where the network's depth is known: a
+  // point is dropped where |log(point / depth)|, the video's median ratio divided out, exceeds
+  // this. Flow that tracks nothing (both flows ~0 on a textureless road) agrees with itself and
+  // passes every check above; on synthetic seed 2003, 10 % of the points under 10 m were 6x too
+  // far that way (README).
+  double max_log_ratio_to_depth = 0.3;
 
   // Ranges; messages name `context`.flow_<key> (reconstruct's depth_calibration.flow_* keys).
   Status Validate(const std::string& context = "depth_calibration") const;
@@ -65,5 +76,12 @@ Result<FlowPair> ComputeFlowPair(const cv::Mat& a, const cv::Mat& b);
 Result<std::vector<SparseDepthPoint>> FlowDepthPoints(
     const cv::Mat& ref, const cv::Mat& ref_to_src, const cv::Mat& src_to_ref, const Intrinsics& k,
     const Pose3& src_from_ref, const FlowDepthOptions& options, FlowDepthStats* stats = nullptr);
+
+// The points both lists give the same pixel (u, v equal: the same step grid), kept where their
+// depths agree within o.max_disagreement (in |log|): the geometric mean of the two depths, the
+// mean of their weights. Order of the result: a's.
+std::vector<SparseDepthPoint> AgreeingFlowPoints(const std::vector<SparseDepthPoint>& a,
+                                                 const std::vector<SparseDepthPoint>& b,
+                                                 const FlowDepthOptions& options);
 
 }  // namespace movedepth
