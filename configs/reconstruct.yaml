@@ -82,15 +82,15 @@ depth_calibration:      # the written depth corrected by the tracks triangulated
   local_lambda: 1000    # each frame corrected by its own points, spread edge-aware over its colours (0 = off)
   local_sigma_color: 10 # colour difference (8-bit levels) where the local correction stops
   local_dead_zone: 0.0  # |log ratio| within which a point agrees with the depth
-  flow: false           # points from dense optical flow (DIS) to frames t - flow_gap and t + flow_gap join the local correction
-  flow_gap: 2
+  flow: true            # points from dense optical flow (DIS) to frames t - flow_gap and t + flow_gap join the local correction
+  flow_gap: 1
   flow_step_px: 4       # one pixel tried every this many in x and y
-  flow_min_parallax_px: 6       # pixels between the flow's end and the point at infinity, at least
+  flow_min_parallax_px: 3       # pixels between the flow's end and the point at infinity, at least
   flow_max_epipolar_px: 1.0     # the flow's end this close to the epipolar line
   flow_max_forward_backward_px: 1.0
   flow_min_gradient: 4  # image gradient (8-bit levels per pixel) a flow point needs
   flow_max_disagreement: 0.05  # |log| difference of the depths from t - gap and t + gap, at most
-  flow_max_log_ratio_to_depth: 0.3  # |log(flow point / depth)|, the video's median ratio divided out, at most
+  flow_max_log_ratio_to_depth: 0.5  # |log(flow point / depth)|, the video's median ratio divided out, at most
   flow_min_depth_m: 1.0
   flow_max_depth_m: 80.0
 network:

@@ -197,8 +197,6 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "feature tracks triangulated in a pre-pass supervise the depth's shape (0 = off, no pre-pass)");
   t->AddInt("adapt.pre_pass_max_features", &a.pre_pass_max_features, 0, 100000,
             "corners per frame of the pre-pass's tracks (0 = geometry.max_features)");
-  t->AddBool("adapt.flow_points", &a.flow_points,
-             "the pre-pass's flow points (depth_calibration.flow_* settings) join its tracks");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
   t->AddBool("adapt.track_check", &a.track_check,
              "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");
@@ -232,10 +230,6 @@ Status ValidateReconstructConfig(const ReconstructConfig& c, const std::string& 
   MOVEDEPTH_RETURN_IF_ERROR(c.adapt_options.Validate(source + ": adapt"));
   MOVEDEPTH_RETURN_IF_ERROR(c.depth_calibration.Validate(source + ": depth_calibration"));
   MOVEDEPTH_RETURN_IF_ERROR(c.flow_depth.Validate(source + ": depth_calibration"));
-  if (c.flow_depth.enabled && c.depth_calibration.enabled && !(c.depth_calibration.local_lambda > 0)) {
-    return InvalidArgument(source + ": depth_calibration.flow needs depth_calibration.local_lambda > 0 (the flow "
-                           "points only join the local correction)");
-  }
   s = ValidateMapVideoOptions(c.render.flythrough_video);
   if (!s.ok()) return s.WithContext(source + ": render");
   return Status::Ok();

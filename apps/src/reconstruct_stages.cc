@@ -155,42 +155,8 @@ Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const Reconstruct
   log.info("adaptation pre-pass: poses and feature tracks with the base model ({} corners a frame)",
            pre_config.geometry_options.max_features);
   SparseDepthFrames per_kept_frame;
-  const bool flow = config.adapt_options.flow_points;
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log,
-                                                             &per_kept_frame, /*keep_quarter_depth=*/flow));
-  if (flow) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(FlowPoints fp, FlowPointsOfFrames(in, pre, config.flow_depth));
-    // Each point against the base model's depth, the video's median ratio divided out.
-    auto depth_at = [&](size_t j, const SparseDepthPoint& q) -> float {
-      const cv::Mat& d = pre.quarter_depth[j];
-      const int u = std::clamp(static_cast<int>(q.u / 4), 0, d.cols - 1), v = std::clamp(static_cast<int>(q.v / 4), 0, d.rows - 1);
-      return d.at<float>(v, u);
-    };
-    std::vector<double> log_ratio;
-    for (size_t j = 0; j < fp.points.size() && j < pre.quarter_depth.size(); ++j) {
-      for (const SparseDepthPoint& q : fp.points[j]) {
-        const float di = depth_at(j, q);
-        if (di > 0) log_ratio.push_back(std::log(q.depth_m / di));
-      }
-    }
-    double median = 0;
-    if (!log_ratio.empty()) {
-      std::nth_element(log_ratio.begin(), log_ratio.begin() + log_ratio.size() / 2, log_ratio.end());
-      median = log_ratio[log_ratio.size() / 2];
-    }
-    int64_t kept = 0;
-    for (size_t j = 0; j < fp.points.size() && j < pre.quarter_depth.size() && j < per_kept_frame.size(); ++j) {
-      for (const SparseDepthPoint& q : fp.points[j]) {
-        const float di = depth_at(j, q);
-        if (di > 0 && std::abs(std::log(q.depth_m / di) - median) <= config.flow_depth.max_log_ratio_to_depth) {
-          per_kept_frame[j].push_back(q);
-          ++kept;
-        }
-      }
-    }
-    log.info("adaptation pre-pass, flow: {}; {} kept within {} in |log| of the base depth (median ratio {:.3f})",
-             FlowPointsLine(fp, config.flow_depth), kept, config.flow_depth.max_log_ratio_to_depth, std::exp(median));
-  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
+                             RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log, &per_kept_frame));
   SparseDepthFrames sparse(in.end - in.first);
   if (poses) {
     poses->assign(sparse.size(), std::nullopt);
@@ -247,8 +213,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 }
 
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth,
-                                   bool keep_quarter_depth) {
+                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth) {
   OdometryOptions oo = config.odometry;
   // One constant: the metres per network unit before any estimate is the profile's own.
   oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
@@ -325,12 +290,6 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
       const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
       MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), depth * rec->depth_metres_per_unit));
       MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
-    }
-    if (keep_quarter_depth) {
-      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
-      cv::Mat q;
-      cv::resize(depth * rec->depth_metres_per_unit, q, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
-      fe.quarter_depth.push_back(q);
     }
     fe.source_indices.push_back(i);
     fe.range_half_width.push_back(r->range_half_width);
@@ -482,6 +441,9 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   double sum_abs = 0, sum_changed = 0;
   int local_points = 0, local_frames = 0;
   const bool flow = local && config.flow_depth.enabled;
+  if (config.flow_depth.enabled && !local) {
+    log.info("depth calibration: no flow points (depth_calibration.flow needs the local correction, local_lambda > 0)");
+  }
   FlowPoints fp;
   int64_t fp_dropped = 0;  // flow points farther from the depth than flow_max_log_ratio_to_depth
   if (flow) {

@@ -58,9 +58,6 @@ struct FrontEndResult {
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
-  // With keep_quarter_depth: each kept frame's written depth (metres) at a quarter of the input's
-  // size (INTER_AREA), for a pre-pass that writes nothing.
-  std::vector<cv::Mat> quarter_depth;
 };
 
 struct MapOutcome {
@@ -90,8 +87,7 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 // feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists
 // without geometry).
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr,
-                                   bool keep_quarter_depth = false);
+                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
 // depth_calibration: fits one correction curve of the written depth (layout's depth PNGs) to
 // `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
 // (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's

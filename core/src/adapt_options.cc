@@ -41,9 +41,6 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (pre_pass_max_features != 0 && (pre_pass_max_features < 8 || pre_pass_max_features > 100000)) {
     return bad("pre_pass_max_features", "must be 0 (geometry.max_features) or in 8..100000");
   }
-  if (flow_points && !UsesPrePass()) {
-    return bad("flow_points", "needs the pre-pass (sparse_depth_weight > 0, track_check or pose_weight > 0)");
-  }
   if (!(track_tolerance >= 0) || track_tolerance > 10) return bad("track_tolerance", "must be in [0, 10]");
   if (!(pose_weight >= 0) || pose_weight > 100) return bad("pose_weight", "must be in [0, 100]");
   if (!(pose_rotation_weight >= 0) || pose_rotation_weight > 1000) return bad("pose_rotation_weight", "must be in [0, 1000]");

@@ -658,7 +658,7 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   // The local correction alone: each frame moved by its own points, within the bound, no curve.
   CliRun local = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
                                     " --set depth_calibration.local_lambda=1000 --set depth_calibration.min_points=100000"
-                                    " --out " + (tmp / "local"), tmp);
+                                    " --set depth_calibration.flow=false --out " + (tmp / "local"), tmp);
   ASSERT_EQ(local.code, 0) << local.err;
   const nlohmann::json lj = ReadJsonFile(tmp / "local/summary.json")["depth_calibration"];
   EXPECT_FALSE(lj["curve_applied"].get<bool>()) << lj.dump();
@@ -710,10 +710,14 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
     flow_moved += cv::norm(*dl, *dfl, cv::NORM_L1) / dl->total();
   }
   EXPECT_GT(flow_moved, 0.001);
+  // Without the local correction the flow points have nowhere to go: the run says so in its log.
   CliRun flow_alone = Movedepth(common + " --set depth_calibration.curve=true --set depth_calibration.local_lambda=0"
                                          " --set depth_calibration.flow=true --out " + (tmp / "flow_alone"), tmp);
-  EXPECT_NE(flow_alone.code, 0);
-  EXPECT_NE(flow_alone.err.find("depth_calibration.flow needs"), std::string::npos) << flow_alone.err;
+  ASSERT_EQ(flow_alone.code, 0) << flow_alone.err;
+  EXPECT_TRUE(ReadJsonFile(tmp / "flow_alone/summary.json")["depth_calibration"]["local"].is_null());
+  const Result<std::string> flow_log = ReadFileBytes(tmp / "flow_alone/run.log");
+  ASSERT_TRUE(flow_log.ok());
+  EXPECT_NE(flow_log->find("depth_calibration.flow needs the local correction"), std::string::npos);
   CliRun nothing = Movedepth(common + " --set depth_calibration.enabled=true --set depth_calibration.curve=false"
                                       " --set depth_calibration.local_lambda=0 --out " + (tmp / "nothing"), tmp);
   EXPECT_NE(nothing.code, 0);

@@ -87,11 +87,6 @@ struct AdaptOptions {
   // depth calibration's points) can change without changing the adaptation: 1,000 in the pre-pass
   // made synthetic seed 2003 worse (README session 24).
   int pre_pass_max_features = 500;
-  // The pre-pass's flow points (mapping/flow_depth.h, reconstruct's depth_calibration.flow_*
-  // settings) join its tracks: the sparse depth term and the track check get them too. Each is
-  // kept within flow_max_log_ratio_to_depth of the base model's depth (the video's median ratio
-  // divided out). Needs the sparse term or the track check (the pre-pass).
-  bool flow_points = false;
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
   // The sparse depth term only where the input's speed is known (OXTS, a speed log). Without speed
   // the reconstruction's scale comes from the camera height of the adapted depth, and the term
