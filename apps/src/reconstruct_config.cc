@@ -130,6 +130,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddBool("depth_calibration.flow", &fd.enabled,
              "points from dense optical flow to frames t - flow_gap and t + flow_gap join the local correction");
   t->AddInt("depth_calibration.flow_gap", &fd.gap, 1, 1000, "frames between a frame and its flow sources");
+  t->AddInt("depth_calibration.flow_max_gap", &fd.max_gap, 1, 1000,
+            "also the gaps flow_gap + 1 .. this, each with its own two sources");
   t->AddInt("depth_calibration.flow_step_px", &fd.step_px, 1, 1000, "one flow point tried every this many pixels");
   t->AddDouble("depth_calibration.flow_min_parallax_px", &fd.min_parallax_px, 1e-3, 1e4,
                "parallax (pixels from the point at infinity) a flow point needs");

@@ -342,10 +342,11 @@ Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe
   const Intrinsics k = in.source->intrinsics();
   FlowPoints out;
   out.points.resize(n);
-  // Frames of the window t - gap .. t + gap decoded once each; the flows of each pair (t, t + gap)
-  // computed once and used by both of its frames.
+  // Frames of the window t - max_gap .. t + max_gap decoded once each; the flows of each pair
+  // (t, t + g) computed once and used by both of its frames.
   std::map<int, cv::Mat> images;
-  std::map<int, FlowPair> flows;  // key t: the pair (t, t + gap)
+  std::map<std::pair<int, int>, FlowPair> flows;  // key (t, g): the pair (t, t + g)
+  const int last_gap = std::max(fo.gap, fo.max_gap);
   auto image_of = [&](int j) -> Result<const cv::Mat*> {
     auto it = images.find(j);
     if (it == images.end()) {
@@ -360,30 +361,33 @@ Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe
     return &it->second;
   };
   for (int j = 0; j < n; ++j) {
-    while (!images.empty() && images.begin()->first < j - fo.gap) images.erase(images.begin());
-    while (!flows.empty() && flows.begin()->first < j - fo.gap) flows.erase(flows.begin());
-    if (j - fo.gap < 0 || j + fo.gap >= n) continue;  // both sources needed (max_disagreement)
-    MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
-    std::vector<SparseDepthPoint> sides[2];
-    for (const int s : {j - fo.gap, j + fo.gap}) {
-      const int key = std::min(j, s);
-      auto it = flows.find(key);
-      if (it == flows.end()) {
-        MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
-        MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + fo.gap));
-        MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair pair, ComputeFlowPair(*a, *b));
-        it = flows.emplace(key, std::move(pair)).first;
+    while (!images.empty() && images.begin()->first < j - last_gap) images.erase(images.begin());
+    while (!flows.empty() && flows.begin()->first.first < j - last_gap) flows.erase(flows.begin());
+    for (int g = fo.gap; g <= last_gap; ++g) {
+      if (j - g < 0 || j + g >= n) continue;  // both sources needed (max_disagreement)
+      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
+      std::vector<SparseDepthPoint> sides[2];
+      for (const int s : {j - g, j + g}) {
+        const int key = std::min(j, s);
+        auto it = flows.find({key, g});
+        if (it == flows.end()) {
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + g));
+          MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair pair, ComputeFlowPair(*a, *b));
+          it = flows.emplace(std::make_pair(key, g), std::move(pair)).first;
+        }
+        const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
+        const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
+        const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
+        FlowDepthStats st;
+        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> p,
+                                   FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &st));
+        out.candidates += st.candidates;
+        sides[s > j] = std::move(p);
       }
-      const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
-      const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
-      const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
-      FlowDepthStats st;
-      MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> p,
-                                 FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &st));
-      out.candidates += st.candidates;
-      sides[s > j] = std::move(p);
+      const std::vector<SparseDepthPoint> both = AgreeingFlowPoints(sides[0], sides[1], fo);
+      out.points[j].insert(out.points[j].end(), both.begin(), both.end());
     }
-    out.points[j] = AgreeingFlowPoints(sides[0], sides[1], fo);
     out.total += static_cast<int64_t>(out.points[j].size());
     out.frames += !out.points[j].empty();
   }
@@ -392,7 +396,7 @@ Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe
 }
 
 nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo) {
-  return {{"gap", fo.gap}, {"frames", fp.frames}, {"points", fp.total}, {"candidates", fp.candidates},
+  return {{"gap", fo.gap}, {"max_gap", std::max(fo.gap, fo.max_gap)}, {"frames", fp.frames}, {"points", fp.total}, {"candidates", fp.candidates},
           {"seconds", fp.seconds}};
 }
 

@@ -710,6 +710,15 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
     flow_moved += cv::norm(*dl, *dfl, cv::NORM_L1) / dl->total();
   }
   EXPECT_GT(flow_moved, 0.001);
+  // The default adds the gaps 2 and 3 to gap 1: one gap alone gives fewer points.
+  EXPECT_EQ(fl["flow"]["max_gap"].get<int>(), 3) << fl.dump();
+  CliRun one_gap = Movedepth(common + " --set depth_calibration.flow=true --set depth_calibration.flow_max_gap=1 --out " +
+                                 (tmp / "one_gap"), tmp);
+  ASSERT_EQ(one_gap.code, 0) << one_gap.err;
+  const nlohmann::json og = ReadJsonFile(tmp / "one_gap/summary.json")["depth_calibration"]["local"]["flow"];
+  EXPECT_EQ(og["max_gap"].get<int>(), 1) << og.dump();
+  EXPECT_GT(og["points"].get<int>(), 0) << og.dump();
+  EXPECT_LT(og["points"].get<int>(), fl["flow"]["points"].get<int>()) << og.dump();
   // Without the local correction the flow points have nowhere to go: the run says so in its log.
   CliRun flow_alone = Movedepth(common + " --set depth_calibration.curve=true --set depth_calibration.local_lambda=0"
                                          " --set depth_calibration.flow=true --out " + (tmp / "flow_alone"), tmp);

@@ -8,7 +8,8 @@
 //   corrects a depth-dependent bias (e.g. far depth compressed), not a frame's error.
 // - The local correction (the default): each frame by its own points, spread edge-aware over the
 //   frame's colours (ApplyLocalCorrection). It corrects what the network misses around a point
-//   (thin structures, small objects), and leaves alone what is far from every point.
+//   (thin structures, small objects), and leaves alone what is far from every point. reconstruct
+//   adds each frame's optical-flow points (mapping/flow_depth.h) to its tracks here.
 // Plain data; no ownership.
 #pragma once
 
