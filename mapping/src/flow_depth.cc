@@ -35,7 +35,8 @@ bool Sample(const cv::Mat& f, double x, double y, cv::Vec2f* out) {
 Status FlowDepthOptions::Validate(const std::string& context) const {
   const std::string p = context + ".flow_";
   if (gap < 1) return InvalidArgument(p + "gap must be >= 1, got " + std::to_string(gap));
-  if (max_gap > 1000) return InvalidArgument(p + "max_gap must be at most 1000, got " + std::to_string(max_gap));
+  if (max_gap > 1000)
+    return InvalidArgument(p + "max_gap must be at most 1000, got " + std::to_string(max_gap));
   if (step_px < 1)
     return InvalidArgument(p + "step_px must be >= 1, got " + std::to_string(step_px));
   if (!(min_parallax_px > 0) || !std::isfinite(min_parallax_px)) {
