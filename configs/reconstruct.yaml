@@ -84,7 +84,7 @@ depth_calibration:      # the written depth corrected by the tracks triangulated
   local_dead_zone: 0.0  # |log ratio| within which a point agrees with the depth
   flow: true            # points from dense optical flow (DIS) to frames t - flow_gap and t + flow_gap join the local correction
   flow_gap: 1
-  flow_max_gap: 3       # also the gaps flow_gap + 1 .. flow_max_gap, each with its own two sources
+  flow_max_gap: 3       # also the gaps flow_gap + 1 .. flow_max_gap (>= flow_gap), each with its own two sources
   flow_step_px: 4       # one pixel tried every this many in x and y
   flow_min_parallax_px: 3       # pixels between the flow's end and the point at infinity, at least
   flow_max_epipolar_px: 1.0     # the flow's end this close to the epipolar line

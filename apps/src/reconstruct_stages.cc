@@ -402,9 +402,9 @@ nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo) 
 
 std::string FlowPointsLine(const FlowPoints& fp, const FlowDepthOptions& fo) {
   char line[200];
-  std::snprintf(line, sizeof(line), "%lld points in %d frames (%.1f %% of %lld pixels tried, gap %d), %.1f s",
-                static_cast<long long>(fp.total), fp.frames, fp.candidates ? 100.0 * fp.total / fp.candidates : 0.0,
-                static_cast<long long>(fp.candidates), fo.gap, fp.seconds);
+  std::snprintf(line, sizeof(line), "%lld points in %d frames (%lld pixel tries, one per pixel and source; gaps %d..%d), %.1f s",
+                static_cast<long long>(fp.total), fp.frames, static_cast<long long>(fp.candidates), fo.gap,
+                std::max(fo.gap, fo.max_gap), fp.seconds);
   return line;
 }
 
@@ -438,15 +438,22 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
   if (!cal.identity()) {
     log.info("depth calibration: {} track points, median track/depth {:.3f}; curve {}", cal.points, median_factor, curve);
   }
+  if (config.flow_depth.enabled && !local) {
+    log.info("depth calibration: no flow points (depth_calibration.flow needs the local correction, local_lambda > 0)");
+  }
   if (cal.identity() && !local) return out;
   // keep_scale: the local ratios are divided by the video's median ratio (the curve, when applied,
   // keeps that median too), so the video's scale stays the odometry's.
   const double local_scale = o.keep_scale && fitted.points > 0 ? median_factor : 1.0;
   double sum_abs = 0, sum_changed = 0;
   int local_points = 0, local_frames = 0;
-  const bool flow = local && config.flow_depth.enabled;
-  if (config.flow_depth.enabled && !local) {
-    log.info("depth calibration: no flow points (depth_calibration.flow needs the local correction, local_lambda > 0)");
+  // Without a track the video's median ratio is unknown, and the flow points (in the poses' units)
+  // would move the depth's scale: keep_scale keeps them out.
+  const bool flow_without_scale = o.keep_scale && fitted.points == 0;
+  const bool flow = local && config.flow_depth.enabled && !flow_without_scale;
+  if (local && config.flow_depth.enabled && flow_without_scale) {
+    log.warn("depth calibration: no flow points (no track gives the video's median depth ratio, and keep_scale holds "
+             "the scale)");
   }
   FlowPoints fp;
   int64_t fp_dropped = 0;  // flow points farther from the depth than flow_max_log_ratio_to_depth

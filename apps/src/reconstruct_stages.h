@@ -99,8 +99,10 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log);
 // Flow points (mapping/flow_depth.h) of every kept frame of `fe`, from the flows to the kept
-// frames `fo.gap` before and after it, triangulated with fe's poses (metres); frames re-read from
-// in.source (each decoded once, each pair's flows computed once).
+// frames g before and after it, g = fo.gap .. fo.max_gap, triangulated with fe's poses (metres);
+// frames re-read from in.source (each decoded once, each pair's flows computed once). All frames'
+// points are held at once (about 200 kB a frame on KITTI). `candidates` counts one try per pixel
+// and source.
 struct FlowPoints {
   SparseDepthFrames points;  // per kept frame
   int frames = 0;            // frames with at least one point

@@ -35,8 +35,10 @@ bool Sample(const cv::Mat& f, double x, double y, cv::Vec2f* out) {
 Status FlowDepthOptions::Validate(const std::string& context) const {
   const std::string p = context + ".flow_";
   if (gap < 1) return InvalidArgument(p + "gap must be >= 1, got " + std::to_string(gap));
-  if (max_gap > 1000)
-    return InvalidArgument(p + "max_gap must be at most 1000, got " + std::to_string(max_gap));
+  if (max_gap < gap || max_gap > 1000) {
+    return InvalidArgument(p + "max_gap must be in flow_gap (" + std::to_string(gap) +
+                           ") .. 1000, got " + std::to_string(max_gap));
+  }
   if (step_px < 1)
     return InvalidArgument(p + "step_px must be >= 1, got " + std::to_string(step_px));
   if (!(min_parallax_px > 0) || !std::isfinite(min_parallax_px)) {
@@ -54,8 +56,9 @@ Status FlowDepthOptions::Validate(const std::string& context) const {
   if (!(max_disagreement > 0) || !std::isfinite(max_disagreement)) {
     return InvalidArgument(p + "max_disagreement must be > 0");
   }
-  if (!(max_log_ratio_to_depth > 0))
-    return InvalidArgument(p + "max_log_ratio_to_depth must be > 0");
+  if (!(max_log_ratio_to_depth > 0) || !std::isfinite(max_log_ratio_to_depth)) {
+    return InvalidArgument(p + "max_log_ratio_to_depth must be > 0 and finite");
+  }
   if (!(min_depth_m > 0) || !(max_depth_m > min_depth_m) || !std::isfinite(max_depth_m)) {
     return InvalidArgument(p + "min_depth_m and flow_max_depth_m must satisfy 0 < min < max");
   }
@@ -146,14 +149,23 @@ Result<std::vector<SparseDepthPoint>> FlowDepthPoints(
 std::vector<SparseDepthPoint> AgreeingFlowPoints(const std::vector<SparseDepthPoint>& a,
                                                  const std::vector<SparseDepthPoint>& b,
                                                  const FlowDepthOptions& o) {
-  auto key = [](const SparseDepthPoint& p) {
-    return (static_cast<int64_t>(std::lround(p.v)) << 32) ^ static_cast<uint32_t>(std::lround(p.u));
+  // Pixels as (v, u), both within 0 .. 2^31; points off that range or not finite have no partner.
+  auto valid = [](const SparseDepthPoint& p) {
+    return std::isfinite(p.u) && std::isfinite(p.v) && p.u >= 0 && p.v >= 0 && p.u < 2e9f &&
+           p.v < 2e9f;
   };
-  std::unordered_map<int64_t, const SparseDepthPoint*> in_b;
+  auto key = [](const SparseDepthPoint& p) {
+    return (static_cast<uint64_t>(std::lround(p.v)) << 32) |
+           static_cast<uint32_t>(std::lround(p.u));
+  };
+  std::unordered_map<uint64_t, const SparseDepthPoint*> in_b;
   in_b.reserve(b.size());
-  for (const SparseDepthPoint& p : b) in_b.emplace(key(p), &p);
+  for (const SparseDepthPoint& p : b) {
+    if (valid(p)) in_b.emplace(key(p), &p);
+  }
   std::vector<SparseDepthPoint> out;
   for (const SparseDepthPoint& p : a) {
+    if (!valid(p)) continue;
     const auto it = in_b.find(key(p));
     if (it == in_b.end() || !(p.depth_m > 0) || !(it->second->depth_m > 0)) continue;
     const double lr = std::log(static_cast<double>(p.depth_m) / it->second->depth_m);

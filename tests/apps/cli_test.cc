@@ -719,6 +719,13 @@ TEST(Cli, DepthCalibrationRewritesTheDepthThroughItsCurve) {
   EXPECT_EQ(og["max_gap"].get<int>(), 1) << og.dump();
   EXPECT_GT(og["points"].get<int>(), 0) << og.dump();
   EXPECT_LT(og["points"].get<int>(), fl["flow"]["points"].get<int>()) << og.dump();
+  // A tighter bound against the depth drops more of the same points.
+  CliRun tight = Movedepth(common + " --set depth_calibration.flow=true"
+                                    " --set depth_calibration.flow_max_log_ratio_to_depth=0.05 --out " + (tmp / "tight"), tmp);
+  ASSERT_EQ(tight.code, 0) << tight.err;
+  const nlohmann::json tj = ReadJsonFile(tmp / "tight/summary.json")["depth_calibration"]["local"]["flow"];
+  EXPECT_EQ(tj["points"].get<int>(), fl["flow"]["points"].get<int>()) << tj.dump();
+  EXPECT_GT(tj["dropped_far_from_depth"].get<int>(), fl["flow"]["dropped_far_from_depth"].get<int>()) << tj.dump();
   // Without the local correction the flow points have nowhere to go: the run says so in its log.
   CliRun flow_alone = Movedepth(common + " --set depth_calibration.curve=true --set depth_calibration.local_lambda=0"
                                          " --set depth_calibration.flow=true --out " + (tmp / "flow_alone"), tmp);

@@ -157,6 +157,15 @@ TEST(FlowDepth, AFlatImageGivesNoPointsAndBadInputIsAnError) {
   const Status s = o.Validate("reconstruct.yaml: depth_calibration");
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("depth_calibration.flow_gap"), std::string::npos) << s.message();
+  FlowDepthOptions g;
+  g.gap = 4;  // max_gap 3 by default: below gap
+  const Status sg = g.Validate("reconstruct.yaml: depth_calibration");
+  ASSERT_FALSE(sg.ok());
+  EXPECT_NE(sg.message().find("depth_calibration.flow_max_gap"), std::string::npos) << sg.message();
+  g.max_gap = 4;
+  EXPECT_TRUE(g.Validate().ok());
+  SparseDepthPoint odd{-3, 5, 2.0f, 1.0f}, nan{std::nanf(""), 5, 2.0f, 1.0f};
+  EXPECT_TRUE(AgreeingFlowPoints({odd, nan}, {odd, nan}, FlowDepthOptions{}).empty());
 }
 
 }  // namespace

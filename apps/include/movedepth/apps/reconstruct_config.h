@@ -71,7 +71,7 @@ struct ReconstructConfig {
   // After the front end, the written depth is corrected by the feature tracks triangulated with
   // the final poses (one curve for the whole video, core/depth_calibration.h); needs geometry.
   DepthCalibrationOptions depth_calibration;
-  // depth_calibration.flow*: points from dense optical flow to the frames gap before and after,
+  // depth_calibration.flow*: points from dense optical flow to the frames g = gap .. max_gap before and after,
   // triangulated with the final poses (mapping/flow_depth.h), join the tracks in the local
   // correction (not the curve, not the video's median); needs depth_calibration.local_lambda > 0.
   FlowDepthOptions flow_depth;

@@ -35,10 +35,10 @@ struct FlowDepthOptions {
   // reconstruct: depth_calibration.flow, on since session 27. The defaults were chosen on the
   // held-out synthetic drives (seeds 2002 and 2003, README "Depth from the optical flow").
   bool enabled = true;
-  int gap = 1;      // the sources of frame t: t - gap and t + gap (frames, >= 1)
+  int gap = 1;  // the sources of frame t: t - gap and t + gap (frames, >= 1)
   // Also the gaps gap + 1 .. max_gap, each pair of sources on its own (its points added; a pixel
-  // may then have several). max_gap <= gap: gap alone. 3 (seeds 2003 / 2002, README): 2, 3 and 4
-  // each gain a little more than the last, at one more pair of flows per frame each.
+  // may then have several). max_gap >= gap (= gap: that gap alone). 3 (seeds 2003 / 2002, README):
+  // 2, 3 and 4 each gain a little more than the last, at one more pair of flows per frame each.
   int max_gap = 3;
   int step_px = 4;  // one candidate pixel every step_px in x and y (>= 1)
   double min_parallax_px = 3.0;
