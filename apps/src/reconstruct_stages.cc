@@ -336,77 +336,105 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
   return fe;
 }
 
-Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe, const FlowDepthOptions& fo) {
-  const auto t0 = Clock::now();
-  const int n = static_cast<int>(fe.source_indices.size());
-  const Intrinsics k = in.source->intrinsics();
-  FlowPoints out;
-  out.points.resize(n);
-  // Frames of the window t - max_gap .. t + max_gap decoded once each; the flows of each pair
-  // (t, t + g) computed once and used by both of its frames.
-  std::map<int, cv::Mat> images;
-  std::map<std::pair<int, int>, FlowPair> flows;  // key (t, g): the pair (t, t + g)
-  const int last_gap = std::max(fo.gap, fo.max_gap);
-  auto image_of = [&](int j) -> Result<const cv::Mat*> {
-    auto it = images.find(j);
-    if (it == images.end()) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-      if (f.image.type() != CV_8UC3 || f.image.cols != k.width || f.image.rows != k.height) {
-        return InvalidArgument("frame " + std::to_string(fe.source_indices[j]) + " is " + std::to_string(f.image.cols) +
-                               "x" + std::to_string(f.image.rows) + ", not the intrinsics' " + std::to_string(k.width) +
-                               "x" + std::to_string(k.height) + " 8-bit BGR (depth_calibration.flow)");
+namespace {
+
+// The kept frames of `fe` in order, each decoded once, and (with `fo.enabled`) each frame's flow
+// points (mapping/flow_depth.h): the flows to the kept frames g before and after it, g = fo.gap ..
+// fo.max_gap, triangulated with fe's poses (metres). Frames and flows stay in a window of
+// max_gap frames around the one asked for (each pair's flows computed once, used by both of its
+// frames), so memory does not grow with the video. Ask for frames in increasing order.
+class CorrectionFrames {
+ public:
+  CorrectionFrames(const Inputs& in, const FrontEndResult& fe, const FlowDepthOptions& fo, bool flow)
+      : in_(in), fe_(fe), fo_(fo), flow_(flow), k_(in.source->intrinsics()), window_(flow ? fo.max_gap : 0) {}
+
+  // The frame now corrected is j: drops the frames and flows before j - window, which no later frame needs.
+  void Advance(int j) {
+    while (!images_.empty() && images_.begin()->first < j - window_) images_.erase(images_.begin());
+    while (!flows_.empty() && flows_.begin()->first.first < j - window_) flows_.erase(flows_.begin());
+  }
+
+  // Frame j's image (8-bit BGR; with the flow, the intrinsics' size), decoded once while in the window.
+  Result<const cv::Mat*> Image(int j) {
+    auto it = images_.find(j);
+    if (it == images_.end()) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in_.source->Read(fe_.source_indices[j]));
+      if (f.image.type() != CV_8UC3 || (flow_ && (f.image.cols != k_.width || f.image.rows != k_.height))) {
+        return InvalidArgument("frame " + std::to_string(fe_.source_indices[j]) + " is " + std::to_string(f.image.cols) +
+                               "x" + std::to_string(f.image.rows) + ", not the intrinsics' " + std::to_string(k_.width) +
+                               "x" + std::to_string(k_.height) + " 8-bit BGR (the local depth correction)");
       }
-      it = images.emplace(j, std::move(f.image)).first;
+      it = images_.emplace(j, std::move(f.image)).first;
     }
     return &it->second;
-  };
-  for (int j = 0; j < n; ++j) {
-    while (!images.empty() && images.begin()->first < j - last_gap) images.erase(images.begin());
-    while (!flows.empty() && flows.begin()->first.first < j - last_gap) flows.erase(flows.begin());
-    for (int g = fo.gap; g <= last_gap; ++g) {
+  }
+
+  // Frame j's flow points (none without the flow, or where a gap lacks a source on either side);
+  // after Advance(j).
+  Result<std::vector<SparseDepthPoint>> FlowPoints(int j) {
+    std::vector<SparseDepthPoint> out;
+    if (!flow_) return out;
+    const auto t0 = Clock::now();
+    const int n = static_cast<int>(fe_.source_indices.size());
+    MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, Image(j));
+    for (int g = fo_.gap; g <= fo_.max_gap; ++g) {
       if (j - g < 0 || j + g >= n) continue;  // both sources needed (max_disagreement)
-      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* ref, image_of(j));
       std::vector<SparseDepthPoint> sides[2];
       for (const int s : {j - g, j + g}) {
         const int key = std::min(j, s);
-        auto it = flows.find({key, g});
-        if (it == flows.end()) {
-          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, image_of(key));
-          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, image_of(key + g));
+        auto it = flows_.find({key, g});
+        if (it == flows_.end()) {
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* a, Image(key));
+          MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* b, Image(key + g));
           MOVEDEPTH_ASSIGN_OR_RETURN(FlowPair pair, ComputeFlowPair(*a, *b));
-          it = flows.emplace(std::make_pair(key, g), std::move(pair)).first;
+          it = flows_.emplace(std::make_pair(key, g), std::move(pair)).first;
         }
         const cv::Mat& ref_to_src = j == key ? it->second.a_to_b : it->second.b_to_a;
         const cv::Mat& src_to_ref = j == key ? it->second.b_to_a : it->second.a_to_b;
-        const Pose3 src_from_ref = Poses(fe)[s].inverse() * Poses(fe)[j];
+        const Pose3 src_from_ref = Poses(fe_)[s].inverse() * Poses(fe_)[j];
         FlowDepthStats st;
-        MOVEDEPTH_ASSIGN_OR_RETURN(std::vector<SparseDepthPoint> p,
-                                   FlowDepthPoints(*ref, ref_to_src, src_to_ref, k, src_from_ref, fo, &st));
-        out.candidates += st.candidates;
-        sides[s > j] = std::move(p);
+        MOVEDEPTH_ASSIGN_OR_RETURN(sides[s > j], FlowDepthPoints(*ref, ref_to_src, src_to_ref, k_, src_from_ref, fo_, &st));
+        candidates_ += st.candidates;
       }
-      const std::vector<SparseDepthPoint> both = AgreeingFlowPoints(sides[0], sides[1], fo);
-      out.points[j].insert(out.points[j].end(), both.begin(), both.end());
+      const std::vector<SparseDepthPoint> both = AgreeingFlowPoints(sides[0], sides[1], fo_);
+      out.insert(out.end(), both.begin(), both.end());
     }
-    out.total += static_cast<int64_t>(out.points[j].size());
-    out.frames += !out.points[j].empty();
+    total_ += static_cast<int64_t>(out.size());
+    frames_ += !out.empty();
+    seconds_ += Seconds(t0);
+    return out;
   }
-  out.seconds = Seconds(t0);
-  return out;
-}
 
-nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo) {
-  return {{"gap", fo.gap}, {"max_gap", std::max(fo.gap, fo.max_gap)}, {"frames", fp.frames}, {"points", fp.total}, {"candidates", fp.candidates},
-          {"seconds", fp.seconds}};
-}
+  // summary.json's figures (`dropped`: points the caller dropped) and the log's line.
+  nlohmann::json Json(int64_t dropped) const {
+    return {{"gap", fo_.gap},      {"max_gap", fo_.max_gap},    {"frames", frames_}, {"points", total_},
+            {"candidates", candidates_}, {"seconds", seconds_}, {"dropped_far_from_depth", dropped}};
+  }
+  std::string Line(int64_t dropped) const {
+    char line[240];
+    std::snprintf(line, sizeof(line),
+                  "%lld points in %d frames (%lld pixel tries, one per pixel and source; gaps %d..%d), %.1f s; %lld "
+                  "dropped as farther than %g in |log| from the depth",
+                  static_cast<long long>(total_), frames_, static_cast<long long>(candidates_), fo_.gap, fo_.max_gap,
+                  seconds_, static_cast<long long>(dropped), fo_.max_log_ratio_to_depth);
+    return line;
+  }
 
-std::string FlowPointsLine(const FlowPoints& fp, const FlowDepthOptions& fo) {
-  char line[200];
-  std::snprintf(line, sizeof(line), "%lld points in %d frames (%lld pixel tries, one per pixel and source; gaps %d..%d), %.1f s",
-                static_cast<long long>(fp.total), fp.frames, static_cast<long long>(fp.candidates), fo.gap,
-                std::max(fo.gap, fo.max_gap), fp.seconds);
-  return line;
-}
+ private:
+  const Inputs& in_;
+  const FrontEndResult& fe_;
+  const FlowDepthOptions& fo_;
+  const bool flow_;
+  const Intrinsics k_;
+  const int window_;
+  std::map<int, cv::Mat> images_;
+  std::map<std::pair<int, int>, FlowPair> flows_;  // key (t, g): the pair (t, t + g)
+  int frames_ = 0;                                 // frames with at least one point
+  int64_t total_ = 0, candidates_ = 0;
+  double seconds_ = 0;
+};
+
+}  // namespace
 
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
@@ -455,38 +483,33 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
     log.warn("depth calibration: no flow points (no track gives the video's median depth ratio, and keep_scale holds "
              "the scale)");
   }
-  FlowPoints fp;
-  int64_t fp_dropped = 0;  // flow points farther from the depth than flow_max_log_ratio_to_depth
-  if (flow) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(fp, FlowPointsOfFrames(in, fe, config.flow_depth));
-  }
+  CorrectionFrames frames(in, fe, config.flow_depth, flow);
+  int64_t flow_dropped = 0;  // flow points farther from the depth than flow_max_log_ratio_to_depth
   for (int j = 0; j < n; ++j) {
     MOVEDEPTH_ASSIGN_OR_RETURN(cv::Mat d, ReadDepthPng(layout.DepthPng(j)));
     if (!cal.identity()) cal.ApplyInPlace(d);
     std::vector<SparseDepthPoint> points = j < static_cast<int>(tracks.size()) ? tracks[j] : std::vector<SparseDepthPoint>{};
-    int flow_dropped = 0;
-    if (flow) {
-      const double bound = config.flow_depth.max_log_ratio_to_depth;
-      for (const SparseDepthPoint& q : fp.points[j]) {
-        const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
-        const float di = u >= 0 && v >= 0 && u < d.cols && v < d.rows ? d.at<float>(v, u) : 0.f;
-        if (di > 0 && std::abs(std::log(q.depth_m / (di * local_scale))) <= bound) {
-          points.push_back(q);
-        } else {
-          ++flow_dropped;
-        }
+    frames.Advance(j);
+    MOVEDEPTH_ASSIGN_OR_RETURN(const std::vector<SparseDepthPoint> flow_points, frames.FlowPoints(j));
+    const double bound = config.flow_depth.max_log_ratio_to_depth;
+    for (const SparseDepthPoint& q : flow_points) {
+      const int u = static_cast<int>(std::lround(q.u)), v = static_cast<int>(std::lround(q.v));
+      const float di = u >= 0 && v >= 0 && u < d.cols && v < d.rows ? d.at<float>(v, u) : 0.f;
+      if (di > 0 && std::abs(std::log(q.depth_m / (di * local_scale))) <= bound) {
+        points.push_back(q);
+      } else {
+        ++flow_dropped;
       }
-      fp_dropped += flow_dropped;
     }
     if (local && !points.empty()) {
-      MOVEDEPTH_ASSIGN_OR_RETURN(Frame f, in.source->Read(fe.source_indices[j]));
-      if (f.image.size() != d.size() || f.image.type() != CV_8UC3) {
+      MOVEDEPTH_ASSIGN_OR_RETURN(const cv::Mat* image, frames.Image(j));
+      if (image->size() != d.size()) {
         return InvalidArgument(layout.DepthPng(j) + ": depth " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
                                " but frame " + std::to_string(fe.source_indices[j]) + " is " +
-                               std::to_string(f.image.cols) + "x" + std::to_string(f.image.rows) +
+                               std::to_string(image->cols) + "x" + std::to_string(image->rows) +
                                " (the local depth correction needs both at the input's size)");
       }
-      const LocalCorrectionStats st = ApplyLocalCorrection(f.image, points, local_scale, o, &d);
+      const LocalCorrectionStats st = ApplyLocalCorrection(*image, points, local_scale, o, &d);
       local_points += st.points;
       local_frames += st.points > 0;
       sum_abs += st.mean_abs_log;
@@ -501,10 +524,8 @@ Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndRes
                     {"mean_abs_log_correction", local_frames ? sum_abs / local_frames : 0.0},
                     {"changed_over_5_percent_share", local_frames ? sum_changed / local_frames : 0.0}};
     if (flow) {
-      out["local"]["flow"] = FlowPointsJson(fp, config.flow_depth);
-      out["local"]["flow"]["dropped_far_from_depth"] = fp_dropped;
-      log.info("depth calibration, flow: {}; {} dropped as farther than {} in |log| from the depth",
-               FlowPointsLine(fp, config.flow_depth), fp_dropped, config.flow_depth.max_log_ratio_to_depth);
+      out["local"]["flow"] = frames.Json(flow_dropped);
+      log.info("depth calibration, flow: {}", frames.Line(flow_dropped));
     }
     log.info("depth calibration, local: {} frames, {} points, mean |log correction| {:.4f}, {:.1f} % of pixels changed > 5 %",
              local_frames, local_points, local_frames ? sum_abs / local_frames : 0.0,

@@ -94,24 +94,12 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
 // median, `curve_applied`, `applied` (the curve or the local correction changed the depth), a note
 // where the curve is the identity (too few points).
 // With depth_calibration.local_lambda > 0 each frame is then corrected locally by its own points
-// (its image read again from `in.source`), and "local" reports what that did.
+// (its image read again from `in.source`), and "local" reports what that did; with
+// depth_calibration.flow its optical-flow points (mapping/flow_depth.h, computed frame by frame)
+// join its tracks there, and "local.flow" reports them.
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,
                                              spdlog::logger& log);
-// Flow points (mapping/flow_depth.h) of every kept frame of `fe`, from the flows to the kept
-// frames g before and after it, g = fo.gap .. fo.max_gap, triangulated with fe's poses (metres);
-// frames re-read from in.source (each decoded once, each pair's flows computed once). All frames'
-// points are held at once (about 200 kB a frame on KITTI). `candidates` counts one try per pixel
-// and source.
-struct FlowPoints {
-  SparseDepthFrames points;  // per kept frame
-  int frames = 0;            // frames with at least one point
-  int64_t total = 0, candidates = 0;
-  double seconds = 0;
-};
-Result<FlowPoints> FlowPointsOfFrames(const Inputs& in, const FrontEndResult& fe, const FlowDepthOptions& fo);
-nlohmann::json FlowPointsJson(const FlowPoints& fp, const FlowDepthOptions& fo);  // summary.json's figures
-std::string FlowPointsLine(const FlowPoints& fp, const FlowDepthOptions& fo);     // the log's line
 Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout);
 Result<MapOutcome> FuseMap(Inputs& in, const FrontEndResult& fe, const ReconstructConfig& config,
                            const ReconstructLayout& layout, spdlog::logger& log);

@@ -20,8 +20,8 @@ cv::Mat Grey(const cv::Mat& m) {
 // Bilinear sample of a CV_32FC2 field; false outside the field.
 bool Sample(const cv::Mat& f, double x, double y, cv::Vec2f* out) {
   if (!(x >= 0) || !(y >= 0) || x > f.cols - 1 || y > f.rows - 1) return false;
-  const int x0 = std::min(static_cast<int>(x), f.cols - 2 < 0 ? 0 : f.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), f.rows - 2 < 0 ? 0 : f.rows - 2);
+  const int x0 = std::min(static_cast<int>(x), std::max(f.cols - 2, 0));
+  const int y0 = std::min(static_cast<int>(y), std::max(f.rows - 2, 0));
   const int x1 = std::min(x0 + 1, f.cols - 1), y1 = std::min(y0 + 1, f.rows - 1);
   const float ax = static_cast<float>(x - x0), ay = static_cast<float>(y - y0);
   const cv::Vec2f a = f.at<cv::Vec2f>(y0, x0), b = f.at<cv::Vec2f>(y0, x1);
