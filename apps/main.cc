@@ -139,6 +139,10 @@ CLI::App* AddEval(CLI::App& app, movedepth::EvalCommandOptions& ev) {
   e->add_flag("--known-speed", ev.known_speed,
               "Velocity guidance from the input's speed x dt (OXTS, synthetic), as reconstruct uses it, "
               "instead of PoseNet's translation x the profile's velocity_ratio");
+  e->add_option("--poses", ev.cost_volume_poses,
+                 "The cost volume warps with this trajectory's poses (KITTI format, world_from_cam, one line per "
+                 "frame: e.g. reconstruct's trajectory_kitti.txt), translation / velocity_ratio, the range from its "
+                 "metres; for models adapted with adapt.geometric_source_pose");
   e->add_flag("--truth-pose", ev.truth_pose,
               "Ablation: the cost volume warps with the drive's ground-truth pose (OXTS, synthetic; translation "
               "/ velocity_ratio) and the velocity guidance takes its metres; PoseNet's figures stay PoseNet's");

@@ -117,6 +117,8 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   smoothness_weight: 1.0e-3  # edge-aware disparity smoothness in the monocular loss (training: 1e-3)
   sparse_depth_weight: 0.1  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape
   sparse_depth_mono: true   # ... of the mono depth too (false: the MVS and fused depths only)
+  flow_points_weight: 0.0   # > 0: the pre-pass's optical-flow points (depth_calibration.flow_*) supervise the MVS and fused depths
+  geometric_source_pose: false  # the cost volume in training warps with the pre-pass's trajectory (not PoseNet's pose)
   sparse_depth_needs_speed: false  # true: only where the speed is known (without it the camera height sets the scale)
   track_check: true         # the pre-pass's tracks in the held-out frames score the fused depth at each check
   track_tolerance: 0.25     # kept weights: held-out track error at most (1 + this) x the base model's

@@ -90,6 +90,7 @@ Status RunEval(const EvalCommandOptions& o) {
   e.source_gap = o.source_gap;
   e.known_speed = o.known_speed;
   e.truth_pose = o.truth_pose;
+  e.cost_volume_poses = o.cost_volume_poses;
   e.wrong_source = o.wrong_source;
   e.two_sided = o.two_sided;
   e.flip_average = o.flip_average;

@@ -200,6 +200,10 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddInt("adapt.pre_pass_max_features", &a.pre_pass_max_features, 0, 100000,
             "corners per frame of the pre-pass's tracks (0 = geometry.max_features)");
   t->AddBool("adapt.sparse_depth_mono", &a.sparse_depth_mono, "the sparse depth term on the monocular depth too");
+  t->AddDouble("adapt.flow_points_weight", &a.flow_points_weight, 0, 100,
+               "the pre-pass's optical-flow points supervise the MVS and fused depths (0 = off)");
+  t->AddBool("adapt.geometric_source_pose", &a.geometric_source_pose,
+             "the cost volume in training warps with the pre-pass's trajectory instead of PoseNet's pose");
   t->AddBool("adapt.track_check", &a.track_check,
              "the pre-pass's tracks in the held-out frames guard the depth (kept weights within track_tolerance)");
   t->AddDouble("adapt.track_tolerance", &a.track_tolerance, 0, 10,

@@ -107,235 +107,6 @@ nlohmann::json HeldOutJson(const HeldOutFigures& f) {
 
 }  // namespace
 
-nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) {
-  nlohmann::json j = {{"adapted", r.adapted}, {"skipped_reason", r.skipped_reason}, {"rolled_back", r.rolled_back},
-                      {"rollback_reason", r.rollback_reason}, {"steps", r.steps}, {"best_step", r.best_step},
-                      {"seconds", r.seconds}, {"train_seconds", r.train_seconds},
-                      {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
-                      {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
-                      {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
-                      {"sparse_depth_supervised", r.sparse_depth_supervised},
-                      {"pose_supervised_frames", r.pose_supervised_frames},
-                      {"track_rejected_checks", r.track_rejected_checks},
-                      {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
-                      {"metres_per_unit", r.metres_per_unit},
-                      {"held_out_before", HeldOutJson(r.before)}, {"held_out_after", HeldOutJson(r.after)},
-                      {"depth_scale_change", r.depth_scale_change},
-                      {"translation_scale_change", r.translation_scale_change}, {"notes", r.notes}};
-  nlohmann::json curve = nlohmann::json::array();
-  for (const auto& [step, loss] : r.held_out_curve) curve.push_back({{"step", step}, {"loss", loss}});
-  j["held_out_curve"] = curve;
-  if (!r.held_out_average_curve.empty()) {
-    nlohmann::json avg = nlohmann::json::array();
-    for (const auto& [step, loss] : r.held_out_average_curve) avg.push_back({{"step", step}, {"loss", loss}});
-    j["held_out_average_curve"] = avg;
-    j["best_is_average"] = r.best_is_average;
-  }
-  if (r.skipped_reason.empty()) j["files"] = {{"checkpoint", files.checkpoint}, {"log", files.log_csv}, {"loss_curve", files.loss_curve}};
-  return j;
-}
-
-Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
-                                                   spdlog::logger& log, std::vector<std::optional<Pose3>>* poses) {
-  if (!config.geometry) {
-    const std::string m =
-        "adapt.sparse_depth_weight, adapt.pose_weight and adapt.track_check need geometry.enabled (the feature tracks)";
-    if (config.adapt_options.sparse_depth_weight > 0 || config.adapt_options.pose_weight > 0) {
-      log.warn("{}: all off", m);
-    } else {
-      log.info("{}: the track check is off", m);
-    }
-    return SparseDepthFrames();
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  ReconstructConfig pre_config = config;  // the pre-pass's own corner budget
-  if (config.adapt_options.pre_pass_max_features > 0) {
-    pre_config.geometry_options.max_features = config.adapt_options.pre_pass_max_features;
-  }
-  log.info("adaptation pre-pass: poses and feature tracks with the base model ({} corners a frame)",
-           pre_config.geometry_options.max_features);
-  SparseDepthFrames per_kept_frame;
-  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre,
-                             RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log, &per_kept_frame));
-  SparseDepthFrames sparse(in.end - in.first);
-  if (poses) {
-    poses->assign(sparse.size(), std::nullopt);
-    const std::vector<Pose3>& trajectory = pre.odometry.track.world_from_cam;
-    for (size_t j = 0; j < pre.source_indices.size() && j < trajectory.size(); ++j) {
-      const int f = pre.source_indices[j] - in.first;
-      if (f >= 0 && f < static_cast<int>(poses->size())) (*poses)[f] = trajectory[j];
-    }
-  }
-  size_t points = 0, frames = 0;
-  for (size_t j = 0; j < pre.source_indices.size() && j < per_kept_frame.size(); ++j) {
-    const int f = pre.source_indices[j] - in.first;
-    if (f < 0 || f >= static_cast<int>(sparse.size())) continue;
-    sparse[f] = std::move(per_kept_frame[j]);
-    points += sparse[f].size();
-    frames += !sparse[f].empty();
-  }
-  log.info("adaptation pre-pass: {} triangulated points in {} of {} frames ({:.1f} s)", points, frames, sparse.size(),
-           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  return sparse;
-}
-
-Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
-                                    const AdaptFiles& files, bool progress, spdlog::logger& log) {
-  AdaptOptions ao = config.adapt_options;
-  ao.threads = config.threads;
-  SpeedAtTime speed_at;
-  if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
-  SparseDepthFrames sparse;
-  std::vector<std::optional<Pose3>> poses;
-  if (ao.UsesPrePass()) {
-    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log, &poses));
-  }
-  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,
-                                                         progress, sparse.empty() ? nullptr : &sparse,
-                                                         poses.empty() ? nullptr : &poses));
-  if (!rep.skipped_reason.empty()) {
-    log.warn("adaptation skipped: {}; reconstructing with the base model", rep.skipped_reason);
-  } else if (rep.rolled_back) {
-    log.warn("adaptation rolled back: {}", rep.rollback_reason);
-  } else {
-    log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {}{})", rep.steps, rep.seconds,
-             rep.before.loss, rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "");
-    if (rep.before.track_error_fused && rep.after.track_error_fused) {
-      log.info("held-out tracks ({} points): fused depth error {:.4f} -> {:.4f}", rep.after.track_points,
-               *rep.before.track_error_fused, *rep.after.track_error_fused);
-    }
-    EstimatorOptions eo;
-    eo.threads = config.threads;
-    MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(files.checkpoint, eo));
-  }
-  for (const std::string& n : rep.notes) log.warn("adaptation: {}", n);
-  return AdaptReportToJson(rep, files);
-}
-
-Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth) {
-  OdometryOptions oo = config.odometry;
-  // One constant: the metres per network unit before any estimate is the profile's own.
-  oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
-  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<MetricOdometry> odometry, MetricOdometry::Create(oo));
-  const GeometricRefinement* geometry = nullptr;
-  if (config.geometry) {
-    auto g = std::make_unique<GeometricRefinement>(config.geometry_options);
-    geometry = g.get();
-    odometry->AddRefinement(std::move(g));
-  }
-  FrameSource& source = *in.source;
-  const Intrinsics k = source.intrinsics();
-  Progress progress("depth", in.end - in.first);
-  progress.set_enabled(progress_on);
-  FrontEndResult fe;
-  const int64_t reused_before = in.estimator->reused_source_features();  // a pre-pass may have counted some
-  std::optional<Frame> prev, prev2;
-  for (int i = in.first; i < in.end; ++i) {
-    Result<Frame> fr = source.Read(i);
-    if (!fr.ok()) {
-      if (fr.status().code() == StatusCode::kOutOfRange) {
-        // The input ended before the count it announced (a video container's frame count): a few
-        // frames short is a count that was rounded; more is a decode failure or a truncated file.
-        const int missing = in.end - i, tolerance = std::max(2, (in.end - in.first) / 100);
-        if (missing > tolerance) {
-          const std::string m = source.path() + ": the input ended at frame " + std::to_string(i) + " but announced " +
-                                std::to_string(in.end) + " frames (decoding failed or the file is truncated)";
-          if (config.input.on_bad_frame == BadFramePolicy::kStop) {
-            return InvalidArgument(m + "; input.on_bad_frame = skip keeps the " + std::to_string(i - in.first) +
-                                   " frames read");
-          }
-          log.warn("{}; {} frames missing", m, missing);
-          fe.skipped.push_back({{"index", i}, {"count", missing}, {"error", m}});
-        }
-        break;
-      }
-      if (config.input.on_bad_frame == BadFramePolicy::kStop) return fr.status().WithContext("input.on_bad_frame = stop");
-      log.warn("skipping bad frame: {}", fr.status().message());
-      fe.skipped.push_back({{"index", i}, {"error", fr.status().message()}});
-      continue;
-    }
-    Frame& f = *fr;
-    if (in.speed_log) f.speed_mps = in.speed_log->At(f.timestamp_s);  // the user's log replaces the input's
-    EstimateOptions eopt;
-    eopt.flip_average = config.flip_average;
-    eopt.metric_translation_m = odometry->KnownTranslationM(f.timestamp_s, f.speed_mps);
-    Result<DepthEstimate> r = in.estimator->Estimate(prev ? &prev->image : nullptr, f.image, k, eopt);
-    if (!r.ok()) return r.status().WithContext("frame " + std::to_string(i));
-    OdometryFrame obs;
-    obs.timestamp_s = f.timestamp_s;
-    obs.known_speed_mps = f.speed_mps;
-    obs.cam_prev_from_cam_cur_units = r->cam_prev_from_cam_cur;
-    obs.depth_units = in.mono_depth ? r->depth_mono : r->depth_fused;
-    obs.intrinsics = k;
-    obs.mean_uncertainty = cv::mean(r->uncertainty)[0];
-    obs.image = f.image;
-    SkipPoseQuery skip;
-    if (prev2) skip = [&]() { return in.estimator->EstimatePose(prev2->image, f.image); };
-    Result<OdometryFrameRecord> rec = odometry->AddFrame(obs, skip);
-    if (!rec.ok()) return rec.status().WithContext("frame " + std::to_string(i));
-    const int n = odometry->num_frames() - 1;
-    if (geometry && config.geometry_cost_volume && prev) {
-      if (std::optional<Pose3> g = geometry->PairwisePose(n)) {
-        // The geometric rotation and direction at PoseNet's step length (network units).
-        g->translation() *= r->cam_prev_from_cam_cur.translation().norm();
-        eopt.cost_volume_prev_from_cur = *g;
-        Result<DepthEstimate> again = in.estimator->Estimate(&prev->image, f.image, k, eopt);
-        if (!again.ok()) return again.status().WithContext("frame " + std::to_string(i) + " (geometric cost volume)");
-        r = std::move(again);
-        ++fe.geometric_cost_volumes;
-      }
-    }
-    if (layout) {
-      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
-      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), depth * rec->depth_metres_per_unit));
-      MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
-    }
-    fe.source_indices.push_back(i);
-    fe.range_half_width.push_back(r->range_half_width);
-    prev2 = std::move(prev);
-    prev = std::move(f);
-    progress.Update(i - in.first + 1);
-  }
-  progress.Finish();
-  if (odometry->num_frames() == 0) return InvalidArgument(source.Describe() + ": no frame could be read");
-  if (odometry->num_frames() == 1) {
-    log.warn("only one frame: its depth is the monocular prior alone (no multi-view depth, no motion, no metric scale "
-             "from speed)");
-  }
-  MOVEDEPTH_ASSIGN_OR_RETURN(fe.odometry, odometry->Finish());
-  const OdometryResult& od = fe.odometry;
-  if (geometry) {
-    int used = 0;
-    for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
-    fe.geometry_seconds = geometry->tracking_seconds();
-    fe.geometry_frames = used;
-    if (sparse_depth) *sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
-    log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
-             1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
-    if (config.geometry_cost_volume) {
-      log.info("geometry: {} multi-view depths computed again with the geometric pose", fe.geometric_cost_volumes);
-    }
-    if (config.geometry_options.ba_window > 0) {
-      int adjusted = 0;
-      for (const GeometricFrameInfo& g : geometry->frames()) adjusted += g.bundle_adjusted;
-      log.info("bundle adjustment: {} windows of {} frames accepted, {} frames adjusted ({:.1f} ms per frame)",
-               geometry->bundle_adjustment_windows(), config.geometry_options.ba_window, adjusted,
-               1000.0 * geometry->bundle_adjustment_seconds() / std::max<size_t>(1, geometry->frames().size()));
-    }
-  }
-  log.info("front end: {} frames took the previous frame's multi-view features from its own step",
-           in.estimator->reused_source_features() - reused_before);
-  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
-           od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
-           od.track.skip_edges);
-  if (od.pose_graph) {
-    log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", od.pose_graph->initial_cost, od.pose_graph->final_cost,
-             od.pose_graph->iterations);
-  }
-  return fe;
-}
-
 namespace {
 
 // The kept frames of `fe` in order, each decoded once, and (with `fo.enabled`) each frame's flow
@@ -434,7 +205,296 @@ class CorrectionFrames {
   double seconds_ = 0;
 };
 
+// The adaptation pre-pass's flow points (adapt.flow_points_weight): each kept frame's points from
+// `pre`'s poses, kept within fo.max_log_ratio_to_depth in |log| of the base model's depth
+// (pre.small_depth_m) after the video's median ratio is divided out, appended to per_kept_frame
+// marked multi_view_only.
+Status AddFlowPoints(const Inputs& in, const FrontEndResult& pre, const FlowDepthOptions& fo, spdlog::logger& log,
+                     SparseDepthFrames& per_kept_frame) {
+  FlowDepthOptions flow_options = fo;
+  flow_options.enabled = true;
+  CorrectionFrames frames(in, pre, flow_options, /*flow=*/true);
+  const int n = static_cast<int>(std::min(pre.small_depth_m.size(), per_kept_frame.size()));
+  std::vector<std::vector<SparseDepthPoint>> points(n);
+  std::vector<std::vector<float>> log_ratio(n);
+  std::vector<float> all;
+  for (int j = 0; j < n; ++j) {
+    frames.Advance(j);
+    MOVEDEPTH_ASSIGN_OR_RETURN(points[j], frames.FlowPoints(j));
+    const cv::Mat& d = pre.small_depth_m[j];
+    for (const SparseDepthPoint& q : points[j]) {
+      const int u = std::clamp(static_cast<int>(q.u / 4), 0, d.cols - 1);
+      const int v = std::clamp(static_cast<int>(q.v / 4), 0, d.rows - 1);
+      const float di = d.at<float>(v, u);
+      log_ratio[j].push_back(di > 0 ? std::log(q.depth_m / di) : std::numeric_limits<float>::quiet_NaN());
+      if (std::isfinite(log_ratio[j].back())) all.push_back(log_ratio[j].back());
+    }
+  }
+  float median = 0;
+  if (!all.empty()) {
+    std::nth_element(all.begin(), all.begin() + all.size() / 2, all.end());
+    median = all[all.size() / 2];
+  }
+  int64_t kept = 0;
+  for (int j = 0; j < n; ++j) {
+    for (size_t i = 0; i < points[j].size(); ++i) {
+      if (!(std::abs(log_ratio[j][i] - median) <= fo.max_log_ratio_to_depth)) continue;
+      SparseDepthPoint q = points[j][i];
+      q.multi_view_only = true;
+      per_kept_frame[j].push_back(q);
+      ++kept;
+    }
+  }
+  log.info("adaptation pre-pass, optical flow: {}; {} kept (the video's median flow / base depth ratio {:.3f})",
+           frames.Line(static_cast<int64_t>(all.size()) - kept), kept, std::exp(median));
+  return Status::Ok();
+}
+
 }  // namespace
+
+nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) {
+  nlohmann::json j = {{"adapted", r.adapted}, {"skipped_reason", r.skipped_reason}, {"rolled_back", r.rolled_back},
+                      {"rollback_reason", r.rollback_reason}, {"steps", r.steps}, {"best_step", r.best_step},
+                      {"seconds", r.seconds}, {"train_seconds", r.train_seconds},
+                      {"seconds_per_step", r.steps > 0 ? r.train_seconds / r.steps : 0.0}, {"frames", r.frames},
+                      {"train_samples", r.train_samples}, {"held_out_samples", r.held_out_samples},
+                      {"sparse_depth_points", r.sparse_depth_points}, {"sparse_depth_frames", r.sparse_depth_frames},
+                      {"sparse_depth_supervised", r.sparse_depth_supervised},
+                      {"flow_points", r.flow_points}, {"flow_points_frames", r.flow_points_frames},
+                      {"flow_points_supervised", r.flow_points_supervised},
+                      {"geometric_source_frames", r.geometric_source_frames},
+                      {"pose_supervised_frames", r.pose_supervised_frames},
+                      {"track_rejected_checks", r.track_rejected_checks},
+                      {"speed_coverage", r.speed_coverage}, {"velocity_supervised", r.velocity_supervised},
+                      {"metres_per_unit", r.metres_per_unit},
+                      {"held_out_before", HeldOutJson(r.before)}, {"held_out_after", HeldOutJson(r.after)},
+                      {"depth_scale_change", r.depth_scale_change},
+                      {"translation_scale_change", r.translation_scale_change}, {"notes", r.notes}};
+  nlohmann::json curve = nlohmann::json::array();
+  for (const auto& [step, loss] : r.held_out_curve) curve.push_back({{"step", step}, {"loss", loss}});
+  j["held_out_curve"] = curve;
+  if (!r.held_out_average_curve.empty()) {
+    nlohmann::json avg = nlohmann::json::array();
+    for (const auto& [step, loss] : r.held_out_average_curve) avg.push_back({{"step", step}, {"loss", loss}});
+    j["held_out_average_curve"] = avg;
+    j["best_is_average"] = r.best_is_average;
+  }
+  if (r.skipped_reason.empty()) j["files"] = {{"checkpoint", files.checkpoint}, {"log", files.log_csv}, {"loss_curve", files.loss_curve}};
+  return j;
+}
+
+Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
+                                                   spdlog::logger& log, std::vector<std::optional<Pose3>>* poses) {
+  if (!config.geometry) {
+    const std::string m =
+        "adapt.sparse_depth_weight, adapt.pose_weight and adapt.track_check need geometry.enabled (the feature tracks)";
+    if (config.adapt_options.sparse_depth_weight > 0 || config.adapt_options.pose_weight > 0) {
+      log.warn("{}: all off", m);
+    } else {
+      log.info("{}: the track check is off", m);
+    }
+    return SparseDepthFrames();
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  ReconstructConfig pre_config = config;  // the pre-pass's own corner budget
+  if (config.adapt_options.pre_pass_max_features > 0) {
+    pre_config.geometry_options.max_features = config.adapt_options.pre_pass_max_features;
+  }
+  log.info("adaptation pre-pass: poses and feature tracks with the base model ({} corners a frame)",
+           pre_config.geometry_options.max_features);
+  SparseDepthFrames per_kept_frame;
+  const bool flow = config.adapt_options.flow_points_weight > 0;
+  MOVEDEPTH_ASSIGN_OR_RETURN(FrontEndResult pre, RunFrontEnd(in, pre_config, /*layout=*/nullptr, progress, log,
+                                                             &per_kept_frame, /*keep_small_depth=*/flow));
+  if (flow) MOVEDEPTH_RETURN_IF_ERROR(AddFlowPoints(in, pre, config.flow_depth, log, per_kept_frame));
+  SparseDepthFrames sparse(in.end - in.first);
+  if (poses) {
+    poses->assign(sparse.size(), std::nullopt);
+    const std::vector<Pose3>& trajectory = pre.odometry.track.world_from_cam;
+    for (size_t j = 0; j < pre.source_indices.size() && j < trajectory.size(); ++j) {
+      const int f = pre.source_indices[j] - in.first;
+      if (f >= 0 && f < static_cast<int>(poses->size())) (*poses)[f] = trajectory[j];
+    }
+  }
+  size_t points = 0, frames = 0;
+  for (size_t j = 0; j < pre.source_indices.size() && j < per_kept_frame.size(); ++j) {
+    const int f = pre.source_indices[j] - in.first;
+    if (f < 0 || f >= static_cast<int>(sparse.size())) continue;
+    sparse[f] = std::move(per_kept_frame[j]);
+    const size_t tracks = std::count_if(sparse[f].begin(), sparse[f].end(),
+                                        [](const SparseDepthPoint& q) { return !q.multi_view_only; });
+    points += tracks;
+    frames += tracks > 0;
+  }
+  log.info("adaptation pre-pass: {} triangulated points in {} of {} frames ({:.1f} s)", points, frames, sparse.size(),
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  return sparse;
+}
+
+Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, const ReconstructConfig& config,
+                                    const AdaptFiles& files, bool progress, spdlog::logger& log) {
+  AdaptOptions ao = config.adapt_options;
+  ao.threads = config.threads;
+  SpeedAtTime speed_at;
+  if (in.speed_log) speed_at = [&](double t) { return in.speed_log->At(t); };
+  SparseDepthFrames sparse;
+  std::vector<std::optional<Pose3>> poses;
+  if (ao.UsesPrePass()) {
+    MOVEDEPTH_ASSIGN_OR_RETURN(sparse, TriangulateForAdaptation(in, config, progress, log, &poses));
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(AdaptReport rep, AdaptModel(model_path, *in.source, in.first, in.end, speed_at, ao, files,
+                                                         progress, sparse.empty() ? nullptr : &sparse,
+                                                         poses.empty() ? nullptr : &poses));
+  if (!rep.skipped_reason.empty()) {
+    log.warn("adaptation skipped: {}; reconstructing with the base model", rep.skipped_reason);
+  } else if (rep.rolled_back) {
+    log.warn("adaptation rolled back: {}", rep.rollback_reason);
+  } else {
+    log.info("adapted in {} steps ({:.1f} s): held-out loss {:.4f} -> {:.4f} (kept step {}{})", rep.steps, rep.seconds,
+             rep.before.loss, rep.after.loss, rep.best_step, rep.best_is_average ? ", the weights' moving average" : "");
+    if (rep.before.track_error_fused && rep.after.track_error_fused) {
+      log.info("held-out tracks ({} points): fused depth error {:.4f} -> {:.4f}", rep.after.track_points,
+               *rep.before.track_error_fused, *rep.after.track_error_fused);
+    }
+    EstimatorOptions eo;
+    eo.threads = config.threads;
+    MOVEDEPTH_ASSIGN_OR_RETURN(in.estimator, DepthEstimator::Load(files.checkpoint, eo));
+  }
+  for (const std::string& n : rep.notes) log.warn("adaptation: {}", n);
+  return AdaptReportToJson(rep, files);
+}
+
+Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
+                                   bool progress_on, spdlog::logger& log, SparseDepthFrames* sparse_depth,
+                                   bool keep_small_depth) {
+  OdometryOptions oo = config.odometry;
+  // One constant: the metres per network unit before any estimate is the profile's own.
+  oo.fallback_metres_per_unit = in.estimator->profile().velocity_ratio;
+  MOVEDEPTH_ASSIGN_OR_RETURN(std::unique_ptr<MetricOdometry> odometry, MetricOdometry::Create(oo));
+  const GeometricRefinement* geometry = nullptr;
+  if (config.geometry) {
+    auto g = std::make_unique<GeometricRefinement>(config.geometry_options);
+    geometry = g.get();
+    odometry->AddRefinement(std::move(g));
+  }
+  FrameSource& source = *in.source;
+  const Intrinsics k = source.intrinsics();
+  Progress progress("depth", in.end - in.first);
+  progress.set_enabled(progress_on);
+  FrontEndResult fe;
+  const int64_t reused_before = in.estimator->reused_source_features();  // a pre-pass may have counted some
+  std::optional<Frame> prev, prev2;
+  for (int i = in.first; i < in.end; ++i) {
+    Result<Frame> fr = source.Read(i);
+    if (!fr.ok()) {
+      if (fr.status().code() == StatusCode::kOutOfRange) {
+        // The input ended before the count it announced (a video container's frame count): a few
+        // frames short is a count that was rounded; more is a decode failure or a truncated file.
+        const int missing = in.end - i, tolerance = std::max(2, (in.end - in.first) / 100);
+        if (missing > tolerance) {
+          const std::string m = source.path() + ": the input ended at frame " + std::to_string(i) + " but announced " +
+                                std::to_string(in.end) + " frames (decoding failed or the file is truncated)";
+          if (config.input.on_bad_frame == BadFramePolicy::kStop) {
+            return InvalidArgument(m + "; input.on_bad_frame = skip keeps the " + std::to_string(i - in.first) +
+                                   " frames read");
+          }
+          log.warn("{}; {} frames missing", m, missing);
+          fe.skipped.push_back({{"index", i}, {"count", missing}, {"error", m}});
+        }
+        break;
+      }
+      if (config.input.on_bad_frame == BadFramePolicy::kStop) return fr.status().WithContext("input.on_bad_frame = stop");
+      log.warn("skipping bad frame: {}", fr.status().message());
+      fe.skipped.push_back({{"index", i}, {"error", fr.status().message()}});
+      continue;
+    }
+    Frame& f = *fr;
+    if (in.speed_log) f.speed_mps = in.speed_log->At(f.timestamp_s);  // the user's log replaces the input's
+    EstimateOptions eopt;
+    eopt.flip_average = config.flip_average;
+    eopt.metric_translation_m = odometry->KnownTranslationM(f.timestamp_s, f.speed_mps);
+    Result<DepthEstimate> r = in.estimator->Estimate(prev ? &prev->image : nullptr, f.image, k, eopt);
+    if (!r.ok()) return r.status().WithContext("frame " + std::to_string(i));
+    OdometryFrame obs;
+    obs.timestamp_s = f.timestamp_s;
+    obs.known_speed_mps = f.speed_mps;
+    obs.cam_prev_from_cam_cur_units = r->cam_prev_from_cam_cur;
+    obs.depth_units = in.mono_depth ? r->depth_mono : r->depth_fused;
+    obs.intrinsics = k;
+    obs.mean_uncertainty = cv::mean(r->uncertainty)[0];
+    obs.image = f.image;
+    SkipPoseQuery skip;
+    if (prev2) skip = [&]() { return in.estimator->EstimatePose(prev2->image, f.image); };
+    Result<OdometryFrameRecord> rec = odometry->AddFrame(obs, skip);
+    if (!rec.ok()) return rec.status().WithContext("frame " + std::to_string(i));
+    const int n = odometry->num_frames() - 1;
+    if (geometry && config.geometry_cost_volume && prev) {
+      if (std::optional<Pose3> g = geometry->PairwisePose(n)) {
+        // The geometric rotation and direction at PoseNet's step length (network units).
+        g->translation() *= r->cam_prev_from_cam_cur.translation().norm();
+        eopt.cost_volume_prev_from_cur = *g;
+        Result<DepthEstimate> again = in.estimator->Estimate(&prev->image, f.image, k, eopt);
+        if (!again.ok()) return again.status().WithContext("frame " + std::to_string(i) + " (geometric cost volume)");
+        r = std::move(again);
+        ++fe.geometric_cost_volumes;
+      }
+    }
+    if (layout) {
+      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
+      MOVEDEPTH_RETURN_IF_ERROR(WriteDepthPng(layout->DepthPng(n), depth * rec->depth_metres_per_unit));
+      MOVEDEPTH_RETURN_IF_ERROR(WriteUnitPng(layout->UncertaintyPng(n), r->uncertainty));
+    }
+    if (keep_small_depth) {
+      const cv::Mat& depth = in.mono_depth ? r->depth_mono : r->depth_fused;
+      cv::Mat small;
+      cv::resize(depth * rec->depth_metres_per_unit, small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+      fe.small_depth_m.push_back(std::move(small));
+    }
+    fe.source_indices.push_back(i);
+    fe.range_half_width.push_back(r->range_half_width);
+    prev2 = std::move(prev);
+    prev = std::move(f);
+    progress.Update(i - in.first + 1);
+  }
+  progress.Finish();
+  if (odometry->num_frames() == 0) return InvalidArgument(source.Describe() + ": no frame could be read");
+  if (odometry->num_frames() == 1) {
+    log.warn("only one frame: its depth is the monocular prior alone (no multi-view depth, no motion, no metric scale "
+             "from speed)");
+  }
+  MOVEDEPTH_ASSIGN_OR_RETURN(fe.odometry, odometry->Finish());
+  const OdometryResult& od = fe.odometry;
+  if (geometry) {
+    int used = 0;
+    for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
+    fe.geometry_seconds = geometry->tracking_seconds();
+    fe.geometry_frames = used;
+    if (sparse_depth) *sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
+    log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
+             1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
+    if (config.geometry_cost_volume) {
+      log.info("geometry: {} multi-view depths computed again with the geometric pose", fe.geometric_cost_volumes);
+    }
+    if (config.geometry_options.ba_window > 0) {
+      int adjusted = 0;
+      for (const GeometricFrameInfo& g : geometry->frames()) adjusted += g.bundle_adjusted;
+      log.info("bundle adjustment: {} windows of {} frames accepted, {} frames adjusted ({:.1f} ms per frame)",
+               geometry->bundle_adjustment_windows(), config.geometry_options.ba_window, adjusted,
+               1000.0 * geometry->bundle_adjustment_seconds() / std::max<size_t>(1, geometry->frames().size()));
+    }
+  }
+  log.info("front end: {} frames took the previous frame's multi-view features from its own step",
+           in.estimator->reused_source_features() - reused_before);
+  log.info("{} frames; scale from {} ({} speed, {} camera-height estimates); {} pose-graph edges ({} skip)",
+           od.track.frames.size(), od.scale_source, od.speed_estimates, od.height_estimates, od.track.edges.size(),
+           od.track.skip_edges);
+  if (od.pose_graph) {
+    log.info("pose graph: cost {:.3f} -> {:.3f}, {} iterations", od.pose_graph->initial_cost, od.pose_graph->final_cost,
+             od.pose_graph->iterations);
+  }
+  return fe;
+}
+
 
 Result<nlohmann::json> CalibrateWrittenDepth(const Inputs& in, const FrontEndResult& fe, const SparseDepthFrames& tracks,
                                              const ReconstructConfig& config, const ReconstructLayout& layout,

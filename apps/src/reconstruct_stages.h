@@ -58,6 +58,9 @@ struct FrontEndResult {
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
+  // With RunFrontEnd's keep_small_depth: each kept frame's written depth (metres, CV_32F) at a
+  // quarter of the input size; else empty.
+  std::vector<cv::Mat> small_depth_m;
 };
 
 struct MapOutcome {
@@ -73,7 +76,8 @@ Result<Inputs> OpenInputs(const ReconstructOptions& options, const ReconstructCo
 // and, unless skipped or rolled back, replaces in.estimator with the adapted model. Returns the
 // report for summary.json ("adaptation").
 // The pre-pass of adapt.sparse_depth_weight and adapt.track_check: the front end with the input's (base) model, writing
-// nothing; its trajectory triangulates the feature tracks. One list per input frame [first, end)
+// nothing; its trajectory triangulates the feature tracks. With adapt.flow_points_weight > 0 each list also holds
+// the frame's optical-flow points (SparseDepthPoint::multi_view_only). One list per input frame [first, end)
 // (empty where none, and all empty without geometry, with a warning). With `poses`, also the
 // pre-pass's world_from_cam per input frame (metres; nullopt where none; empty without geometry).
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
@@ -85,9 +89,10 @@ Result<nlohmann::json> AdaptToInput(Inputs& in, const std::string& model_path, c
 // The depth and U PNGs go into `layout`; with nullptr nothing is written (a pre-pass that only
 // wants the poses and the triangulated tracks). With `sparse_depth`, it receives per kept frame the
 // feature tracks triangulated with the final poses (config.sparse_depth_options; empty lists
-// without geometry).
+// without geometry). `keep_small_depth` fills FrontEndResult::small_depth_m.
 Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, const ReconstructLayout* layout,
-                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr);
+                                   bool progress, spdlog::logger& log, SparseDepthFrames* sparse_depth = nullptr,
+                                   bool keep_small_depth = false);
 // depth_calibration: fits one correction curve of the written depth (layout's depth PNGs) to
 // `tracks` (per kept frame, RunFrontEnd's sparse_depth) and rewrites every depth PNG with it
 // (atomically, each). Returns summary.json's "depth_calibration": points, knots, the factor's

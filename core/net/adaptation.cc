@@ -206,11 +206,21 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       rep.sparse_depth_points += d.rows;
       rep.sparse_depth_frames += d.rows > 0;
     }
+    for (const cv::Mat& d : seqs[0].mvs_points) {
+      rep.flow_points += d.rows;
+      rep.flow_points_frames += d.rows > 0;
+    }
   }
-  if (o.pose_weight > 0 && poses) {
+  if ((o.pose_weight > 0 || o.geometric_source_pose) && poses) {
     seqs[0].world_from_cam.assign(poses->begin(), poses->begin() + std::min(poses->size(), seqs[0].rgb.size()));
     seqs[0].world_from_cam.resize(seqs[0].rgb.size());
-    for (const auto& q : seqs[0].world_from_cam) rep.pose_supervised_frames += q.has_value();
+    int posed = 0;
+    for (const auto& q : seqs[0].world_from_cam) posed += q.has_value();
+    if (o.pose_weight > 0) rep.pose_supervised_frames = posed;
+    if (o.geometric_source_pose) rep.geometric_source_frames = posed;
+  }
+  if (o.geometric_source_pose && rep.geometric_source_frames < 2) {
+    rep.notes.push_back("adapt.geometric_source_pose is set but the pre-pass gave no trajectory: PoseNet's pose warps");
   }
   if (o.pose_weight > 0 && rep.pose_supervised_frames < 2) {
     rep.notes.push_back("adapt.pose_weight is set but the pre-pass gave no trajectory: pose supervision is off");
@@ -275,6 +285,13 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   const bool sparse_wanted = rep.sparse_depth_points > 0 && o.sparse_depth_weight > 0;
   rep.sparse_depth_supervised = sparse_wanted && (with_speed > 0 || !o.sparse_depth_needs_speed);
   if (rep.sparse_depth_supervised) c.sparse_depth_weight = o.sparse_depth_weight;
+  rep.flow_points_supervised = rep.flow_points > 0 && o.flow_points_weight > 0 &&
+                               (with_speed > 0 || !o.sparse_depth_needs_speed);
+  if (rep.flow_points_supervised) c.mvs_points_weight = o.flow_points_weight;
+  c.geometric_source_pose = rep.geometric_source_frames >= 2;
+  if (o.flow_points_weight > 0 && sparse && rep.flow_points == 0) {
+    rep.notes.push_back("adapt.flow_points_weight is set but no optical-flow point reached the frames: the term is off");
+  }
   if (sparse_wanted && !rep.sparse_depth_supervised) {
     rep.notes.push_back("no speed: the sparse depth term is off (adapt.sparse_depth_needs_speed); the camera height "
                         "sets the scale, and the term's change to the depth's shape moves it");
@@ -361,7 +378,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
   std::string csv =
-      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,pose_rotation_deg,pose_translation_m,"
+      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,points_mvs,points_fuse,pose_rotation_deg,"
+      "pose_translation_m,"
       "held_out_loss,held_out_average,"
       "held_out_track,held_out_average_track,seconds\n";
   const bool averaging = o.ema_decay > 0;
@@ -432,11 +450,12 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
       }
     }
     if (step % 10 == 0 || last || !held.empty()) {
-      char row[320];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
+      char row[400];
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
                     static_cast<long long>(step), loss, L.mono.item<double>(), L.mvs.item<double>(),
                     L.fuse.item<double>(), L.velocity.item<double>(), L.sparse_mono.item<double>(),
-                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(),
+                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(), L.points_mvs.item<double>(),
+                    L.points_fuse.item<double>(),
                     L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>(),
                     held.c_str(), held_average.c_str(),
                     held_track.c_str(), held_average_track.c_str(), Seconds(t_train));

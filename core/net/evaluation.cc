@@ -10,6 +10,7 @@
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/file_util.h"
+#include "movedepth/core/trajectory_io.h"
 #include "movedepth/core/synth_layout.h"
 #include "movedepth/core/progress.h"
 #include "movedepth/core/sources.h"
@@ -180,6 +181,16 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   int done = 0;
   int known_speed_frames = 0;  // frames whose guidance used speed x dt (the rest: PoseNet)
   int truth_pose_frames = 0;   // frames whose cost volume warped with the ground-truth pose
+  int file_pose_frames = 0;    // ... with the poses of o.cost_volume_poses
+  std::vector<Pose3> file_poses;
+  if (!o.cost_volume_poses.empty()) {
+    if (o.truth_pose) return InvalidArgument("--poses and --truth-pose exclude each other");
+    MOVEDEPTH_ASSIGN_OR_RETURN(file_poses, ReadKittiTrajectory(o.cost_volume_poses));
+    if (static_cast<int>(file_poses.size()) != src->NumFrames()) {
+      return InvalidArgument(o.cost_volume_poses + ": " + std::to_string(file_poses.size()) + " poses for " +
+                             std::to_string(src->NumFrames()) + " frames of " + o.input + " (one line per frame)");
+    }
+  }
   int two_sided_frames = 0;    // frames whose cost volume also had the frame t + gap
   Stats translation;           // PoseNet's |t| (network units) over frames with a source
   Stats source_gaps;           // the gap each frame's source was taken at
@@ -267,6 +278,13 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       prev_from_cur.translation() /= est->profile().velocity_ratio;
       guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
       ++truth_pose_frames;
+    }
+    if (!file_poses.empty() && prev) {
+      Pose3 prev_from_cur = file_poses[i - gap].inverse() * file_poses[i];
+      guided_opts.metric_translation_m = prev_from_cur.translation().norm();
+      prev_from_cur.translation() /= est->profile().velocity_ratio;
+      guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
+      ++file_pose_frames;
     }
     if (elsewhere) {  // the cost volume sees another place; PoseNet and the range the true pair
       guided_opts.cost_volume_source = fixed.cost_volume_source = &elsewhere->image;
@@ -365,6 +383,7 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
                                       : "PoseNet x velocity_ratio"},
       {"known_speed_frames", known_speed_frames},
       {"truth_pose_frames", truth_pose_frames},
+      {"cost_volume_poses", o.cost_volume_poses}, {"file_pose_frames", file_pose_frames},
       {"wrong_source", o.wrong_source},
       {"flip_average", o.flip_average},
       {"two_sided_frames", two_sided_frames},

@@ -22,7 +22,8 @@ using torch::indexing::Slice;
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tensor frames[3], const torch::Tensor& Kq,
                                        const torch::Tensor& invKq, bool velocity_warmup,
                                        const torch::Tensor& metric_velocity, const torch::Tensor& source,
-                                       bool frozen_mono_pose) {
+                                       bool frozen_mono_pose, const torch::Tensor& geo_source_from_cur_m,
+                                       const torch::Tensor& geo_step_m) {
   const ModelProfile& p = m.profile();
   TrainingForwardOutputs o;
   {
@@ -37,7 +38,19 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
   {
     // MVS branch: detached prior and pose.
     torch::NoGradGuard ng;
-    torch::Tensor v = m.VelocityFromPose(o.t_source.detach());
+    o.t_cost_volume = o.t_source.detach();
+    if (geo_source_from_cur_m.defined() && geo_step_m.defined()) {
+      const torch::Tensor geo = geo_source_from_cur_m.to(o.t_m1.options());
+      const torch::Tensor step = geo_step_m.to(o.t_m1.options());
+      const torch::Tensor usable = torch::isfinite(geo).flatten(1).all(1) & torch::isfinite(step) & (step > 0.01);
+      const torch::Tensor unit_len = o.t_m1.detach().index({Slice(), Slice(0, 3), 3}).norm(2, {1});  // units
+      const torch::Tensor scale = torch::where(usable, unit_len / torch::where(usable, step, torch::ones_like(step)),
+                                               torch::zeros_like(step));
+      torch::Tensor warp = torch::nan_to_num(geo).clone();
+      warp.index({Slice(), Slice(0, 3), 3}).mul_(scale.unsqueeze(1));
+      o.t_cost_volume = torch::where(usable.view({-1, 1, 1}), warp, o.t_cost_volume);
+    }
+    torch::Tensor v = m.VelocityFromPose(o.t_cost_volume);
     if (metric_velocity.defined() && p.velocity_rule == VelocityRule::kPaper) {
       const torch::Tensor known = metric_velocity.to(v.options());
       v = torch::where(torch::isnan(known), v, known);
@@ -47,7 +60,7 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
   }
   std::tie(o.feat_cur, o.context) = m.MvsEncode(frames[1]);
   o.feat_prev = m.MvsEncode(source.defined() ? source : frames[0]).first;
-  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_source.detach(), false);
+  o.mvs = m.MvsForward(o.feat_cur, o.context, o.feat_prev, o.hypotheses, Kq, invKq, o.t_cost_volume, false);
   o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth).detach();
   o.depth_fuse = o.mvs.uncertainty_full * o.depth_mono + (1 - o.mvs.uncertainty_full) * o.mvs.depth.unsqueeze(1).detach();
   return o;
@@ -113,17 +126,22 @@ Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, i
   }
   if (width <= 0 || height <= 0) return InvalidArgument("sparse depth: no input image size");
   s.sparse_depth.clear();
+  s.mvs_points.clear();
+  bool any_multi_view = false;
   for (size_t i = 0; i < s.rgb.size(); ++i) {
-    cv::Mat rows(0, 4, CV_32F);
+    cv::Mat rows[2] = {cv::Mat(0, 4, CV_32F), cv::Mat(0, 4, CV_32F)};  // tracks, multi-view only
     for (const SparseDepthPoint& q : frames[i]) {
       const float x = (q.u + 0.5f) / width * 2 - 1, y = (q.v + 0.5f) / height * 2 - 1;
       const bool usable = std::isfinite(q.depth_m) && q.depth_m > 0 && std::isfinite(q.weight) && q.weight > 0;
       if (!(x > -1 && x < 1 && y > -1 && y < 1) || !usable) continue;
       const float row[4] = {x, y, q.depth_m, q.weight};
-      rows.push_back(cv::Mat(1, 4, CV_32F, const_cast<float*>(row)));
+      rows[q.multi_view_only].push_back(cv::Mat(1, 4, CV_32F, const_cast<float*>(row)));
     }
-    s.sparse_depth.push_back(rows);
+    any_multi_view = any_multi_view || rows[1].rows > 0;
+    s.sparse_depth.push_back(rows[0]);
+    s.mvs_points.push_back(rows[1]);
   }
+  if (!any_multi_view) s.mvs_points.clear();
   return Status::Ok();
 }
 
@@ -217,6 +235,8 @@ struct BatchLists {
   std::vector<torch::Tensor> pose_a, pose_b, pose_target;  // pose supervision pairs
   std::vector<torch::Tensor> depth_gt;                      // frame 0's dense depth
   std::vector<torch::Tensor> sparse_depth;                  // frame 0's sparse depth and weight
+  std::vector<torch::Tensor> mvs_points;                    // frame 0's multi-view-only points
+  std::vector<torch::Tensor> geo_source, geo_step;           // geometric_source_pose (metres)
 };
 
 // Metres travelled from cached frame a to b > a: the sum of the steps between them, NaN where one
@@ -269,15 +289,37 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
       l.depth_gt.push_back(torch::from_blob(d.data, {1, d.rows, d.cols}, torch::kFloat).clone());
     }
   }
+  auto rows_of = [&](const std::vector<cv::Mat>& per_frame) {
+    if (per_frame.empty() || per_frame[index].rows == 0) return torch::zeros({0, 4});
+    const cv::Mat& d = per_frame[index];
+    torch::Tensor t = torch::from_blob(d.data, {d.rows, 4}, torch::kFloat).clone();
+    if (flip) t.select(1, 0).neg_();
+    return t;
+  };
   if (c ? c->sparse_depth_weight > 0 : !q.sparse_depth.empty()) {  // plain batches: whenever there are points
-    if (q.sparse_depth.empty() || q.sparse_depth[index].rows == 0) {
-      l.sparse_depth.push_back(torch::zeros({0, 4}));
-    } else {
-      const cv::Mat& d = q.sparse_depth[index];
-      torch::Tensor t = torch::from_blob(d.data, {d.rows, 4}, torch::kFloat).clone();
-      if (flip) t.select(1, 0).neg_();
-      l.sparse_depth.push_back(t);
+    l.sparse_depth.push_back(rows_of(q.sparse_depth));
+  }
+  if (c && c->mvs_points_weight > 0) l.mvs_points.push_back(rows_of(q.mvs_points));
+  if (c && c->geometric_source_pose) {
+    const int src = source_gap > 0 ? frames[3] : frames[0];
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    Eigen::Matrix4d m = Eigen::Matrix4d::Constant(nan);
+    double step = nan;
+    const auto& w = q.world_from_cam;
+    if (!w.empty() && w[index] && w[src] && w[frames[0]]) {
+      m = (w[src]->inverse() * *w[index]).matrix();
+      step = (w[frames[0]]->inverse() * *w[index]).translation().norm();
+      if (flip) {  // mirrored images: x -> -x on both sides, F m F with F = diag(-1, 1, 1, 1)
+        const Eigen::Matrix4d f = Eigen::Vector4d(-1, 1, 1, 1).asDiagonal();
+        m = f * m * f;
+      }
     }
+    torch::Tensor t = torch::empty({4, 4}, torch::kFloat);
+    for (int r = 0; r < 4; ++r) {
+      for (int k = 0; k < 4; ++k) t[r][k] = static_cast<float>(m(r, k));
+    }
+    l.geo_source.push_back(t);
+    l.geo_step.push_back(torch::tensor({static_cast<float>(step)}));
   }
 }
 
@@ -323,14 +365,19 @@ Batch Finish(BatchLists& l, torch::Device dev) {
     b.pose_target = torch::stack(l.pose_target).to(dev);
   }
   if (!l.depth_gt.empty()) b.depth_gt = torch::stack(l.depth_gt).to(dev);
-  if (!l.sparse_depth.empty()) {
+  // Per-sample point rows padded with weight-0 rows to the batch's most: B x N x 4.
+  auto padded = [&](const std::vector<torch::Tensor>& rows) {
     int64_t n = 1;
-    for (const torch::Tensor& t : l.sparse_depth) n = std::max(n, t.size(0));
-    b.sparse_depth = torch::zeros({static_cast<int64_t>(l.sparse_depth.size()), n, 4});
-    for (size_t k = 0; k < l.sparse_depth.size(); ++k) {
-      b.sparse_depth[static_cast<int64_t>(k)].narrow(0, 0, l.sparse_depth[k].size(0)).copy_(l.sparse_depth[k]);
-    }
-    b.sparse_depth = b.sparse_depth.to(dev);
+    for (const torch::Tensor& t : rows) n = std::max(n, t.size(0));
+    torch::Tensor out = torch::zeros({static_cast<int64_t>(rows.size()), n, 4});
+    for (size_t k = 0; k < rows.size(); ++k) out[static_cast<int64_t>(k)].narrow(0, 0, rows[k].size(0)).copy_(rows[k]);
+    return out.to(dev);
+  };
+  if (!l.sparse_depth.empty()) b.sparse_depth = padded(l.sparse_depth);
+  if (!l.mvs_points.empty()) b.mvs_points = padded(l.mvs_points);
+  if (!l.geo_source.empty()) {
+    b.geo_source_from_cur_m = torch::stack(l.geo_source).to(dev);
+    b.geo_step_m = torch::cat(l.geo_step).to(dev);
   }
   return b;
 }
@@ -440,6 +487,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   };
   L.mvs_depth_supervision = L.fuse_depth_supervision = torch::zeros({}, b.raw[1].options());
   L.sparse_mono = L.sparse_mvs = L.sparse_fuse = torch::zeros({}, b.raw[1].options());
+  L.points_mvs = L.points_fuse = torch::zeros({}, b.raw[1].options());
   if (c.pose_only) {  // PoseNet alone: no depth, MVS or photometric terms
     L.total = L.mono = L.mvs = L.fuse = L.mask = L.velocity = L.pose_consistency = torch::zeros({}, b.raw[1].options());
     pose_supervision();
@@ -450,7 +498,8 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   const bool has_source = b.source_aug.defined();
   L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
                                    !supervise_velocity ? torch::Tensor() : has_source ? b.source_m : b.step_m.select(1, 0),
-                                   has_source ? b.source_aug : torch::Tensor(), c.mvs_only);
+                                   has_source ? b.source_aug : torch::Tensor(), c.mvs_only, b.geo_source_from_cur_m,
+                                   b.geo_step_m);
   const net::TrainingForwardOutputs& fw = L.forward;
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
@@ -563,6 +612,18 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       L.sparse_mvs = silog_l1(dmvs);
       L.sparse_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);
+    }
+  }
+  if (c.mvs_points_weight > 0 && b.mvs_points.defined()) {  // the same fit, MVS and fused depths only
+    const torch::Tensor has = (b.mvs_points.select(2, 3) * (b.mvs_points.select(2, 2) > 0)).sum(1) > 0;
+    const double n_samples = global_count(has.sum().item<double>());
+    auto silog_l1 = [&](const torch::Tensor& depth) {
+      return (FitSparseDepth(depth, b.mvs_points).shape * has.to(depth.scalar_type())).sum() * ranks / n_samples;
+    };
+    if (n_samples > 0) {
+      L.points_mvs = silog_l1(dmvs);
+      L.points_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+      L.total = L.total + c.mvs_points_weight * (L.points_mvs + L.points_fuse);
     }
   }
   L.velocity = torch::zeros({}, L.total.options());

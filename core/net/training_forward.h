@@ -14,7 +14,8 @@ namespace movedepth::net {
 struct TrainingForwardOutputs {
   torch::Tensor t_m1, t_p1;         // T_{0->-1} (prev_from_cur) and T_{0->+1}: B x 4 x 4
   torch::Tensor pose6_m1;           // PoseNet's raw output for (-1, 0): B x 6 (axis-angle, translation)
-  torch::Tensor t_source;           // T_{0->source}: the cost volume's pose (t_m1 without a source)
+  torch::Tensor t_source;           // T_{0->source}: PoseNet's (t_m1 without a source)
+  torch::Tensor t_cost_volume;      // the cost volume's T_{0->source} (t_source, or the trajectory's), detached
   std::vector<torch::Tensor> disp;  // sigma_0..sigma_3 of frame 0
   torch::Tensor hypotheses;         // B x D x H/4 x W/4 (detached prior and pose)
   torch::Tensor feat_cur, context, feat_prev;
@@ -29,9 +30,16 @@ struct TrainingForwardOutputs {
 // -1. `metric_velocity` (B, metres from the source to frame 0; NaN = unknown; undefined = none
 // known): the paper rule's velocity where known, as inference uses a known speed; else ratio x |t|.
 // `frozen_mono_pose`: DepthNet and PoseNet run without gradients (TrainConfig::mvs_only).
+// `geo_source_from_cur_m` (B x 4 x 4) and `geo_step_m` (B), optional (TrainConfig::
+// geometric_source_pose): a trajectory's T_{0->source} and its length of the step (-1, 0), in
+// metres; where both are finite (and the step > 1 cm) the cost volume warps with that rotation and
+// direction, its translation at PoseNet's one-step length x the trajectory's ratio of the two
+// baselines (network units without a metric scale); elsewhere with PoseNet's pose. t_source stays
+// PoseNet's (its velocity term).
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& model, const torch::Tensor frames[3],
                                        const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup,
                                        const torch::Tensor& metric_velocity = {}, const torch::Tensor& source = {},
-                                       bool frozen_mono_pose = false);
+                                       bool frozen_mono_pose = false, const torch::Tensor& geo_source_from_cur_m = {},
+                                       const torch::Tensor& geo_step_m = {});
 
 }  // namespace movedepth::net

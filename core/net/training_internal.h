@@ -42,6 +42,9 @@ struct Sequence {
   // one row per point (CV_32F, N x 4): x, y in normalised image coordinates (-1..1, pixel centres
   // as grid_sample with align_corners = false), metres, weight > 0.
   std::vector<cv::Mat> sparse_depth;
+  // The same rows for the points marked multi_view_only (the optical flow's), apart: they
+  // supervise only the MVS and fused depths (TrainConfig::mvs_points_weight); empty where none.
+  std::vector<cv::Mat> mvs_points;
 };
 
 struct SampleRef {
@@ -61,9 +64,9 @@ Result<Sequence> DecodeSequence(FrameSource& source, int first, int end, const M
 // naming it.
 Status AddDenseDepth(Sequence& s, const FrameSource& src);
 
-// Fills s.sparse_depth from per-frame points in the pixels of a width x height input image
-// (frames[i] = cached frame i; points outside the image, or without a finite positive depth and
-// weight, are left out).
+// Fills s.sparse_depth (and s.mvs_points with the points marked multi_view_only) from per-frame
+// points in the pixels of a width x height input image (frames[i] = cached frame i; points outside
+// the image, or without a finite positive depth and weight, are left out).
 // Fewer lists than cached frames is an error.
 Status SetSparseDepth(Sequence& s, const SparseDepthFrames& frames, int width, int height);
 
@@ -93,6 +96,12 @@ struct Batch {
   // frame 0's sparse depth, B x N x 4 (Sequence::sparse_depth's rows, x negated for a flipped
   // sample; N = the batch's most, padded with weight 0); else undefined.
   torch::Tensor sparse_depth;
+  // With TrainConfig::mvs_points_weight > 0: frame 0's Sequence::mvs_points, the same layout.
+  torch::Tensor mvs_points;
+  // With TrainConfig::geometric_source_pose: T_{0->source} (B x 4 x 4) and the length of the step
+  // (-1, 0) (B), metres, from Sequence::world_from_cam (mirrored with the sample); NaN where a pose
+  // is missing (TrainingForward then keeps PoseNet's).
+  torch::Tensor geo_source_from_cur_m, geo_step_m;
   // This batch is samples [first_sample, first_sample + B) of a global batch of global_batch
   // (data-parallel ranks each hold a slice); per-sample noise is drawn for the global batch.
   int64_t first_sample = 0, global_batch = 0;
@@ -120,6 +129,9 @@ struct Losses {
   torch::Tensor mvs_depth_supervision, fuse_depth_supervision;
   // Sparse depth supervision (TrainConfig) of the mono, MVS and fused depths; 0 if off.
   torch::Tensor sparse_mono, sparse_mvs, sparse_fuse;
+  // The same fit to the multi-view-only points (TrainConfig::mvs_points_weight) of the MVS and
+  // fused depths; 0 if off.
+  torch::Tensor points_mvs, points_fuse;
   // The monocular depth at full resolution (scale 0 upsampled; undefined with mvs_only).
   torch::Tensor depth_mono;
   net::TrainingForwardOutputs forward;

@@ -38,6 +38,9 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(sparse_depth_weight >= 0) || sparse_depth_weight > 100) {
     return bad("sparse_depth_weight", "must be in [0, 100]");
   }
+  if (!(flow_points_weight >= 0) || flow_points_weight > 100) {
+    return bad("flow_points_weight", "must be in [0, 100]");
+  }
   if (pre_pass_max_features != 0 && (pre_pass_max_features < 8 || pre_pass_max_features > 100000)) {
     return bad("pre_pass_max_features", "must be 0 (geometry.max_features) or in 8..100000");
   }

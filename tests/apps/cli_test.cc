@@ -456,6 +456,30 @@ TEST(Cli, AdaptWithTriangulatedTracks) {
   ASSERT_TRUE(plain_log.ok());
   EXPECT_EQ(plain_log->find("adaptation pre-pass"), std::string::npos);
   EXPECT_TRUE(a["sparse_depth_supervised"].get<bool>());
+  EXPECT_EQ(a["flow_points"], 0);
+  EXPECT_FALSE(a["flow_points_supervised"].get<bool>());
+  // adapt.flow_points_weight: the pre-pass's optical-flow points join as their own term (the MVS
+  // and fused depths); the tracks' count is unchanged. adapt.geometric_source_pose: the pre-pass's
+  // trajectory poses the frames for the cost volume.
+  CliRun flow = Movedepth(common + " --set adapt.flow_points_weight=0.5 --set adapt.geometric_source_pose=true"
+                                   " --set adapt.max_frame_gap=2 --out " + (tmp / "flow"), tmp);
+  ASSERT_EQ(flow.code, 0) << flow.err;
+  const nlohmann::json fa = ReadJsonFile(tmp / "flow/summary.json")["adaptation"];
+  EXPECT_EQ(fa["sparse_depth_points"], a["sparse_depth_points"]);
+  EXPECT_GT(fa["flow_points"].get<int64_t>(), 1000) << fa.dump(2);
+  EXPECT_GE(fa["flow_points_frames"].get<int>(), 4);
+  EXPECT_TRUE(fa["flow_points_supervised"].get<bool>());
+  EXPECT_EQ(fa["geometric_source_frames"], 12);
+  std::ifstream flow_log_in(tmp / "flow/adapt/log.csv");
+  std::string flow_header, flow_row;
+  std::getline(flow_log_in, flow_header);
+  std::getline(flow_log_in, flow_row);
+  EXPECT_EQ(CsvColumn(header, row, "points_mvs"), 0.0) << "off by default";
+  EXPECT_GT(CsvColumn(flow_header, flow_row, "points_mvs"), 0.0) << flow_row;
+  EXPECT_GT(CsvColumn(flow_header, flow_row, "points_fuse"), 0.0) << flow_row;
+  const Result<std::string> flow_run_log = ReadFileBytes(tmp / "flow/run.log");
+  ASSERT_TRUE(flow_run_log.ok());
+  EXPECT_NE(flow_run_log->find("adaptation pre-pass, optical flow:"), std::string::npos);
 }
 
 // adapt.sparse_depth_needs_speed: the sample's frames as an image folder have no speed, so with it

@@ -11,7 +11,9 @@
 
 #include "movedepth/net/depth_estimator.h"
 #include "movedepth/core/depth_metrics.h"
+#include "movedepth/core/frame_source.h"
 #include "movedepth/core/synth_layout.h"
+#include "movedepth/core/trajectory_io.h"
 #include "movedepth/net/evaluation.h"
 #include "test_util.h"
 
@@ -140,6 +142,31 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
   }
   EXPECT_EQ(tp->metrics.at("mono/all").abs_rel, g->metrics.at("mono/all").abs_rel);
   EXPECT_NE(tp->metrics.at("mvs/all").abs_rel, g->metrics.at("mvs/all").abs_rel);
+  // --poses: a trajectory file of the same ground-truth poses warps the cost volume exactly as
+  // --truth-pose does; one of another length, or both options, is an error naming the file.
+  {
+    FrameSourceOptions so;
+    so.path = o.input;
+    auto src = OpenFrameSource(so);
+    ASSERT_TRUE(src.ok()) << src.status().message();
+    std::vector<Pose3> truth;
+    for (int i = 0; i < (*src)->NumFrames(); ++i) truth.push_back((*src)->GroundTruthWorldFromCam(i).value());
+    const std::string path = dir_ / "truth_kitti.txt";
+    ASSERT_TRUE(WriteKittiTrajectory(path, truth).ok());
+    EvalOptions fo = o;
+    fo.cost_volume_poses = path;
+    EXPECT_NE(EvaluateDepth(fo).status().message().find("exclude each other"), std::string::npos);
+    fo.truth_pose = false;
+    auto fp = EvaluateDepth(fo);
+    ASSERT_TRUE(fp.ok()) << fp.status().message();
+    EXPECT_EQ(nlohmann::json::parse(fp->json)["file_pose_frames"], 5);
+    EXPECT_NEAR(fp->metrics.at("mvs/all").abs_rel, tp->metrics.at("mvs/all").abs_rel, 1e-6);
+    EXPECT_NEAR(fp->metrics.at("fused/all").abs_rel, tp->metrics.at("fused/all").abs_rel, 1e-6);
+    truth.pop_back();
+    ASSERT_TRUE(WriteKittiTrajectory(path, truth).ok());
+    const std::string m = EvaluateDepth(fo).status().message();
+    EXPECT_NE(m.find("truth_kitti.txt: " + std::to_string(truth.size()) + " poses for"), std::string::npos) << m;
+  }
   // --wrong-source: the cost volume sees a frame from elsewhere, warped with the true pair's pose;
   // PoseNet and mono are those of the true pair, the MVS depth is not that of --truth-pose.
   o.truth_pose = false;

@@ -858,6 +858,159 @@ TEST(Train, SparseDepthTerm) {
   EXPECT_LT(last, 0.7 * mono) << "from " << mono;
 }
 
+// The optical flow's points (multi_view_only) stay apart from the tracks: their term fits the MVS
+// and fused depths and never reaches DepthNet or PoseNet.
+TEST(Train, MultiViewPointsTrainOnlyTheMultiViewBranch) {
+  namespace tr = net::training;
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false, true));
+  const ModelProfile& p = t.p;
+  for (size_t s = 0; s < t.seqs.size(); ++s) {
+    tr::Sequence& q = t.seqs[s];
+    SparseDepthFrames frames(q.rgb.size());
+    size_t marked = 0, tracks = 0;
+    for (size_t i = 0; i < q.rgb.size(); ++i) {
+      for (int y = 1; y < p.height; y += 3) {
+        for (int x = 1; x < p.width; x += 4) {
+          const float z = q.depth_gt[i].at<float>(y, x);
+          if (z <= 0) continue;
+          SparseDepthPoint pt{static_cast<float>(x), static_cast<float>(y), z, 1.0f};
+          pt.multi_view_only = s == 0 && (x + y) % 2 == 0;  // the second sequence: tracks only
+          (pt.multi_view_only ? marked : tracks) += 1;
+          frames[i].push_back(pt);
+        }
+      }
+    }
+    ASSERT_TRUE(tr::SetSparseDepth(q, frames, p.width, p.height).ok());
+    size_t got_tracks = 0, got_marked = 0;
+    for (const cv::Mat& m : q.sparse_depth) got_tracks += m.rows;
+    for (const cv::Mat& m : q.mvs_points) got_marked += m.rows;
+    EXPECT_EQ(got_tracks, tracks) << "sequence " << s;
+    EXPECT_EQ(got_marked, marked) << "sequence " << s;
+    if (s == 0) {
+      ASSERT_GT(marked, 100u);
+      ASSERT_EQ(q.mvs_points.size(), q.rgb.size());
+    } else {
+      EXPECT_TRUE(q.mvs_points.empty()) << "no marked point: no list";
+    }
+  }
+  torch::manual_seed(9);
+  net::MoveDepthModel model(p);
+  model->train();
+  TrainConfig c = FlippingBatchConfig();
+  c.mvs_points_weight = 0.5;
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 1, torch::kCPU, ProfileIntrinsicsRule(p));
+  ASSERT_TRUE(b.mvs_points.defined());
+  EXPECT_FALSE(b.sparse_depth.defined()) << "sparse_depth_weight is 0";
+  ASSERT_EQ(b.mvs_points.size(0), 3);
+  EXPECT_FALSE(tr::PlainBatch(t.seqs, t.samples, torch::kCPU, ProfileIntrinsicsRule(p)).mvs_points.defined())
+      << "the held-out checks never see them";
+  const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
+  const torch::Tensor has = (b.mvs_points.select(2, 3) > 0).sum(1) > 0;
+  ASSERT_GT(has.sum().item<int64_t>(), 0);
+  auto mean_fit = [&](const torch::Tensor& depth) {
+    const torch::Tensor shape = tr::FitSparseDepth(depth.detach(), b.mvs_points).shape;
+    return (shape * has.to(shape.scalar_type())).sum().item<double>() / has.sum().item<double>();
+  };
+  const double mvs = L.points_mvs.item<double>(), fuse = L.points_fuse.item<double>();
+  EXPECT_GT(mvs, 0.0);
+  EXPECT_NEAR(mvs, mean_fit(L.forward.mvs.depth.unsqueeze(1)), 1e-5 * (1 + mvs));
+  EXPECT_NEAR(fuse, mean_fit(L.forward.depth_fuse), 1e-5 * (1 + fuse));
+  EXPECT_EQ(L.sparse_mono.item<double>(), 0.0);
+  TrainConfig off = c;
+  off.mvs_points_weight = 0;
+  const tr::Losses without = tr::TrainingLosses(*model, b, off, 0);
+  EXPECT_EQ(without.points_mvs.item<double>(), 0.0);
+  EXPECT_NEAR(L.total.item<double>() - without.total.item<double>(), 0.5 * (mvs + fuse), 1e-4 * (1 + mvs));
+  // The term's gradient: the multi-view branch and U get it, DepthNet and PoseNet do not.
+  model->zero_grad();
+  (L.points_mvs + L.points_fuse).backward();
+  auto grad_norm = [&](const std::string& prefix) {
+    double sum = 0;
+    for (const auto& kv : model->named_parameters(true)) {
+      if (kv.key().rfind(prefix, 0) == 0 && kv.value().grad().defined()) sum += kv.value().grad().abs().sum().item<double>();
+    }
+    return sum;
+  };
+  EXPECT_GT(grad_norm("reg3d."), 0.0);
+  EXPECT_GT(grad_norm("mask_cnn."), 0.0);
+  EXPECT_EQ(grad_norm("mono_encoder."), 0.0);
+  EXPECT_EQ(grad_norm("mono_depth."), 0.0);
+  EXPECT_EQ(grad_norm("pose_encoder."), 0.0);
+  EXPECT_EQ(grad_norm("pose."), 0.0);
+}
+
+// geometric_source_pose: the batch carries the trajectory's T_{0->source} (mirrored with the
+// sample) and the one-step length; the cost volume then warps with its rotation and direction at
+// PoseNet's one-step length x the trajectory's ratio of baselines, and PoseNet's pose where the
+// trajectory has none.
+TEST(Train, GeometricSourcePoseWarpsTheCostVolume) {
+  namespace tr = net::training;
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(true));
+  ASSERT_FALSE(t.seqs[0].world_from_cam.empty());
+  TrainConfig c = FlippingBatchConfig();
+  c.max_frame_gap = 3;
+  c.geometric_source_pose = true;
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, c, 2, torch::kCPU, ProfileIntrinsicsRule(t.p));
+  ASSERT_TRUE(b.geo_source_from_cur_m.defined());
+  ASSERT_EQ(b.geo_source_from_cur_m.size(0), 3);
+  const Eigen::Matrix4d f = Eigen::Vector4d(-1, 1, 1, 1).asDiagonal();
+  // Sample k of `batch` is a cached sample (mirrored if asked) whose T_{0->t-g} (g = 1..3,
+  // mirrored as the images) and one-step length the batch holds.
+  auto carries_the_trajectory = [&](const tr::Batch& batch, int64_t k, bool must_be_mirrored) {
+    return SomeSampleMatches(t, batch, k, [&](const tr::SampleRef& s, bool mirrored) {
+      if (must_be_mirrored && !mirrored) return false;
+      const auto& w = t.seqs[s.seq].world_from_cam;
+      const double step = (w[s.index - 1]->inverse() * *w[s.index]).translation().norm();
+      if (std::abs(batch.geo_step_m[k].item<double>() - step) > 1e-4 * (1 + step)) return false;
+      for (int g = 1; g <= std::min(3, s.index); ++g) {
+        Eigen::Matrix4d m = (w[s.index - g]->inverse() * *w[s.index]).matrix();
+        if (mirrored) m = f * m * f;
+        double err = 0;
+        for (int r = 0; r < 4; ++r) {
+          for (int q = 0; q < 4; ++q) {
+            err = std::max(err, std::abs(batch.geo_source_from_cur_m[k][r][q].item<double>() - m(r, q)));
+          }
+        }
+        if (err < 1e-4) return true;
+      }
+      return false;
+    });
+  };
+  TrainConfig flipped = c;
+  flipped.flip_prob = 1.0;
+  const tr::Batch all_mirrored = tr::MakeBatch(t.seqs, t.samples, flipped, 2, torch::kCPU, ProfileIntrinsicsRule(t.p));
+  for (int64_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(carries_the_trajectory(b, k, false)) << "sample " << k;
+    EXPECT_TRUE(carries_the_trajectory(all_mirrored, k, true)) << "mirrored sample " << k;
+  }
+  torch::manual_seed(3);
+  net::MoveDepthModel model(t.p);
+  model->eval();
+  torch::NoGradGuard ng;
+  torch::Tensor step = b.geo_step_m.clone();
+  step[0] = std::numeric_limits<float>::quiet_NaN();  // no trajectory for sample 0
+  const net::TrainingForwardOutputs geo =
+      net::TrainingForward(*model, b.aug, b.Kq, b.invKq, false, {}, b.source_aug, false, b.geo_source_from_cur_m, step);
+  const net::TrainingForwardOutputs own =
+      net::TrainingForward(*model, b.aug, b.Kq, b.invKq, false, {}, b.source_aug, false);
+  EXPECT_TRUE(torch::equal(own.t_cost_volume, own.t_source)) << "no trajectory: PoseNet's pose";
+  EXPECT_TRUE(torch::allclose(geo.t_cost_volume[0], geo.t_source[0])) << "sample 0 has no step length";
+  for (int64_t k = 1; k < 3; ++k) {
+    const torch::Tensor m = b.geo_source_from_cur_m[k], w = geo.t_cost_volume[k];
+    EXPECT_TRUE(torch::allclose(w.narrow(0, 0, 3).narrow(1, 0, 3), m.narrow(0, 0, 3).narrow(1, 0, 3), 1e-5, 1e-6))
+        << "the trajectory's rotation, sample " << k;
+    const torch::Tensor tw = w.narrow(0, 0, 3).select(1, 3), tm = m.narrow(0, 0, 3).select(1, 3);
+    const double unit = geo.t_m1[k].narrow(0, 0, 3).select(1, 3).norm().item<double>();
+    EXPECT_NEAR(tw.norm().item<double>(), unit * tm.norm().item<double>() / b.geo_step_m[k].item<double>(),
+                1e-5 * (1 + unit))
+        << "PoseNet's one-step length x the ratio of baselines, sample " << k;
+    EXPECT_NEAR((tw / tw.norm()).dot(tm / tm.norm()).item<double>(), 1.0, 1e-6) << "the trajectory's direction";
+  }
+  EXPECT_FALSE(torch::allclose(geo.mvs.depth, own.mvs.depth)) << "the cost volume reads the pose";
+}
+
 TEST(Train, BadInputsAreClearErrors) {
   Tiny t;
   TrainConfig c = t.config;

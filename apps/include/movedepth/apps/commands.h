@@ -97,6 +97,7 @@ struct EvalCommandOptions {
   bool median_scaling = true;
   bool known_speed = false;  // velocity guidance from the input's speed x dt
   bool truth_pose = false;   // the cost volume warps with the ground-truth pose (ablation)
+  std::string cost_volume_poses;  // the cost volume warps with this trajectory's poses (KITTI format)
   bool wrong_source = false;  // the cost volume sees a frame from elsewhere (ablation)
   bool two_sided = false;     // cost volume from t - gap and t + gap (ablation)
   bool flip_average = false;  // test-time mirroring of every estimate

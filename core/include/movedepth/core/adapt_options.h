@@ -88,6 +88,21 @@ struct AdaptOptions {
   // made synthetic seed 2003 worse (README session 24).
   int pre_pass_max_features = 500;
   bool sparse_depth_mono = true;  // false: only the MVS and fused depths get the term
+  // Weight of a second sparse term, on the MVS and fused depths only: the pre-pass's dense
+  // optical flow triangulated with its trajectory (mapping/flow_depth.h, the depth_calibration.flow_*
+  // settings), each point within depth_calibration.flow_max_log_ratio_to_depth in |log| of the base
+  // model's depth (the video's median ratio divided out). The monocular depth and the track check
+  // never see these points: they teach the multi-view branch what its cost volume should find
+  // (issue 14). Needs sparse_depth_weight's conditions (speed where sparse_depth_needs_speed).
+  // 0 = off.
+  double flow_points_weight = 0.0;
+  // The cost volume in training warps with the pre-pass's trajectory (its rotation and direction,
+  // PoseNet's one-step length x the trajectory's ratio of baselines; TrainConfig::
+  // geometric_source_pose) instead of PoseNet's pose: with max_frame_gap > 1 PoseNet gives sources
+  // t-2, t-3 the one-step translation (measured on KITTI 0013, README), so their cost volume
+  // cannot match. Inference then wants the same poses (`eval --poses`, reconstruct's
+  // geometry.cost_volume).
+  bool geometric_source_pose = false;
   // The sparse depth term only where the input's speed is known (OXTS, a speed log). Without speed
   // the reconstruction's scale comes from the camera height of the adapted depth, and the term
   // moves it: on KITTI as a dashcam video the path went 175.1 -> 166.3 m of 173.0 and the metric
@@ -157,7 +172,9 @@ struct AdaptOptions {
   double LearningRateAt(int64_t step) const;
 
   // Whether the adaptation wants the pre-pass (its triangulated tracks or its poses).
-  bool UsesPrePass() const { return sparse_depth_weight > 0 || track_check || pose_weight > 0; }
+  bool UsesPrePass() const {
+    return sparse_depth_weight > 0 || track_check || pose_weight > 0 || flow_points_weight > 0 || geometric_source_pose;
+  }
 
   // Ranges; `where` prefixes the key in messages (e.g. "adapt").
   Status Validate(const std::string& where) const;

@@ -75,6 +75,13 @@ struct AdaptReport {
   // check), and frames with any.
   int sparse_depth_points = 0, sparse_depth_frames = 0;
   bool sparse_depth_supervised = false;  // the sparse depth term was on (weight, points, speed if needed)
+  // Points marked multi_view_only (the optical flow's) among them, and whether their term
+  // (AdaptOptions::flow_points_weight) was on.
+  int64_t flow_points = 0;
+  int flow_points_frames = 0;
+  bool flow_points_supervised = false;
+  // Frames with a pre-pass pose for the cost volume's warp (AdaptOptions::geometric_source_pose).
+  int geometric_source_frames = 0;
   int pose_supervised_frames = 0;  // frames with a pre-pass pose (AdaptOptions::pose_weight)
   // Checks that would have been kept (options.select_by) but whose track error exceeded the
   // tolerance (options.track_tolerance): what the track check turned down.

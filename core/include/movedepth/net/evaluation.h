@@ -42,6 +42,12 @@ struct EvalOptions {
   // velocity guidance takes the true metres. Answers whether the multi-view branch is limited by
   // PoseNet or by itself. The report's PoseNet figures stay PoseNet's.
   bool truth_pose = false;
+  // The cost volume warps with the poses of a trajectory file (KITTI format, world_from_cam, one
+  // line per frame of the input: e.g. reconstruct's trajectory_kitti.txt of the same input),
+  // translation in network units = metres / velocity_ratio, the velocity guidance the file's metres:
+  // a model adapted with AdaptOptions::geometric_source_pose reads its cost volume that way.
+  // Empty = PoseNet's pose. Not with truth_pose.
+  std::string cost_volume_poses;
   // Ablation: the cost volume's source image is a frame from another place (frame t + N/2, modulo
   // the drive's N frames), warped with the ground-truth pose of the true pair (t - source_gap, t):
   // PoseNet and the range see the true pair. If the MVS depth does not change, the branch does

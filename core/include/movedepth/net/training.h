@@ -129,6 +129,14 @@ struct TrainConfig {
   // 0 = off.
   double sparse_depth_weight = 0.0;
   bool sparse_depth_mono = true;  // false: the term on the MVS and fused depths only
+  // The same term over the points marked multi_view_only (Sequence::mvs_points: the dense optical
+  // flow's two-view depth), on the MVS and fused depths only, with this weight. 0 = off.
+  double mvs_points_weight = 0.0;
+  // The cost volume warps with the sequence's trajectory (Sequence::world_from_cam: adaptation's
+  // pre-pass poses) instead of PoseNet's pose: its rotation and direction, the translation at
+  // PoseNet's one-step length x the trajectory's ratio of the source's baseline to the one-step
+  // one (TrainingForward). For sources t-g that PoseNet cannot tell apart from t-1. Not a train key.
+  bool geometric_source_pose = false;
   // Train only the multi-view branch and the uncertainty (FPN, 3-D UNet, upsampler, UncertNet):
   // DepthNet and PoseNet run frozen (no gradients, batch norm in eval mode) and their terms
   // (L_mono, velocity, pose consistency and supervision) are left out.
