@@ -235,8 +235,9 @@ Status AddFlowPoints(const Inputs& in, const FrontEndResult& pre, const FlowDept
     std::nth_element(all.begin(), all.begin() + all.size() / 2, all.end());
     median = all[all.size() / 2];
   }
-  int64_t kept = 0;
+  int64_t kept = 0, total = 0;
   for (int j = 0; j < n; ++j) {
+    total += static_cast<int64_t>(points[j].size());
     for (size_t i = 0; i < points[j].size(); ++i) {
       if (!(std::abs(log_ratio[j][i] - median) <= fo.max_log_ratio_to_depth)) continue;
       SparseDepthPoint q = points[j][i];
@@ -246,7 +247,7 @@ Status AddFlowPoints(const Inputs& in, const FrontEndResult& pre, const FlowDept
     }
   }
   log.info("adaptation pre-pass, optical flow: {}; {} kept (the video's median flow / base depth ratio {:.3f})",
-           frames.Line(static_cast<int64_t>(all.size()) - kept), kept, std::exp(median));
+           frames.Line(total - kept), kept, std::exp(median));
   return Status::Ok();
 }
 
