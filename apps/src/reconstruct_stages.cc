@@ -220,7 +220,9 @@ Status AddFlowPoints(const Inputs& in, const FrontEndResult& pre, const FlowDept
   std::vector<float> all;
   for (int j = 0; j < n; ++j) {
     frames.Advance(j);
-    MOVEDEPTH_ASSIGN_OR_RETURN(points[j], frames.FlowPoints(j));
+    Result<std::vector<SparseDepthPoint>> p = frames.FlowPoints(j);
+    if (!p.ok()) return p.status().WithContext("the adaptation pre-pass's flow points (adapt.flow_points_weight)");
+    points[j] = std::move(p).value();
     const cv::Mat& d = pre.small_depth_m[j];
     for (const SparseDepthPoint& q : points[j]) {
       const int u = std::clamp(static_cast<int>(q.u / 4), 0, d.cols - 1);
@@ -287,9 +289,11 @@ nlohmann::json AdaptReportToJson(const AdaptReport& r, const AdaptFiles& files) 
 Result<SparseDepthFrames> TriangulateForAdaptation(Inputs& in, const ReconstructConfig& config, bool progress,
                                                    spdlog::logger& log, std::vector<std::optional<Pose3>>* poses) {
   if (!config.geometry) {
+    const AdaptOptions& a = config.adapt_options;
     const std::string m =
-        "adapt.sparse_depth_weight, adapt.pose_weight and adapt.track_check need geometry.enabled (the feature tracks)";
-    if (config.adapt_options.sparse_depth_weight > 0 || config.adapt_options.pose_weight > 0) {
+        "adapt.sparse_depth_weight, adapt.pose_weight, adapt.flow_points_weight, adapt.geometric_source_pose and "
+        "adapt.track_check need geometry.enabled (the feature tracks and the pre-pass's trajectory)";
+    if (a.sparse_depth_weight > 0 || a.pose_weight > 0 || a.flow_points_weight > 0 || a.geometric_source_pose) {
       log.warn("{}: all off", m);
     } else {
       log.info("{}: the track check is off", m);

@@ -289,8 +289,10 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
                                (with_speed > 0 || !o.sparse_depth_needs_speed);
   if (rep.flow_points_supervised) c.mvs_points_weight = o.flow_points_weight;
   c.geometric_source_pose = rep.geometric_source_frames >= 2;
-  if (o.flow_points_weight > 0 && sparse && rep.flow_points == 0) {
+  if (o.flow_points_weight > 0 && rep.flow_points == 0) {
     rep.notes.push_back("adapt.flow_points_weight is set but no optical-flow point reached the frames: the term is off");
+  } else if (o.flow_points_weight > 0 && !rep.flow_points_supervised) {
+    rep.notes.push_back("no speed: the optical-flow points' term is off (adapt.sparse_depth_needs_speed)");
   }
   if (sparse_wanted && !rep.sparse_depth_supervised) {
     rep.notes.push_back("no speed: the sparse depth term is off (adapt.sparse_depth_needs_speed); the camera height "
@@ -378,10 +380,9 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     return net::training::MakeBatch(seqs, train, c, s, torch::kCPU, rule);
   };
   std::string csv =
-      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,points_mvs,points_fuse,pose_rotation_deg,"
-      "pose_translation_m,"
+      "step,loss,mono,mvs,fuse,velocity_m,sparse_mono,sparse_mvs,sparse_fuse,pose_rotation_deg,pose_translation_m,"
       "held_out_loss,held_out_average,"
-      "held_out_track,held_out_average_track,seconds\n";
+      "held_out_track,held_out_average_track,seconds,points_mvs,points_fuse\n";
   const bool averaging = o.ema_decay > 0;
   std::vector<torch::Tensor> average = averaging ? Snapshot(*model) : std::vector<torch::Tensor>();
   const auto t_train = Clock::now();
@@ -451,14 +452,14 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
     if (step % 10 == 0 || last || !held.empty()) {
       char row[400];
-      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f\n",
+      std::snprintf(row, sizeof(row), "%lld,%.6f,%.6f,%.6f,%.6f,%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%s,%s,%s,%s,%.1f,%.5f,%.5f\n",
                     static_cast<long long>(step), loss, L.mono.item<double>(), L.mvs.item<double>(),
                     L.fuse.item<double>(), L.velocity.item<double>(), L.sparse_mono.item<double>(),
-                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(), L.points_mvs.item<double>(),
-                    L.points_fuse.item<double>(),
+                    L.sparse_mvs.item<double>(), L.sparse_fuse.item<double>(),
                     L.pose_rotation_error_deg.item<double>(), L.pose_translation_error_m.item<double>(),
                     held.c_str(), held_average.c_str(),
-                    held_track.c_str(), held_average_track.c_str(), Seconds(t_train));
+                    held_track.c_str(), held_average_track.c_str(), Seconds(t_train), L.points_mvs.item<double>(),
+                    L.points_fuse.item<double>());
       csv += row;
       rep.loss_curve.push_back({static_cast<int>(step), loss});
       if (progress) {

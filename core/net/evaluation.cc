@@ -184,7 +184,11 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
   int file_pose_frames = 0;    // ... with the poses of o.cost_volume_poses
   std::vector<Pose3> file_poses;
   if (!o.cost_volume_poses.empty()) {
-    if (o.truth_pose) return InvalidArgument("--poses and --truth-pose exclude each other");
+    if (o.truth_pose || o.wrong_source || o.two_sided) {
+      return InvalidArgument(std::string("--poses and --") +
+                             (o.truth_pose ? "truth-pose" : o.wrong_source ? "wrong-source" : "two-sided") +
+                             " exclude each other");
+    }
     MOVEDEPTH_ASSIGN_OR_RETURN(file_poses, ReadKittiTrajectory(o.cost_volume_poses));
     if (static_cast<int>(file_poses.size()) != src->NumFrames()) {
       return InvalidArgument(o.cost_volume_poses + ": " + std::to_string(file_poses.size()) + " poses for " +

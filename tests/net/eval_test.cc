@@ -155,8 +155,13 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
     ASSERT_TRUE(WriteKittiTrajectory(path, truth).ok());
     EvalOptions fo = o;
     fo.cost_volume_poses = path;
-    EXPECT_NE(EvaluateDepth(fo).status().message().find("exclude each other"), std::string::npos);
+    EXPECT_NE(EvaluateDepth(fo).status().message().find("--poses and --truth-pose exclude each other"),
+              std::string::npos);
     fo.truth_pose = false;
+    fo.two_sided = true;
+    EXPECT_NE(EvaluateDepth(fo).status().message().find("--poses and --two-sided exclude each other"),
+              std::string::npos);
+    fo.two_sided = false;
     auto fp = EvaluateDepth(fo);
     ASSERT_TRUE(fp.ok()) << fp.status().message();
     EXPECT_EQ(nlohmann::json::parse(fp->json)["file_pose_frames"], 5);

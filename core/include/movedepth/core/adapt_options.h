@@ -93,7 +93,8 @@ struct AdaptOptions {
   // settings), each point within depth_calibration.flow_max_log_ratio_to_depth in |log| of the base
   // model's depth (the video's median ratio divided out). The monocular depth and the track check
   // never see these points: they teach the multi-view branch what its cost volume should find
-  // (issue 14). Needs sparse_depth_weight's conditions (speed where sparse_depth_needs_speed).
+  // (issue 14). Needs sparse_depth_weight's conditions (speed where sparse_depth_needs_speed) and
+  // geometry.enabled. This weight alone switches them (depth_calibration.flow: false does not).
   // 0 = off.
   double flow_points_weight = 0.0;
   // The cost volume in training warps with the pre-pass's trajectory (its rotation and direction,
@@ -101,7 +102,8 @@ struct AdaptOptions {
   // geometric_source_pose) instead of PoseNet's pose: with max_frame_gap > 1 PoseNet gives sources
   // t-2, t-3 the one-step translation (measured on KITTI 0013, README), so their cost volume
   // cannot match. Inference then wants the same poses (`eval --poses`, reconstruct's
-  // geometry.cost_volume).
+  // geometry.cost_volume). The held-out checks keep PoseNet's pose (they judge the kept weights
+  // with a cost volume this option does not train: a known limit of this experiment).
   bool geometric_source_pose = false;
   // The sparse depth term only where the input's speed is known (OXTS, a speed log). Without speed
   // the reconstruction's scale comes from the camera height of the adapted depth, and the term
