@@ -211,9 +211,7 @@ class CorrectionFrames {
 // marked multi_view_only.
 Status AddFlowPoints(const Inputs& in, const FrontEndResult& pre, const FlowDepthOptions& fo, spdlog::logger& log,
                      SparseDepthFrames& per_kept_frame) {
-  FlowDepthOptions flow_options = fo;
-  flow_options.enabled = true;
-  CorrectionFrames frames(in, pre, flow_options, /*flow=*/true);
+  CorrectionFrames frames(in, pre, fo, /*flow=*/true);
   const int n = static_cast<int>(std::min(pre.small_depth_m.size(), per_kept_frame.size()));
   std::vector<std::vector<SparseDepthPoint>> points(n);
   std::vector<std::vector<float>> log_ratio(n);

@@ -271,24 +271,24 @@ Result<EvalReport> EvaluateDepth(const EvalOptions& o) {
       return w_from_j->inverse() * *w_from_cur;
     };
     const std::optional<Pose3> truth = prev ? truth_from_cur(i - gap) : std::nullopt;
+    std::optional<Pose3> warp_from;  // prev_from_cur (metres) replacing PoseNet's in the cost volume
     if ((o.truth_pose || o.wrong_source) && prev) {
       if (!truth) {
         return InvalidArgument(o.input + ": " + (o.truth_pose ? "--truth-pose" : "--wrong-source") +
                                " needs ground-truth poses; frame " + std::to_string(i) +
                                " or " + std::to_string(i - gap) + " has none");
       }
-      Pose3 prev_from_cur = *truth;
-      guided_opts.metric_translation_m = prev_from_cur.translation().norm();
-      prev_from_cur.translation() /= est->profile().velocity_ratio;
-      guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
+      warp_from = *truth;
       ++truth_pose_frames;
     }
     if (!file_poses.empty() && prev) {
-      Pose3 prev_from_cur = file_poses[i - gap].inverse() * file_poses[i];
-      guided_opts.metric_translation_m = prev_from_cur.translation().norm();
-      prev_from_cur.translation() /= est->profile().velocity_ratio;
-      guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = prev_from_cur;
+      warp_from = file_poses[i - gap].inverse() * file_poses[i];
       ++file_pose_frames;
+    }
+    if (warp_from) {  // the range takes its metres; the warp its translation in network units
+      guided_opts.metric_translation_m = warp_from->translation().norm();
+      warp_from->translation() /= est->profile().velocity_ratio;
+      guided_opts.cost_volume_prev_from_cur = fixed.cost_volume_prev_from_cur = *warp_from;
     }
     if (elsewhere) {  // the cost volume sees another place; PoseNet and the range the true pair
       guided_opts.cost_volume_source = fixed.cost_volume_source = &elsewhere->image;

@@ -46,7 +46,7 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
       const torch::Tensor unit_len = o.t_m1.detach().index({Slice(), Slice(0, 3), 3}).norm(2, {1});  // units
       const torch::Tensor scale = torch::where(usable, unit_len / torch::where(usable, step, torch::ones_like(step)),
                                                torch::zeros_like(step));
-      torch::Tensor warp = torch::nan_to_num(geo).clone();
+      torch::Tensor warp = torch::nan_to_num(geo);
       warp.index({Slice(), Slice(0, 3), 3}).mul_(scale.unsqueeze(1));
       o.t_cost_volume = torch::where(usable.view({-1, 1, 1}), warp, o.t_cost_volume);
     }
@@ -314,11 +314,8 @@ void AddSample(BatchLists& l, const Sequence& q, int index, int source_gap, bool
         m = f * m * f;
       }
     }
-    torch::Tensor t = torch::empty({4, 4}, torch::kFloat);
-    for (int r = 0; r < 4; ++r) {
-      for (int k = 0; k < 4; ++k) t[r][k] = static_cast<float>(m(r, k));
-    }
-    l.geo_source.push_back(t);
+    Eigen::Matrix<float, 4, 4, Eigen::RowMajor> rows = m.cast<float>();
+    l.geo_source.push_back(torch::from_blob(rows.data(), {4, 4}, torch::kFloat).clone());
     l.geo_step.push_back(torch::tensor({static_cast<float>(step)}));
   }
 }
@@ -599,30 +596,35 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
       L.total = L.total + c.mvs_depth_supervision_weight * (L.mvs_depth_supervision + L.fuse_depth_supervision);
     }
   }
+  // Weighted scale-invariant log-depth L1 per sample over sparse points (B x N x 4), the depth
+  // sampled bilinearly where each point is, averaged over the samples that have points (no term
+  // where none has).
+  struct PointTerm {
+    torch::Tensor points, has;
+    double n_samples = 0;
+  };
+  auto point_term = [&](const torch::Tensor& points) {
+    PointTerm t{points, (points.select(2, 3) * (points.select(2, 2) > 0)).sum(1) > 0};
+    t.n_samples = global_count(t.has.sum().item<double>());
+    return t;
+  };
+  auto fit = [&](const PointTerm& t, const torch::Tensor& depth) {
+    return (FitSparseDepth(depth, t.points).shape * t.has.to(depth.scalar_type())).sum() * ranks / t.n_samples;
+  };
   if (c.sparse_depth_weight > 0 && b.sparse_depth.defined()) {
-    // Weighted scale-invariant log-depth L1 per sample over the points, the depth sampled
-    // bilinearly where each point is.
-    const torch::Tensor has = (b.sparse_depth.select(2, 3) * (b.sparse_depth.select(2, 2) > 0)).sum(1) > 0;
-    const double n_samples = global_count(has.sum().item<double>());
-    auto silog_l1 = [&](const torch::Tensor& depth) {
-      return (FitSparseDepth(depth, b.sparse_depth).shape * has.to(depth.scalar_type())).sum() * ranks / n_samples;
-    };
-    if (n_samples > 0) {
-      if (c.sparse_depth_mono && L.depth_mono.defined()) L.sparse_mono = silog_l1(L.depth_mono);
-      L.sparse_mvs = silog_l1(dmvs);
-      L.sparse_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+    const PointTerm t = point_term(b.sparse_depth);
+    if (t.n_samples > 0) {
+      if (c.sparse_depth_mono && L.depth_mono.defined()) L.sparse_mono = fit(t, L.depth_mono);
+      L.sparse_mvs = fit(t, dmvs);
+      L.sparse_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);
     }
   }
   if (c.mvs_points_weight > 0 && b.mvs_points.defined()) {  // the same fit, MVS and fused depths only
-    const torch::Tensor has = (b.mvs_points.select(2, 3) * (b.mvs_points.select(2, 2) > 0)).sum(1) > 0;
-    const double n_samples = global_count(has.sum().item<double>());
-    auto silog_l1 = [&](const torch::Tensor& depth) {
-      return (FitSparseDepth(depth, b.mvs_points).shape * has.to(depth.scalar_type())).sum() * ranks / n_samples;
-    };
-    if (n_samples > 0) {
-      L.points_mvs = silog_l1(dmvs);
-      L.points_fuse = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+    const PointTerm t = point_term(b.mvs_points);
+    if (t.n_samples > 0) {
+      L.points_mvs = fit(t, dmvs);
+      L.points_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
       L.total = L.total + c.mvs_points_weight * (L.points_mvs + L.points_fuse);
     }
   }
