@@ -21,6 +21,7 @@ mapping:
   min_depth_m: 1.0
   max_depth_m: 20.0     # metres; farther depth is seen again from closer and is the least accurate
   max_uncertainty: 0.8  # fuse pixels with U (weight of mono depth) up to this
+  confidence_weighting: true  # weigh each fused pixel by (1 - U) / depth^2 (false: every pixel weighs 1)
   pixel_stride: 2
   outlier_neighbours: 16  # statistical outlier removal, k nearest neighbours (0 = off)
   outlier_std: 2.0        # drop points whose mean neighbour distance > mean + 2 std

@@ -40,6 +40,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("mapping.min_depth_m", &fu.min_depth_m, 0, 1000);
   t->AddDouble("mapping.max_depth_m", &fu.max_depth_m, 0.1, 1000);
   t->AddDouble("mapping.max_uncertainty", &fu.max_uncertainty, 0, 1, "fuse pixels with U (weight of mono) up to this");
+  t->AddBool("mapping.confidence_weighting", &fu.confidence_weighting,
+             "weigh each fused pixel by (1 - U) / depth^2 (false: every pixel weighs 1)");
   t->AddInt("mapping.pixel_stride", &fu.pixel_stride, 1, 64);
   t->AddDouble("mapping.flush_distance_m", &fu.flush_distance_m, 1, 100000, "voxels this far from the camera are finished");
   t->AddInt("mapping.outlier_neighbours", &fu.outlier_neighbours, 0, 256, "statistical outlier removal, k (0 = off)");
