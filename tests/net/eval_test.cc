@@ -240,7 +240,7 @@ TEST_F(EvalTest, SyntheticReportHasAllModesAndGroups) {
 // The shipped model's multi-view branch (trained on dense synthetic depth, session 29) beats its
 // monocular depth on the sample, which no training saw, and reads its source frame: with a frame
 // from elsewhere the fused depth gets worse. Measured (every 2nd frame): fused 0.1747, mono 0.2096,
-// wrong source 0.1864; the model shipped before gave fused 0.2096 against mono 0.2101.
+// wrong source 0.1864; the model shipped before gave fused 0.2086 against mono 0.2096.
 TEST(EvalShipped, MultiViewBeatsMonoOnTheSampleAndReadsItsSource) {
   EvalOptions o;
   o.model = std::string(MOVEDEPTH_SOURCE_DIR) + "/data_samples/model_lite.ckpt";
