@@ -191,6 +191,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "... only where the one-step parallax is below this many pixels (0 = every pixel)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
+  t->AddBool("adapt.freeze_pose_batch_norm", &a.freeze_pose_batch_norm,
+             "PoseNet's batch-norm statistics stay the base model's (eval mode; its weights still train)");
   t->AddDouble("adapt.smoothness_weight", &a.smoothness_weight, 0, 10,
                "edge-aware disparity smoothness in the monocular loss (training: 1e-3)");
   t->AddDouble("adapt.flip_prob", &a.flip_prob, 0, 1, "left-right flips of the training triplets");

@@ -69,13 +69,43 @@ void SetVelocityError(HeldOutRaw& r, double reference_mpu) {
   if (n > 0) r.figures.velocity_error_m = sum / n;
 }
 
+// The steps' modes: everything trains, PoseNet's batch norm frozen where asked for
+// (AdaptOptions::freeze_pose_batch_norm).
+void SetAdaptationTrainMode(net::MoveDepthModelImpl& model, bool freeze_pose_batch_norm) {
+  model.train();
+  if (freeze_pose_batch_norm) {
+    model.pose_encoder->eval();
+    model.pose->eval();
+  }
+}
+
+// Eval mode while it lives; then the model and each of its modules as they were.
+class EvalScope {
+ public:
+  explicit EvalScope(net::MoveDepthModelImpl& model) : model_(model), was_training_(model.is_training()) {
+    for (const auto& child : model.children()) modes_.emplace_back(child, child->is_training());
+    model.eval();
+  }
+  ~EvalScope() {
+    model_.train(was_training_);
+    for (const auto& [child, training] : modes_) child->train(training);
+  }
+  EvalScope(const EvalScope&) = delete;
+  EvalScope& operator=(const EvalScope&) = delete;
+
+ private:
+  net::MoveDepthModelImpl& model_;
+  bool was_training_;
+  std::vector<std::pair<std::shared_ptr<torch::nn::Module>, bool>> modes_;
+};
+
 HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Sequence>& seqs,
                            const std::vector<SampleRef>& held_out, const TrainConfig& train_c) {
   torch::NoGradGuard ng;
   TrainConfig c = train_c;
   c.mono_loss_scales = 4;  // one yardstick, whatever the training steps use
   c.sparse_depth_weight = 0;  // the held-out points are scored apart (track_*), not in the loss
-  model.eval();
+  EvalScope eval_mode(model);
   const ModelProfile& p = model.profile();
   HeldOutRaw r;
   double loss = 0, photo = 0;
@@ -110,7 +140,6 @@ HeldOutRaw EvaluateHeldOut(net::MoveDepthModelImpl& model, const std::vector<Seq
       }
     }
   }
-  model.train();
   const double n = static_cast<double>(held_out.size());
   r.figures.loss = loss / n;
   r.figures.photometric = photo / n;
@@ -313,7 +342,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
   }
 
   torch::manual_seed(o.seed);
-  model->train();
+  SetAdaptationTrainMode(*model, o.freeze_pose_batch_norm);
   // The speed's scale is measured on a third of the training triplets and the held-out ones: the
   // model's own metres per unit (median of v dt / |t|).
   std::vector<SampleRef> probe = held_out;

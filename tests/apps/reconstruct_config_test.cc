@@ -65,13 +65,16 @@ TEST(ShippedConfigs, Load) {
 TEST(ReconstructConfig, CommandLineOverridesUseTheSameRanges) {
   auto c = LoadReconstructConfig("", {{"input.camera", "3", "--camera"}, {"scale.source", "camera_height", "--set"},
                                       {"mapping.voxel_m", "0.2", "--set"},
-                                      {"mapping.confidence_weighting", "false", "--set"}});
+                                      {"mapping.confidence_weighting", "false", "--set"},
+                                      {"adapt.freeze_pose_batch_norm", "true", "--set"}});
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_EQ(c->input.camera, 3);
   EXPECT_EQ(c->odometry.scale_source, ScaleSourcePolicy::kCameraHeight);
   EXPECT_DOUBLE_EQ(c->fusion.voxel_m, 0.2);
   EXPECT_FALSE(c->fusion.confidence_weighting);
   EXPECT_TRUE(FusionOptions().confidence_weighting);  // the default the key overrides
+  EXPECT_TRUE(c->adapt_options.freeze_pose_batch_norm);
+  EXPECT_FALSE(AdaptOptions().freeze_pose_batch_norm);
   c = LoadReconstructConfig("", {{"input.camera", "-2", "--camera"}});
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("--camera: key 'input.camera' = -2 is out of range [0, 3]"), std::string::npos)

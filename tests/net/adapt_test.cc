@@ -258,6 +258,51 @@ TEST(Adapt, AugmentationFollowsTheOptions) {
   EXPECT_NE(bad.Validate("adapt").message().find("adapt.color_jitter_prob"), std::string::npos);
 }
 
+// adapt.freeze_pose_batch_norm: PoseNet's batch-norm statistics stay the base model's while its
+// weights train; off, the steps' batches move them. The rest of the network moves in both.
+TEST(Adapt, FrozenPoseBatchNormKeepsPoseNetsStatistics) {
+  TinySetup t;
+  auto src = t.Source();
+  // Running means and variances of PoseNet's (pose_*) or the other modules' batch norms.
+  auto statistics = [](const std::string& ckpt, bool pose) {
+    auto m = net::LoadCheckpoint(ckpt);
+    EXPECT_TRUE(m.ok()) << m.status().message();
+    std::vector<torch::Tensor> v;
+    for (const auto& kv : (*m)->named_buffers()) {
+      const bool is_pose = kv.key().rfind("pose", 0) == 0;
+      if (is_pose == pose && kv.key().find("running_") != std::string::npos) v.push_back(kv.value().to(torch::kFloat).clone());
+    }
+    return v;
+  };
+  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i) {
+      if (!torch::equal(a[i], b[i])) return false;
+    }
+    return true;
+  };
+  const auto base_pose = statistics(t.model, true), base_rest = statistics(t.model, false);
+  ASSERT_FALSE(base_pose.empty());
+  ASSERT_FALSE(base_rest.empty());
+  AdaptOptions o = TinyOptions();
+  o.steps = 10;
+  o.validate_every = 10;
+  o.ema_decay = 0;  // the kept weights are the last step's, not an average of buffers
+  int compared = 0;
+  for (const bool freeze : {false, true}) {
+    SCOPED_TRACE(freeze ? "frozen" : "training");
+    o.freeze_pose_batch_norm = freeze;
+    const std::string name = freeze ? "frozen" : "free";
+    auto r = AdaptModel(t.model, *src, 0, src->NumFrames(), {}, o, t.Files(name), false);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    if (!r->adapted) continue;  // rolled back: the checkpoint is the base, nothing to compare
+    ++compared;
+    EXPECT_EQ(same(statistics(t.Files(name).checkpoint, true), base_pose), freeze);
+    EXPECT_FALSE(same(statistics(t.Files(name).checkpoint, false), base_rest));
+  }
+  EXPECT_EQ(compared, 2) << "a run was rolled back: the test needs both kept";
+}
+
 // adapt.ema_decay: the moving average of the weights is scored at every check beside the current
 // weights, without changing the training itself, and the kept checkpoint is whichever scored lowest.
 TEST(Adapt, WeightAverageIsScoredAndTheBestIsKept) {

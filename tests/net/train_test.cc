@@ -1097,3 +1097,39 @@ TEST(Train, BadInputsAreClearErrors) {
 
 }  // namespace
 }  // namespace movedepth
+
+namespace movedepth {
+namespace {
+
+// Every committed training config and model profile (configs/, its experiments/ and ablation/) loads; a
+// training config's profile, where it names a YAML file, loads too (paths are repository-relative).
+TEST(Configs, CommittedTrainingConfigsAndProfilesLoad) {
+  namespace fs = std::filesystem;
+  const fs::path root = MOVEDEPTH_SOURCE_DIR;
+  int train_configs = 0, profiles = 0;
+  for (const fs::path& dir : {root / "configs", root / "configs" / "experiments", root / "configs" / "ablation"}) {
+    for (const auto& e : fs::directory_iterator(dir)) {
+      const std::string name = e.path().filename().string();
+      if (e.path().extension() != ".yaml") continue;
+      SCOPED_TRACE(e.path().string());
+      if (name.rfind("train_", 0) == 0) {
+        auto c = LoadTrainConfig(e.path().string());
+        ASSERT_TRUE(c.ok()) << c.status().message();
+        if (c->profile.find(".yaml") != std::string::npos) {
+          auto p = LoadModelProfile((root / c->profile).string());
+          EXPECT_TRUE(p.ok()) << c->profile << ": " << p.status().message();
+        }
+        ++train_configs;
+      } else if (name.rfind("model_", 0) == 0) {
+        auto p = LoadModelProfile(e.path().string());
+        EXPECT_TRUE(p.ok()) << p.status().message();
+        ++profiles;
+      }
+    }
+  }
+  EXPECT_GE(train_configs, 10);
+  EXPECT_GE(profiles, 4);
+}
+
+}  // namespace
+}  // namespace movedepth

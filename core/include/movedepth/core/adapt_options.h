@@ -68,6 +68,14 @@ struct AdaptOptions {
   // 0.28430 -> 0.28101 (0.99: 0.28104: over 400 steps both follow (1 + t) / (10 + t), which
   // stays below 0.99 until t = 890; 0.95 caps it from t = 170), kept at step 400.
   double ema_decay = 0.95;
+  // Keep PoseNet's batch-norm statistics as the base model has them (its encoder and decoder run
+  // in eval mode during the steps; their weights still train). For a PoseNet trained on other
+  // pairs than adaptation's (t-1, t), e.g. pose-supervised on gaps 0..8 in both orders
+  // (configs/experiments/train_lite_posenet*.yaml): measured on held-out synthetic seed 2002
+  // (README, session 30), 50 steps at learning rate 1e-9, i.e. the statistics alone, took the
+  // held-out loss 0.117 -> 0.218, and the 400-step adaptation rolled back; frozen, 0.117 -> 0.118.
+  // Off (the statistics follow the video's batches), as before, for the shipped model.
+  bool freeze_pose_batch_norm = false;
   // Weight of the edge-aware disparity smoothness in the monocular loss (TrainConfig::
   // smoothness_weight; training and Monodepth2: 1e-3). Where the image has no texture the
   // photometric loss is flat and this term, with the sparse depth term at the corners, decides
