@@ -1095,12 +1095,6 @@ TEST(Train, BadInputsAreClearErrors) {
   EXPECT_NE(f64.status().message().find("--resume is not supported"), std::string::npos) << f64.status().message();
 }
 
-}  // namespace
-}  // namespace movedepth
-
-namespace movedepth {
-namespace {
-
 // Every committed training config and model profile (configs/, its experiments/ and ablation/) loads; a
 // training config's profile, where it names a YAML file, loads too (paths are repository-relative).
 TEST(Configs, CommittedTrainingConfigsAndProfilesLoad) {

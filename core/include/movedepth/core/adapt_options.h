@@ -71,7 +71,7 @@ struct AdaptOptions {
   // Keep PoseNet's batch-norm statistics as the base model has them (its encoder and decoder run
   // in eval mode during the steps; their weights still train). For a PoseNet trained on other
   // pairs than adaptation's (t-1, t), e.g. pose-supervised on gaps 0..8 in both orders
-  // (configs/experiments/train_lite_posenet*.yaml): measured on held-out synthetic seed 2002
+  // (configs/experiments/train_lite_posenet_s30*.yaml): measured on held-out synthetic seed 2002
   // (README, session 30), 50 steps at learning rate 1e-9, i.e. the statistics alone, took the
   // held-out loss 0.117 -> 0.218, and the 400-step adaptation rolled back; frozen, 0.117 -> 0.118.
   // Off (the statistics follow the video's batches), as before, for the shipped model.
