@@ -53,6 +53,8 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   min_parallax_px: 1.0  # below: rotation from a pure-rotation fit, direction from the network
   max_rotation_gap_deg: 5.0   # vs the network, above: rejected as a failed estimate
   max_direction_gap_deg: 45.0
+  direction_continuity: true  # ... unless the network's is off the last geometric step's and the geometry's is not
+  continuity_frames: 5
   sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
   image_scale: 1.0      # frames resized by this before tracking
   cost_volume: false    # the multi-view depth again with the geometric pose (the network runs twice)

@@ -87,6 +87,10 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
   t->AddDouble("geometry.min_parallax_px", &g.min_parallax_px, 0, 1000, "median de-rotated flow below: no baseline");
   t->AddDouble("geometry.max_rotation_gap_deg", &g.max_rotation_gap_deg, 1e-3, 180, "vs the network, above: rejected");
   t->AddDouble("geometry.max_direction_gap_deg", &g.max_direction_gap_deg, 1e-3, 180, "vs the network, above: rejected");
+  t->AddBool("geometry.direction_continuity", &g.direction_continuity,
+             "a direction off the network's but on the last geometric step's (the network's off it) is kept");
+  t->AddInt("geometry.continuity_frames", &g.continuity_frames, 1, 1000,
+            "how recent that geometric step must be (frames)");
   t->AddDouble("geometry.sigma_rotation_rad", &g.sigma_rotation_rad, 1e-8, 10, "pose-graph rotation sigma of geometric edges");
   t->AddDouble("geometry.image_scale", &g.image_scale, 0.11, 1, "frames resized by this before tracking");
   t->AddInt("geometry.ba_window", &g.ba_window, 0, 100, "sliding-window bundle adjustment, frames (0 = off)");

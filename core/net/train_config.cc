@@ -63,6 +63,7 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_only", &c.pose_only));
   MOVEDEPTH_RETURN_IF_ERROR(f.Double("mvs_depth_supervision_weight", &c.mvs_depth_supervision_weight, 0.0, 100.0));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("mvs_only", &c.mvs_only));
+  MOVEDEPTH_RETURN_IF_ERROR(f.Bool("pose_photometric_only", &c.pose_photometric_only));
   MOVEDEPTH_RETURN_IF_ERROR(f.Bool("sync_batch_norm", &c.sync_batch_norm));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("optimizer", &c.optimizer, {"adam", "sgd"}));
   MOVEDEPTH_RETURN_IF_ERROR(f.String("precision", &c.precision, {"float32", "float64"}));
@@ -83,6 +84,10 @@ Result<TrainConfig> LoadTrainConfig(const std::string& path) {
   }
   if (c.pose_only && c.mvs_only) {
     return InvalidArgument(path + ": keys 'pose_only' and 'mvs_only' exclude each other (each trains one branch alone)");
+  }
+  if (c.pose_photometric_only && (c.pose_only || c.mvs_only)) {
+    const std::string other = c.pose_only ? "pose_only" : "mvs_only";
+    return InvalidArgument(path + ": key 'pose_photometric_only' excludes '" + other + "' (each trains one branch alone)");
   }
   if (c.wide_sources_below_px > 0 && !c.wide_sources) {
     return InvalidArgument(path + ": key 'wide_sources_below_px' needs 'wide_sources: true'");
@@ -134,6 +139,7 @@ std::string TrainConfigToYaml(const TrainConfig& c) {
   e << YAML::Key << "pose_only" << YAML::Value << c.pose_only;
   e << YAML::Key << "mvs_depth_supervision_weight" << YAML::Value << c.mvs_depth_supervision_weight;
   e << YAML::Key << "mvs_only" << YAML::Value << c.mvs_only;
+  e << YAML::Key << "pose_photometric_only" << YAML::Value << c.pose_photometric_only;
   e << YAML::Key << "sync_batch_norm" << YAML::Value << c.sync_batch_norm;
   e << YAML::Key << "optimizer" << YAML::Value << c.optimizer;
   e << YAML::Key << "precision" << YAML::Value << c.precision;

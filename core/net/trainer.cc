@@ -242,6 +242,11 @@ Result<TrainSummary> RunTrainingUnguarded(const TrainConfig& c, bool resume, int
     model->pose_encoder->eval();
     model->pose->eval();
   }
+  if (c.pose_photometric_only) {  // everything but PoseNet frozen, batch norm statistics too
+    model->eval();
+    model->pose_encoder->train();
+    model->pose->train();
+  }
 
   // Logs: the CSV is rewritten whole (atomically); a resumed run keeps earlier rows.
   const std::string csv_path = c.out_dir + "/train_log.csv";

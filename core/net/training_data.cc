@@ -23,7 +23,7 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
                                        const torch::Tensor& invKq, bool velocity_warmup,
                                        const torch::Tensor& metric_velocity, const torch::Tensor& source,
                                        bool frozen_mono_pose, const torch::Tensor& geo_source_from_cur_m,
-                                       const torch::Tensor& geo_step_m) {
+                                       const torch::Tensor& geo_step_m, bool pose_alone) {
   const ModelProfile& p = m.profile();
   TrainingForwardOutputs o;
   {
@@ -33,7 +33,16 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
     o.t_m1 = m.PoseForward(frames[0], frames[1], true, &o.pose6_m1);
     o.t_p1 = m.PoseForward(frames[1], frames[2], false);
     o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
-    o.disp = m.MonoForward(frames[1]);
+    if (pose_alone) {
+      torch::NoGradGuard depth_frozen;
+      o.disp = m.MonoForward(frames[1]);
+    } else {
+      o.disp = m.MonoForward(frames[1]);
+    }
+  }
+  if (pose_alone) {
+    o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth);
+    return o;
   }
   {
     // MVS branch: detached prior and pose.
@@ -491,12 +500,13 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.total = c.pose_supervision_weight * L.pose_supervision;
     return L;
   }
+  const bool pose_alone = c.pose_photometric_only;  // DepthNet frozen, no multi-view branch
   const bool supervise_velocity = !c.mvs_only && c.velocity_weight > 0 && b.step_m.defined();
   const bool has_source = b.source_aug.defined();
   L.forward = net::TrainingForward(m, b.aug, b.Kq, b.invKq, step < c.velocity_warmup_steps,
                                    !supervise_velocity ? torch::Tensor() : has_source ? b.source_m : b.step_m.select(1, 0),
                                    has_source ? b.source_aug : torch::Tensor(), c.mvs_only, b.geo_source_from_cur_m,
-                                   b.geo_step_m);
+                                   b.geo_step_m, pose_alone);
   const net::TrainingForwardOutputs& fw = L.forward;
   const torch::Tensor& t_m1 = fw.t_m1;
   const torch::Tensor& t_p1 = fw.t_p1;
@@ -560,72 +570,77 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.mono = L.mono + lr + c.smoothness_weight * ls / std::pow(2.0, s);
   }
   L.mono = L.mono / scales;
+  if (pose_alone) {
+    L.mvs = L.fuse = torch::zeros({}, L.mono.options());
+    L.total = L.mono;
+  }
 
-  const torch::Tensor& hyp = fw.hypotheses;
-  const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
-  const torch::Tensor& dq = fw.mvs.depth_quarter;
-  const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
-  const torch::Tensor detached[2] = {t_m1d, t_p1d};
-  auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
-    torch::Tensor r;
-    for (int k = 0; k < 2; ++k) {
-      const torch::Tensor pe = net::Photometric(net::WarpFromSource(*targets[k], depth, b.K, b.invK, detached[k]), b.raw[1], ssim_w);
-      r = k == 0 ? pe : torch::min(r, pe);
-    }
-    return r.mean();
-  };
-  L.mvs = min_reprojection(dmvs, c.ssim_weight);
-  L.fuse = min_reprojection(fw.depth_fuse, c.fuse_ssim ? c.ssim_weight : 0.0);
-  L.total = L.mono + L.mvs + L.fuse;
-  if (c.mvs_depth_supervision_weight > 0 && b.depth_gt.defined()) {
-    // Scale-invariant log-depth L1 per sample over the pixels with depth (samples without: none).
-    const torch::Tensor valid = (b.depth_gt > 0).to(dmvs.scalar_type());
-    const torch::Tensor log_gt = torch::log(b.depth_gt.clamp_min(1e-6));
-    const torch::Tensor n = valid.sum({1, 2, 3});
-    const torch::Tensor has = (n > 0).to(dmvs.scalar_type());
-    const double n_samples = global_count(has.sum().item<double>());
-    auto silog_l1 = [&](const torch::Tensor& depth) {
-      const torch::Tensor e = (torch::log(depth.clamp_min(1e-6)) - log_gt) * valid;
-      const torch::Tensor mean_e = (e.sum({1, 2, 3}) / n.clamp_min(1.0)).view({bs, 1, 1, 1});
-      const torch::Tensor per = ((e - mean_e).abs() * valid).sum({1, 2, 3}) / n.clamp_min(1.0);
-      return (per * has).sum() * ranks / n_samples;
+  if (!pose_alone) {  // the multi-view branch's terms
+    const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
+    const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
+    const torch::Tensor detached[2] = {t_m1d, t_p1d};
+    auto min_reprojection = [&](const torch::Tensor& depth, double ssim_w) {
+      torch::Tensor r;
+      for (int k = 0; k < 2; ++k) {
+        const torch::Tensor warped = net::WarpFromSource(*targets[k], depth, b.K, b.invK, detached[k]);
+        const torch::Tensor pe = net::Photometric(warped, b.raw[1], ssim_w);
+        r = k == 0 ? pe : torch::min(r, pe);
+      }
+      return r.mean();
     };
-    if (n_samples > 0) {
-      L.mvs_depth_supervision = silog_l1(dmvs);
-      L.fuse_depth_supervision = silog_l1(fw.depth_fuse);  // both depths detached: trains U
-      L.total = L.total + c.mvs_depth_supervision_weight * (L.mvs_depth_supervision + L.fuse_depth_supervision);
+    L.mvs = min_reprojection(dmvs, c.ssim_weight);
+    L.fuse = min_reprojection(fw.depth_fuse, c.fuse_ssim ? c.ssim_weight : 0.0);
+    L.total = L.mono + L.mvs + L.fuse;
+    if (c.mvs_depth_supervision_weight > 0 && b.depth_gt.defined()) {
+      // Scale-invariant log-depth L1 per sample over the pixels with depth (samples without: none).
+      const torch::Tensor valid = (b.depth_gt > 0).to(dmvs.scalar_type());
+      const torch::Tensor log_gt = torch::log(b.depth_gt.clamp_min(1e-6));
+      const torch::Tensor n = valid.sum({1, 2, 3});
+      const torch::Tensor has = (n > 0).to(dmvs.scalar_type());
+      const double n_samples = global_count(has.sum().item<double>());
+      auto silog_l1 = [&](const torch::Tensor& depth) {
+        const torch::Tensor e = (torch::log(depth.clamp_min(1e-6)) - log_gt) * valid;
+        const torch::Tensor mean_e = (e.sum({1, 2, 3}) / n.clamp_min(1.0)).view({bs, 1, 1, 1});
+        const torch::Tensor per = ((e - mean_e).abs() * valid).sum({1, 2, 3}) / n.clamp_min(1.0);
+        return (per * has).sum() * ranks / n_samples;
+      };
+      if (n_samples > 0) {
+        L.mvs_depth_supervision = silog_l1(dmvs);
+        L.fuse_depth_supervision = silog_l1(fw.depth_fuse);  // both depths detached: trains U
+        L.total = L.total + c.mvs_depth_supervision_weight * (L.mvs_depth_supervision + L.fuse_depth_supervision);
+      }
     }
-  }
-  // Weighted scale-invariant log-depth L1 per sample over sparse points (B x N x 4), the depth
-  // sampled bilinearly where each point is, averaged over the samples that have points (no term
-  // where none has).
-  struct PointTerm {
-    torch::Tensor points, has;
-    double n_samples = 0;
-  };
-  auto point_term = [&](const torch::Tensor& points) {
-    PointTerm t{points, (points.select(2, 3) * (points.select(2, 2) > 0)).sum(1) > 0};
-    t.n_samples = global_count(t.has.sum().item<double>());
-    return t;
-  };
-  auto fit = [&](const PointTerm& t, const torch::Tensor& depth) {
-    return (FitSparseDepth(depth, t.points).shape * t.has.to(depth.scalar_type())).sum() * ranks / t.n_samples;
-  };
-  if (c.sparse_depth_weight > 0 && b.sparse_depth.defined()) {
-    const PointTerm t = point_term(b.sparse_depth);
-    if (t.n_samples > 0) {
-      if (c.sparse_depth_mono && L.depth_mono.defined()) L.sparse_mono = fit(t, L.depth_mono);
-      L.sparse_mvs = fit(t, dmvs);
-      L.sparse_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
-      L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);
+    // Weighted scale-invariant log-depth L1 per sample over sparse points (B x N x 4), the depth
+    // sampled bilinearly where each point is, averaged over the samples that have points (no term
+    // where none has).
+    struct PointTerm {
+      torch::Tensor points, has;
+      double n_samples = 0;
+    };
+    auto point_term = [&](const torch::Tensor& points) {
+      PointTerm t{points, (points.select(2, 3) * (points.select(2, 2) > 0)).sum(1) > 0};
+      t.n_samples = global_count(t.has.sum().item<double>());
+      return t;
+    };
+    auto fit = [&](const PointTerm& t, const torch::Tensor& depth) {
+      return (FitSparseDepth(depth, t.points).shape * t.has.to(depth.scalar_type())).sum() * ranks / t.n_samples;
+    };
+    if (c.sparse_depth_weight > 0 && b.sparse_depth.defined()) {
+      const PointTerm t = point_term(b.sparse_depth);
+      if (t.n_samples > 0) {
+        if (c.sparse_depth_mono && L.depth_mono.defined()) L.sparse_mono = fit(t, L.depth_mono);
+        L.sparse_mvs = fit(t, dmvs);
+        L.sparse_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
+        L.total = L.total + c.sparse_depth_weight * (L.sparse_mono + L.sparse_mvs + L.sparse_fuse);
+      }
     }
-  }
-  if (c.mvs_points_weight > 0 && b.mvs_points.defined()) {  // the same fit, MVS and fused depths only
-    const PointTerm t = point_term(b.mvs_points);
-    if (t.n_samples > 0) {
-      L.points_mvs = fit(t, dmvs);
-      L.points_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
-      L.total = L.total + c.mvs_points_weight * (L.points_mvs + L.points_fuse);
+    if (c.mvs_points_weight > 0 && b.mvs_points.defined()) {  // the same fit, MVS and fused depths only
+      const PointTerm t = point_term(b.mvs_points);
+      if (t.n_samples > 0) {
+        L.points_mvs = fit(t, dmvs);
+        L.points_fuse = fit(t, fw.depth_fuse);  // both depths detached: trains U
+        L.total = L.total + c.mvs_points_weight * (L.points_mvs + L.points_fuse);
+      }
     }
   }
   L.velocity = torch::zeros({}, L.total.options());
@@ -660,7 +675,7 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
   pose_supervision();
   L.total = L.total + c.pose_supervision_weight * L.pose_supervision;
   L.mask = torch::zeros({}, L.total.options());
-  if (c.mask_loss) {
+  if (c.mask_loss && !pose_alone) {
     std::mt19937_64 rng(Mix(c.seed, 99991ULL + step));
     const int mh = static_cast<int>(h / 3), mw = static_cast<int>(w / 3);
     const int y0 = std::uniform_int_distribution<int>(0, static_cast<int>(h) - mh - 1)(rng);
@@ -668,11 +683,12 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     torch::Tensor keep = torch::ones({1, 1, h, w}, b.aug[1].options());
     keep.index_put_({Slice(), Slice(), Slice(y0, y0 + mh), Slice(x0, x0 + mw)}, 0);
     const torch::Tensor dq_aug =
-        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, hyp, b.Kq, b.invKq,
+        m.MvsForward(m.MvsEncode(b.aug[1] * keep).first, fw.context, fw.feat_prev, fw.hypotheses, b.Kq, b.invKq,
                      fw.t_source.detach(), false, false)
             .depth_quarter;
     const torch::Tensor sel = F::interpolate(keep, F::InterpolateFuncOptions().size(std::vector<int64_t>{h / 4, w / 4})
                                                        .mode(torch::kBilinear).align_corners(true)).squeeze(1) > 0;
+    const torch::Tensor& dq = fw.mvs.depth_quarter;
     const torch::Tensor selb = sel.expand_as(dq);
     L.mask = F::smooth_l1_loss(dq_aug.masked_select(selb), dq.masked_select(selb));
     L.total = L.total + 100.0 * L.mask;

@@ -36,10 +36,12 @@ struct TrainingForwardOutputs {
 // direction, its translation at PoseNet's one-step length x the trajectory's ratio of the two
 // baselines (network units without a metric scale); elsewhere with PoseNet's pose. t_source stays
 // PoseNet's (its velocity term).
+// `pose_alone` (TrainConfig::pose_photometric_only): DepthNet runs without gradients and the
+// multi-view branch is not run (hypotheses, features, mvs, depth_fuse and t_cost_volume undefined).
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& model, const torch::Tensor frames[3],
                                        const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup,
                                        const torch::Tensor& metric_velocity = {}, const torch::Tensor& source = {},
                                        bool frozen_mono_pose = false, const torch::Tensor& geo_source_from_cur_m = {},
-                                       const torch::Tensor& geo_step_m = {});
+                                       const torch::Tensor& geo_step_m = {}, bool pose_alone = false);
 
 }  // namespace movedepth::net

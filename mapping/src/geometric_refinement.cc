@@ -135,6 +135,7 @@ Status GeometricRefinementOptions::Validate(const std::string& ctx) const {
     return InvalidArgument(ctx + ": fb_max_error_px and ransac_threshold_px must be > 0");
   }
   if (min_inliers < 8) return InvalidArgument(ctx + ".min_inliers must be >= 8 (the 5-point solver needs spare points)");
+  if (continuity_frames < 1) return InvalidArgument(ctx + ".continuity_frames must be >= 1");
   if (!(min_parallax_px >= 0) || !(max_rotation_gap_deg > 0) || !(max_direction_gap_deg > 0)) {
     return InvalidArgument(ctx + ": min_parallax_px >= 0, max_rotation_gap_deg and max_direction_gap_deg > 0");
   }
@@ -157,6 +158,9 @@ struct GeometricRefinement::Impl {
   cv::Mat prev_gray, prev_mask, cur_mask;
   std::vector<GeometricFrameInfo> info;
   std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
+  // The unit direction (prev_from_cur) of the last pair whose pose the geometry gave, and its frame.
+  Eigen::Vector3d last_direction = Eigen::Vector3d::Zero();
+  int last_direction_frame = -1;
   double seconds = 0, ba_seconds = 0;
   int ba_windows = 0;
   // Tracks alive in the previous frame (tracking resolution) and their ids.
@@ -347,8 +351,8 @@ struct GeometricRefinement::Impl {
 
   // Two-view geometry of one pair; fills info and, on success, *prev_from_cur (unit translation).
   // The live tracks, topped up with new corners, are tracked into `cur` (*pt).
-  void Estimate(const cv::Mat& cur, const Intrinsics& k, const Pose3& network_prev_from_cur, GeometricFrameInfo* fi,
-                Pose3* prev_from_cur, PairTracks* pt) {
+  void Estimate(int frame, const cv::Mat& cur, const Intrinsics& k, const Pose3& network_prev_from_cur,
+                GeometricFrameInfo* fi, Pose3* prev_from_cur, PairTracks* pt) {
     // Fresh corners every pair (re-anchoring: KLT positions carried over many frames drift, and
     // the pairwise geometry is measurably worse on them); a corner within link_px of where a live
     // track arrived continues that track.
@@ -429,11 +433,23 @@ struct GeometricRefinement::Impl {
       const double dir_gap = std::acos(std::clamp(tn.normalized().dot(p.translation()), -1.0, 1.0)) * 180 / M_PI;
       if (dir_gap > o.max_direction_gap_deg) {
         fi->reason = "direction differs from the network's by " + std::to_string(dir_gap) + " deg";
-        return;
+        const bool recent = last_direction_frame >= 0 && frame - last_direction_frame <= o.continuity_frames;
+        if (!o.direction_continuity || !recent) return;
+        auto gap_deg = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+          return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180 / M_PI;
+        };
+        const double geo_gap = gap_deg(last_direction, p.translation());
+        const double net_gap = gap_deg(last_direction, tn.normalized());
+        if (geo_gap > o.max_direction_gap_deg || net_gap <= o.max_direction_gap_deg) return;
+        fi->reason += ", the network's by " + std::to_string(net_gap) + " deg from the last geometric step's (frame " +
+                      std::to_string(last_direction_frame) + "), the geometry's " + std::to_string(geo_gap) +
+                      " deg: geometry kept";
       }
     }
     fi->source = PoseSource::kGeometry;
     *prev_from_cur = p;
+    last_direction = p.translation();
+    last_direction_frame = frame;
   }
 };
 
@@ -483,7 +499,7 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
     }
     if (!edge) return InvalidArgument("geometry: frame " + std::to_string(frame) + " has no odometry edge");
     try {
-      m.Estimate(gray, k, edge->a_from_b, &fi, &geo, &pt);
+      m.Estimate(frame, gray, k, edge->a_from_b, &fi, &geo, &pt);
       tracked = true;
     } catch (const cv::Exception& e) {
       fi = GeometricFrameInfo();

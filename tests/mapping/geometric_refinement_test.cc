@@ -3,6 +3,7 @@
 // degenerate pairs fall back to the network pose with a reason.
 #include "movedepth/mapping/geometric_refinement.h"
 
+#include <algorithm>
 #include <random>
 
 #include "mapping/mapping_fixtures.h"
@@ -33,7 +34,7 @@ double Median(std::vector<double> v) {
 }
 SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
                       const GeometricRefinementOptions& go = GeometricRefinementOptions{},
-                      const std::string& drive = SampleDrive()) {
+                      const std::string& drive = SampleDrive(), const std::vector<int>& reversed = {}) {
   FrameSourceOptions so;
   so.path = drive;
   auto src = OpenFrameSource(so);
@@ -61,6 +62,8 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
       rel.linear() = rel.linear() * Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitY()).toRotationMatrix() *
                      Eigen::AngleAxisd(noise(rng), Eigen::Vector3d::UnitX()).toRotationMatrix();
       rel.translation() *= 0.05;  // network units
+      // A network that returns these frames' motion backwards.
+      if (std::find(reversed.begin(), reversed.end(), i) != reversed.end()) rel.translation() *= -1.0;
       obs.cam_prev_from_cam_cur_units = rel;
     }
     if (masked) {
@@ -104,6 +107,41 @@ TEST(GeometricRefinement, RecoversTheRotationOfTheSampleFromNoisyNetworkPoses) {
   std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
   EXPECT_LT(err[err.size() / 2], 0.05) << "median per-frame rotation error, degrees";
   EXPECT_EQ(run.result.track.skip_edges, 0);
+}
+
+// A network that returns the motion of frames 8 and 15 backwards: with direction_continuity
+// (default) the geometry keeps those frames (its direction agrees with the previous geometric
+// step's, the network's does not), with a reason naming both gaps, and the chain moves forwards
+// there as the truth does; without it they fall back to the network's reversed step.
+TEST(GeometricRefinement, AReversedNetworkDirectionLosesToTheLastGeometricStep) {
+  const int n = 20;
+  const std::vector<int> reversed = {8, 15};
+  GeometricRefinementOptions off;
+  off.direction_continuity = false;
+  const SampleRun with = RunOnSample(0, n, false, 0.3, GeometricRefinementOptions{}, SampleDrive(), reversed);
+  const SampleRun without = RunOnSample(0, n, false, 0.3, off, SampleDrive(), reversed);
+  for (int i : reversed) {
+    ASSERT_EQ(with.info[i - 1].source, PoseSource::kGeometry) << "frame " << i - 1 << ": " << with.info[i - 1].reason;
+    EXPECT_EQ(with.info[i].source, PoseSource::kGeometry) << "frame " << i << ": " << with.info[i].reason;
+    EXPECT_NE(with.info[i].reason.find("geometry kept"), std::string::npos) << with.info[i].reason;
+    EXPECT_NE(with.info[i].reason.find("direction differs from the network's by 1"), std::string::npos)
+        << with.info[i].reason;
+    EXPECT_EQ(without.info[i].source, PoseSource::kNetwork) << "frame " << i << ": " << without.info[i].reason;
+    // The step's direction against the truth's (prev_from_cur, unit).
+    auto step_gap_deg = [&](const SampleRun& r) {
+      const auto& w = r.result.track.world_from_cam;
+      const Eigen::Vector3d est = (w[i - 1].inverse() * w[i]).translation().normalized();
+      const Eigen::Vector3d truth = (r.gt[i - 1].inverse() * r.gt[i]).translation().normalized();
+      return std::acos(std::clamp(est.dot(truth), -1.0, 1.0)) * 180 / M_PI;
+    };
+    EXPECT_LT(step_gap_deg(with), 10.0) << "frame " << i;
+    EXPECT_GT(step_gap_deg(without), 170.0) << "frame " << i;
+  }
+  // Frames the network gets right are the same either way.
+  for (int i = 1; i < n; ++i) {
+    if (std::find(reversed.begin(), reversed.end(), i) != reversed.end()) continue;
+    EXPECT_EQ(with.info[i].source, without.info[i].source) << "frame " << i;
+  }
 }
 
 // The smallest ground-truth depth within 1 px of q's pixel (corners sit on depth edges); 0: none.

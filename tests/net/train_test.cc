@@ -637,6 +637,93 @@ TEST(Train, PoseSupervisionTerm) {
   EXPECT_LT(last, 0.5 * term) << "from " << term;
 }
 
+// Whether any parameter of m has a non-zero gradient.
+bool HasGradient(torch::nn::Module& m) {
+  for (const torch::Tensor& w : m.parameters()) {
+    if (w.grad().defined() && w.grad().abs().sum().item<double>() > 0) return true;
+  }
+  return false;
+}
+
+// pose_photometric_only: the same L_mono as the full loss (the frozen DepthNet's depth, PoseNet's
+// poses), no multi-view terms and the branch not run, gradients reach PoseNet alone, and
+// optimising the loss through PoseNet lowers it.
+TEST(Train, PosePhotometricOnlyTrainsPoseNetAlone) {
+  namespace tr = net::training;
+  TinyCache t;
+  ASSERT_NO_FATAL_FAILURE(t.Decode(false, false));
+  torch::manual_seed(8);
+  net::MoveDepthModel model(t.p);
+  model->train();
+  TrainConfig full = FlippingBatchConfig();
+  const tr::Batch b = tr::MakeBatch(t.seqs, t.samples, full, 1, torch::kCPU, ProfileIntrinsicsRule(t.p));
+  const double mono_full = tr::TrainingLosses(*model, b, full, 0).mono.item<double>();
+  TrainConfig c = full;
+  c.pose_photometric_only = true;
+  model->zero_grad();
+  const tr::Losses L = tr::TrainingLosses(*model, b, c, 0);
+  EXPECT_GT(L.mono.item<double>(), 0.0);
+  EXPECT_NEAR(L.mono.item<double>(), mono_full, 1e-5 * (1 + mono_full));
+  EXPECT_EQ(L.mvs.item<double>(), 0.0);
+  EXPECT_EQ(L.fuse.item<double>(), 0.0);
+  EXPECT_FALSE(L.forward.mvs.depth.defined());
+  EXPECT_FALSE(L.forward.hypotheses.defined());
+  EXPECT_NEAR(L.total.item<double>(), L.mono.item<double>(), 1e-7);
+  L.total.backward();
+  EXPECT_TRUE(HasGradient(*model->pose_encoder));
+  EXPECT_TRUE(HasGradient(*model->pose));
+  EXPECT_FALSE(HasGradient(*model->mono_encoder));
+  EXPECT_FALSE(HasGradient(*model->mono_depth));
+  EXPECT_FALSE(HasGradient(*model->mvs_encoder));
+  EXPECT_FALSE(HasGradient(*model->reg3d));
+  EXPECT_FALSE(HasGradient(*model->mask_cnn));
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  const double first = L.mono.item<double>();
+  const double last = Optimise(*model, b, c, opt, 30, [](const tr::Losses& l) { return l.mono; });
+  EXPECT_LT(last, first);
+}
+
+// A pose_photometric_only run from a checkpoint changes PoseNet's parameters and batch-norm
+// statistics and leaves every other module's exactly as they were.
+TEST(Train, PosePhotometricOnlyRunKeepsTheOtherModules) {
+  Tiny t;
+  TrainConfig a = t.config;
+  a.out_dir = t.dir / "a";
+  ASSERT_TRUE(RunTraining(a, false, 0, false).ok());
+  TrainConfig c = t.config;
+  c.init_weights = a.out_dir + "/model.ckpt";
+  c.out_dir = t.dir / "pose";
+  c.pose_photometric_only = true;
+  c.velocity_weight = 0.1;
+  c.learning_rate = 1e-3;
+  auto run = RunTraining(c, false, 0, false);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  auto before = net::LoadCheckpoint(a.out_dir + "/model.ckpt");
+  auto after = net::LoadCheckpoint(c.out_dir + "/model.ckpt");
+  ASSERT_TRUE(before.ok() && after.ok());
+  auto changed = [&](bool buffers, const std::string& module) {
+    const auto pb = buffers ? (*before)->named_buffers() : (*before)->named_parameters();
+    const auto pa = buffers ? (*after)->named_buffers() : (*after)->named_parameters();
+    bool any = false;
+    int seen = 0;
+    for (const auto& kv : pb) {
+      if (kv.key().rfind(module + ".", 0) != 0 || !kv.value().is_floating_point()) continue;
+      ++seen;
+      any = any || !torch::equal(kv.value(), pa[kv.key()]);
+    }
+    EXPECT_GT(seen, 0) << module;
+    return any;
+  };
+  for (const char* m : {"pose_encoder", "pose"}) EXPECT_TRUE(changed(false, m)) << m;
+  EXPECT_TRUE(changed(true, "pose_encoder")) << "PoseNet's batch norm statistics";
+  for (const char* m : {"mono_encoder", "mono_depth", "mvs_encoder", "reg3d", "up", "mask_cnn"}) {
+    EXPECT_FALSE(changed(false, m)) << m;
+  }
+  for (const char* m : {"mono_encoder", "mvs_encoder", "reg3d"}) {  // the modules with batch norm
+    EXPECT_FALSE(changed(true, m)) << m << " batch norm statistics";
+  }
+}
+
 // mvs_depth_supervision_weight: frame 0's dense depth comes with the batch (flipped with it), the
 // term is the per-sample mean |e - mean e| of e = log D_mvs - log D_gt over pixels with depth
 // (so it does not change when the ground truth is scaled), the loss adds weight x (term + the same
@@ -707,19 +794,13 @@ TEST(Train, MvsDepthSupervisionTerm) {
   const tr::Losses mvs = tr::TrainingLosses(*model, b, c, 0);
   EXPECT_EQ(mvs.mono.item<double>(), 0.0);
   mvs.total.backward();
-  auto has_grad = [](torch::nn::Module& m) {
-    for (const torch::Tensor& w : m.parameters()) {
-      if (w.grad().defined() && w.grad().abs().sum().item<double>() > 0) return true;
-    }
-    return false;
-  };
-  EXPECT_FALSE(has_grad(*model->mono_encoder));
-  EXPECT_FALSE(has_grad(*model->mono_depth));
-  EXPECT_FALSE(has_grad(*model->pose_encoder));
-  EXPECT_FALSE(has_grad(*model->pose));
-  EXPECT_TRUE(has_grad(*model->reg3d));
-  EXPECT_TRUE(has_grad(*model->mvs_encoder));
-  EXPECT_TRUE(has_grad(*model->mask_cnn));
+  EXPECT_FALSE(HasGradient(*model->mono_encoder));
+  EXPECT_FALSE(HasGradient(*model->mono_depth));
+  EXPECT_FALSE(HasGradient(*model->pose_encoder));
+  EXPECT_FALSE(HasGradient(*model->pose));
+  EXPECT_TRUE(HasGradient(*model->reg3d));
+  EXPECT_TRUE(HasGradient(*model->mvs_encoder));
+  EXPECT_TRUE(HasGradient(*model->mask_cnn));
   // Optimising the term alone lowers it.
   // (The MVS depth stays inside the hypothesis range around the untrained prior, so only part of
   // the error can go.)
@@ -1074,6 +1155,11 @@ TEST(Train, BadInputsAreClearErrors) {
   auto both = LoadTrainConfig(t.dir / "pm.yaml");
   ASSERT_FALSE(both.ok());
   EXPECT_NE(both.status().message().find("'mvs_only'"), std::string::npos) << both.status().message();
+  WriteText(t.dir / "ppm.yaml", "sequences: [a]\npose_photometric_only: true\nmvs_only: true\n");
+  auto photo_mvs = LoadTrainConfig(t.dir / "ppm.yaml");
+  ASSERT_FALSE(photo_mvs.ok());
+  EXPECT_NE(photo_mvs.status().message().find("'pose_photometric_only' excludes 'mvs_only'"), std::string::npos)
+      << photo_mvs.status().message();
   WriteText(t.dir / "gaps.yaml", "sequences: [a]\npose_supervision_min_gap: 3\npose_supervision_max_gap: 2\n");
   auto gaps = LoadTrainConfig(t.dir / "gaps.yaml");
   ASSERT_FALSE(gaps.ok());

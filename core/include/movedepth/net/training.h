@@ -141,6 +141,14 @@ struct TrainConfig {
   // DepthNet and PoseNet run frozen (no gradients, batch norm in eval mode) and their terms
   // (L_mono, velocity, pose consistency and supervision) are left out.
   bool mvs_only = false;
+  // Train only PoseNet, with the photometric loss through the frozen DepthNet's depth (L_mono at
+  // its scales, with the auto-mask) beside the velocity, pose consistency and pose supervision
+  // terms: DepthNet, the multi-view branch and U run frozen (no gradients, batch norm in eval
+  // mode), the multi-view branch is not run and L_mvs / L_fuse are left out. PoseNet's translation
+  // then comes out in the frozen DepthNet's units on each image (what reconstruct's speed scale
+  // speed x dt / |t| assumes), while the pose supervision teaches the gaps and the rotation.
+  // Excludes pose_only and mvs_only. false = the spec.
+  bool pose_photometric_only = false;
   // Data-parallel runs: batch norm statistics over every rank's batch (true) or each rank's own
   // (false, as the authors train with DDP). true also at world size 1 uses the same arithmetic,
   // so a 1-process run with the combined batch reproduces a multi-rank run.

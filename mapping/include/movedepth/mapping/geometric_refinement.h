@@ -57,6 +57,14 @@ struct GeometricRefinementOptions {
   double min_parallax_px = 1.0;      // median flow after removing the rotation, below: no baseline
   double max_rotation_gap_deg = 5.0; // geometric vs network rotation, above: rejected
   double max_direction_gap_deg = 45; // geometric vs network translation direction, above: rejected
+  // ... unless the network's direction is itself off the last geometric step's (a geometric pair
+  // within the previous continuity_frames frames) by more than max_direction_gap_deg while the
+  // geometric one agrees with that step within it: a car's direction of travel does not turn by
+  // tens of degrees in a frame, so the network's is the failed estimate (measured: a pose network
+  // that reads the motion's sign from its images sometimes returns KITTI's forward motion reversed,
+  // 11 of 143 frames; README session 31). false = the network always wins the disagreement.
+  bool direction_continuity = true;
+  int continuity_frames = 5;
   double sigma_rotation_rad = 0.0005;  // rotation sigma of a geometric edge in the pose graph
   double image_scale = 1.0;          // frames are resized by this before tracking (speed)
   // Windowed bundle adjustment (0 = off, else >= 3 frames): see the header comment, step 6.
