@@ -1,0 +1,56 @@
+profile: configs/experiments/model_lite_metric.yaml
+sequences:
+  - runs/synth_train/s1001/synth_sync
+  - runs/synth_train/s1002/synth_sync
+  - runs/synth_train/s1003/synth_sync
+  - runs/synth_train/s1004/synth_sync
+  - runs/synth_train/s1005/synth_sync
+  - runs/synth_train/s1006/synth_sync
+  - runs/synth_train/s1007/synth_sync
+  - runs/synth_train/s1008/synth_sync
+  - runs/synth_train/c3101/synth_sync
+  - runs/synth_train/c3102/synth_sync
+split_file: ""
+split_root: ""
+camera: 2
+batch_size: 4
+steps: 1000
+learning_rate: 0.0001
+lr_step: 700
+lr_gamma: 0.3
+seed: 32
+threads: 2
+loader_threads: 2
+prefetch: true
+device: cpu
+color_jitter_prob: 0.5
+shared_color_jitter: true
+flip_prob: 0.5
+ssim_weight: 0.85
+smoothness_weight: 0.001
+mask_loss: false
+fuse_ssim: false
+mono_loss_scales: 1
+velocity_warmup_steps: 0
+max_frame_gap: 1
+wide_sources: false
+wide_sources_below_px: 0
+velocity_weight: 0
+pose_consistency_weight: 0
+pose_supervision_weight: 0
+pose_supervision_max_gap: 4
+pose_supervision_min_gap: 0
+pose_supervision_reversed: true
+pose_supervision_rotation_weight: 1
+pose_supervision_translation_weight: 1
+pose_only: false
+mvs_depth_supervision_weight: 1
+mvs_only: true
+pose_photometric_only: false
+sync_batch_norm: false
+optimizer: adam
+precision: float32
+out_dir: runs/train_lite_mvs_s31
+init_weights: runs/train_lite_posenet31_photo/model.ckpt
+checkpoint_every: 100
+log_every: 25
