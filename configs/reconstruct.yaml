@@ -117,6 +117,7 @@ adapt:                  # fine-tune the model on this input first (--adapt; move
   flip_prob: 0.0        # left-right flips of the training triplets (training: 0.5; off fits the video itself)
   color_jitter_prob: 0.0  # colour jitter of the training triplets (training: 0.5)
   ema_decay: 0.95       # moving average of the weights per step, scored beside them at each check (0 = off)
+  pose_learning_rate_scale: 1.0  # PoseNet's learning rate = learning_rate x this (session 31)
   freeze_pose_batch_norm: false  # true: PoseNet's batch-norm statistics stay the base model's (for pose-supervised PoseNets; session 30)
   smoothness_weight: 1.0e-3  # edge-aware disparity smoothness in the monocular loss (training: 1e-3)
   sparse_depth_weight: 0.1  # > 0: a pre-pass triangulates the feature tracks; they supervise the depth's shape

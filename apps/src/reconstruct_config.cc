@@ -195,6 +195,8 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
                "... only where the one-step parallax is below this many pixels (0 = every pixel)");
   t->AddInt("adapt.max_frame_gap", &a.max_frame_gap, 1, 100, "the cost volume's source in training: t-g, g drawn from 1..this");
   t->AddDouble("adapt.ema_decay", &a.ema_decay, 0, 0.999999, "moving average of the weights per step (0 = off)");
+  t->AddDouble("adapt.pose_learning_rate_scale", &a.pose_learning_rate_scale, 0, 100,
+               "PoseNet's learning rate = learning_rate x this (0: its weights stay the base's)");
   t->AddBool("adapt.freeze_pose_batch_norm", &a.freeze_pose_batch_norm,
              "PoseNet's batch-norm statistics stay the base model's (eval mode; its weights still train)");
   t->AddDouble("adapt.smoothness_weight", &a.smoothness_weight, 0, 10,

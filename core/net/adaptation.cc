@@ -402,7 +402,8 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
     }
   }
 
-  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
+  std::unique_ptr<torch::optim::Adam> optimizer = net::training::AdaptationOptimizer(*model, o);
+  torch::optim::Adam& opt = *optimizer;
   const IntrinsicsRule rule = ProfileIntrinsicsRule(p);
   auto make = [&](int64_t s) {
     UseConfiguredTorchThreads();
@@ -439,9 +440,7 @@ Result<AdaptReport> AdaptUnguarded(const std::string& base_checkpoint, FrameSour
                           "; stopped there (the kept weights are from before)");
       break;
     }
-    for (auto& group : opt.param_groups()) {  // adapt.lr_schedule (constant: learning_rate every step)
-      static_cast<torch::optim::AdamOptions&>(group.options()).lr(o.LearningRateAt(step));
-    }
+    net::training::SetAdaptationLearningRate(opt, o, step);  // adapt.lr_schedule, PoseNet's scale
     opt.zero_grad();
     L.total.backward();
     model->set_bf16_autocast(false);  // held-out checks and inference in float32
@@ -583,4 +582,26 @@ Result<AdaptReport> AdaptModel(const std::string& base_checkpoint, FrameSource& 
   });
 }
 
+namespace net::training {
+
+std::unique_ptr<torch::optim::Adam> AdaptationOptimizer(MoveDepthModelImpl& model, const AdaptOptions& o) {
+  std::vector<torch::Tensor> pose_params, other_params;
+  for (const auto& kv : model.named_parameters()) {
+    (kv.key().rfind("pose", 0) == 0 ? pose_params : other_params).push_back(kv.value());
+  }
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(other_params, std::make_unique<torch::optim::AdamOptions>(o.learning_rate));
+  groups.emplace_back(pose_params,
+                      std::make_unique<torch::optim::AdamOptions>(o.learning_rate * o.pose_learning_rate_scale));
+  return std::make_unique<torch::optim::Adam>(std::move(groups), torch::optim::AdamOptions(o.learning_rate));
+}
+
+void SetAdaptationLearningRate(torch::optim::Adam& opt, const AdaptOptions& o, int64_t step) {
+  for (size_t g = 0; g < opt.param_groups().size(); ++g) {
+    const double scale = g == 1 ? o.pose_learning_rate_scale : 1.0;
+    static_cast<torch::optim::AdamOptions&>(opt.param_groups()[g].options()).lr(o.LearningRateAt(step) * scale);
+  }
+}
+
+}  // namespace net::training
 }  // namespace movedepth

@@ -7,12 +7,14 @@
 
 #include <array>
 #include <functional>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "movedepth/core/adapt_options.h"
 #include "movedepth/core/frame_source.h"
 #include "movedepth/core/sparse_depth.h"
 #include "movedepth/net/training.h"
@@ -170,5 +172,11 @@ Status InitWeightsFrom(const std::string& path, MoveDepthModelImpl& model);
 torch::Tensor ComposeSteps(const torch::Tensor& far_from_near, const torch::Tensor& near_from_0);
 
 uint64_t Mix(uint64_t a, uint64_t b);
+
+// Adaptation's optimiser: Adam over two parameter groups, the rest of the network (group 0) and
+// PoseNet's encoder and decoder (group 1, learning rate x AdaptOptions::pose_learning_rate_scale).
+std::unique_ptr<torch::optim::Adam> AdaptationOptimizer(MoveDepthModelImpl& model, const AdaptOptions& o);
+// Sets both groups' learning rates for `step` (AdaptOptions::LearningRateAt, group 1 scaled).
+void SetAdaptationLearningRate(torch::optim::Adam& opt, const AdaptOptions& o, int64_t step);
 
 }  // namespace movedepth::net::training

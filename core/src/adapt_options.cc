@@ -21,6 +21,9 @@ Status AdaptOptions::Validate(const std::string& where) const {
   if (!(max_minutes >= 0) || max_minutes > 1e6) return bad("max_minutes", "must be >= 0 (0 = no limit)");
   if (batch_size < 1 || batch_size > 256) return bad("batch_size", "must be in 1..256");
   if (!(learning_rate > 0) || learning_rate > 1) return bad("learning_rate", "must be in (0, 1]");
+  if (!(pose_learning_rate_scale >= 0) || pose_learning_rate_scale > 100) {
+    return bad("pose_learning_rate_scale", "must be in [0, 100]");
+  }
   if (seed < 0) return bad("seed", "must be >= 0");
   if (threads < 1 || threads > 1024) return bad("threads", "must be in 1..1024");
   if (!(velocity_weight >= 0) || velocity_weight > 100) return bad("velocity_weight", "must be in [0, 100]");

@@ -66,7 +66,8 @@ TEST(ReconstructConfig, CommandLineOverridesUseTheSameRanges) {
   auto c = LoadReconstructConfig("", {{"input.camera", "3", "--camera"}, {"scale.source", "camera_height", "--set"},
                                       {"mapping.voxel_m", "0.2", "--set"},
                                       {"mapping.confidence_weighting", "false", "--set"},
-                                      {"adapt.freeze_pose_batch_norm", "true", "--set"}});
+                                      {"adapt.freeze_pose_batch_norm", "true", "--set"},
+                                      {"adapt.pose_learning_rate_scale", "0.1", "--set"}});
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_EQ(c->input.camera, 3);
   EXPECT_EQ(c->odometry.scale_source, ScaleSourcePolicy::kCameraHeight);
@@ -75,6 +76,8 @@ TEST(ReconstructConfig, CommandLineOverridesUseTheSameRanges) {
   EXPECT_TRUE(FusionOptions().confidence_weighting);  // the default the key overrides
   EXPECT_TRUE(c->adapt_options.freeze_pose_batch_norm);
   EXPECT_FALSE(AdaptOptions().freeze_pose_batch_norm);
+  EXPECT_DOUBLE_EQ(c->adapt_options.pose_learning_rate_scale, 0.1);
+  EXPECT_DOUBLE_EQ(AdaptOptions().pose_learning_rate_scale, 1.0);
   c = LoadReconstructConfig("", {{"input.camera", "-2", "--camera"}});
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("--camera: key 'input.camera' = -2 is out of range [0, 3]"), std::string::npos)

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <random>
 #include <sstream>
 
@@ -13,6 +14,7 @@
 #include "movedepth/net/adaptation.h"
 #include "movedepth/viz/synthetic_world.h"
 #include "test_util.h"
+#include "training_internal.h"
 #include "training_internal.h"
 
 namespace movedepth {
@@ -301,6 +303,60 @@ TEST(Adapt, FrozenPoseBatchNormKeepsPoseNetsStatistics) {
     EXPECT_FALSE(same(statistics(t.Files(name).checkpoint, false), base_rest));
   }
   EXPECT_EQ(compared, 2) << "a run was rolled back: the test needs both kept";
+}
+
+// adapt.pose_learning_rate_scale: adaptation's optimiser puts PoseNet's parameters (and only
+// those) in a second group whose learning rate is the schedule's x the scale at every step; one
+// Adam step then moves PoseNet's weights that much less than the same step at scale 1 and the
+// rest the same; a negative scale is refused naming the key.
+TEST(Adapt, PoseLearningRateScaleSetsPoseNetsSteps) {
+  TempDir dir;
+  WriteText(dir / "tiny.yaml",
+            "base: lite\nname: tiny\nwidth: 128\nheight: 64\nencoder_width: 0.125\ndecoder_width: 0.25\n"
+            "num_bins: 8\nnum_groups: 4\nfpn_base: 4\nreg3d_base: 4\n");
+  const ModelProfile p = LoadModelProfile(dir / "tiny.yaml").value();
+  AdaptOptions o;
+  o.learning_rate = 1e-3;
+  o.lr_schedule = AdaptSchedule::kCosine;
+  o.steps = 10;
+  auto step_once = [&](double scale) {
+    torch::manual_seed(3);
+    net::MoveDepthModel model(p);
+    o.pose_learning_rate_scale = scale;
+    std::unique_ptr<torch::optim::Adam> opt = net::training::AdaptationOptimizer(*model, o);
+    EXPECT_EQ(opt->param_groups().size(), 2u);
+    size_t pose = 0;
+    for (const auto& kv : model->named_parameters()) pose += kv.key().rfind("pose", 0) == 0;
+    EXPECT_EQ(opt->param_groups()[1].params().size(), pose);
+    EXPECT_EQ(opt->param_groups()[0].params().size() + pose, model->parameters().size());
+    net::training::SetAdaptationLearningRate(*opt, o, 4);
+    auto lr = [&](int g) { return static_cast<torch::optim::AdamOptions&>(opt->param_groups()[g].options()).lr(); };
+    EXPECT_DOUBLE_EQ(lr(0), o.LearningRateAt(4));
+    EXPECT_DOUBLE_EQ(lr(1), o.LearningRateAt(4) * scale);
+    std::vector<torch::Tensor> before;
+    for (const auto& w : model->parameters()) before.push_back(w.detach().clone());
+    opt->zero_grad();
+    torch::Tensor loss = torch::zeros({});
+    for (const auto& w : model->parameters()) loss = loss + w.sum();  // every gradient 1
+    loss.backward();
+    opt->step();
+    std::map<std::string, double> moved;
+    size_t i = 0;
+    for (const auto& kv : model->named_parameters()) {
+      const double d = (kv.value().detach() - before[i++]).abs().max().item<double>();
+      double& m = moved[kv.key().rfind("pose", 0) == 0 ? "pose" : "rest"];
+      m = std::max(m, d);
+    }
+    return moved;
+  };
+  const auto one = step_once(1.0), tenth = step_once(0.1);
+  EXPECT_GT(one.at("pose"), 0.0);
+  EXPECT_NEAR(tenth.at("pose"), 0.1 * one.at("pose"), 1e-3 * one.at("pose"));
+  EXPECT_DOUBLE_EQ(tenth.at("rest"), one.at("rest"));
+  EXPECT_DOUBLE_EQ(step_once(0.0).at("pose"), 0.0);
+  AdaptOptions bad;
+  bad.pose_learning_rate_scale = -1;
+  EXPECT_NE(bad.Validate("adapt").message().find("adapt.pose_learning_rate_scale"), std::string::npos);
 }
 
 // adapt.ema_decay: the moving average of the weights is scored at every check beside the current

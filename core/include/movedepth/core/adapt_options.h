@@ -76,6 +76,13 @@ struct AdaptOptions {
   // held-out loss 0.117 -> 0.218, and the 400-step adaptation rolled back; frozen, 0.117 -> 0.118.
   // Off (the statistics follow the video's batches), as before, for the shipped model.
   bool freeze_pose_batch_norm = false;
+  // PoseNet's (encoder and decoder) learning rate = learning_rate x this (the schedule applies to
+  // both). Measured on held-out synthetic seed 2003 (README, session 31): a PoseNet fine-tuned
+  // photometrically at 1e-4 (configs/experiments/train_lite_posenet_s31_photo.yaml) broke within
+  // the first 10 steps at 3e-4 (mono loss 0.046 -> 0.173, held-out 0.116 -> 0.44, rolled back),
+  // while the whole network at 1e-4 or 3e-5 improved. 1 = one learning rate for every module, as
+  // before (the same steps, bit for bit); 0 = PoseNet's weights stay the base's.
+  double pose_learning_rate_scale = 1.0;
   // Weight of the edge-aware disparity smoothness in the monocular loss (TrainConfig::
   // smoothness_weight; training and Monodepth2: 1e-3). Where the image has no texture the
   // photometric loss is flat and this term, with the sparse depth term at the corners, decides
