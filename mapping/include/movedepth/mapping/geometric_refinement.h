@@ -10,7 +10,8 @@
 //      monocular geometry has no scale.
 //   4. Degenerate cases, with the reason recorded per frame: a static frame keeps the identity;
 //      too few tracks (low texture) or a geometric rotation / direction that disagrees grossly
-//      with the network's (a failed estimate, never a jump) keep the network pose; a median flow
+//      with the network's (a failed estimate, never a jump) keep the network pose (except a
+//      network direction that is also off the last geometric step's: direction_continuity); a median flow
 //      below min_parallax_px or too few essential-matrix inliers (slow driving, pure rotation)
 //      take the rotation from a pure-rotation fit of the tracks and the direction from the
 //      network (kGeometryRotation), or the network pose when that fit does not explain them.
