@@ -33,17 +33,11 @@ TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& m, const torch::Tenso
     o.t_m1 = m.PoseForward(frames[0], frames[1], true, &o.pose6_m1);
     o.t_p1 = m.PoseForward(frames[1], frames[2], false);
     o.t_source = source.defined() ? m.PoseForward(source, frames[1], true) : o.t_m1;
-    if (pose_alone) {
-      torch::NoGradGuard depth_frozen;
-      o.disp = m.MonoForward(frames[1]);
-    } else {
-      o.disp = m.MonoForward(frames[1]);
-    }
+    std::optional<torch::NoGradGuard> depth_frozen;
+    if (pose_alone) depth_frozen.emplace();
+    o.disp = m.MonoForward(frames[1]);
   }
-  if (pose_alone) {
-    o.depth_mono = DispToDepth(o.disp[0], p.min_depth, p.max_depth);
-    return o;
-  }
+  if (pose_alone) return o;
   {
     // MVS branch: detached prior and pose.
     torch::NoGradGuard ng;
@@ -570,12 +564,10 @@ Losses TrainingLosses(net::MoveDepthModelImpl& m, const Batch& b, const TrainCon
     L.mono = L.mono + lr + c.smoothness_weight * ls / std::pow(2.0, s);
   }
   L.mono = L.mono / scales;
-  if (pose_alone) {
+  if (pose_alone) {  // no multi-view branch
     L.mvs = L.fuse = torch::zeros({}, L.mono.options());
     L.total = L.mono;
-  }
-
-  if (!pose_alone) {  // the multi-view branch's terms
+  } else {  // the multi-view branch's terms
     const torch::Tensor t_m1d = t_m1.detach(), t_p1d = t_p1.detach();
     const torch::Tensor dmvs = fw.mvs.depth.unsqueeze(1);
     const torch::Tensor detached[2] = {t_m1d, t_p1d};

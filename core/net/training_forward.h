@@ -37,7 +37,8 @@ struct TrainingForwardOutputs {
 // baselines (network units without a metric scale); elsewhere with PoseNet's pose. t_source stays
 // PoseNet's (its velocity term).
 // `pose_alone` (TrainConfig::pose_photometric_only): DepthNet runs without gradients and the
-// multi-view branch is not run (hypotheses, features, mvs, depth_fuse and t_cost_volume undefined).
+// multi-view branch is not run (hypotheses, features, mvs, depth_mono, depth_fuse and t_cost_volume
+// undefined).
 TrainingForwardOutputs TrainingForward(MoveDepthModelImpl& model, const torch::Tensor frames[3],
                                        const torch::Tensor& Kq, const torch::Tensor& invKq, bool velocity_warmup,
                                        const torch::Tensor& metric_velocity = {}, const torch::Tensor& source = {},

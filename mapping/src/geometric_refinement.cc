@@ -19,6 +19,11 @@
 namespace movedepth {
 namespace {
 
+// Angle between two unit vectors, degrees.
+double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180 / M_PI;
+}
+
 // Sampson distance of a correspondence (normalised coordinates) under E = [t]x R, for
 // x_cur = R x_prev + t; scaled by the focal length so that it reads in pixels.
 struct SampsonError {
@@ -430,16 +435,13 @@ struct GeometricRefinement::Impl {
     }
     const Eigen::Vector3d tn = network_prev_from_cur.translation();
     if (tn.norm() > 1e-9) {
-      const double dir_gap = std::acos(std::clamp(tn.normalized().dot(p.translation()), -1.0, 1.0)) * 180 / M_PI;
+      const double dir_gap = AngleDeg(tn.normalized(), p.translation());
       if (dir_gap > o.max_direction_gap_deg) {
         fi->reason = "direction differs from the network's by " + std::to_string(dir_gap) + " deg";
         const bool recent = last_direction_frame >= 0 && frame - last_direction_frame <= o.continuity_frames;
         if (!o.direction_continuity || !recent) return;
-        auto gap_deg = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-          return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180 / M_PI;
-        };
-        const double geo_gap = gap_deg(last_direction, p.translation());
-        const double net_gap = gap_deg(last_direction, tn.normalized());
+        const double geo_gap = AngleDeg(last_direction, p.translation());
+        const double net_gap = AngleDeg(last_direction, tn.normalized());
         if (geo_gap > o.max_direction_gap_deg || net_gap <= o.max_direction_gap_deg) return;
         fi->reason += ", the network's by " + std::to_string(net_gap) + " deg from the last geometric step's (frame " +
                       std::to_string(last_direction_frame) + "), the geometry's " + std::to_string(geo_gap) +

@@ -645,6 +645,14 @@ bool HasGradient(torch::nn::Module& m) {
   return false;
 }
 
+// Gradients reach the model's modules named in `trained` and none of those in `frozen`.
+void ExpectGradients(net::MoveDepthModelImpl& model, const std::vector<std::string>& trained,
+                     const std::vector<std::string>& frozen) {
+  const auto modules = model.named_children();
+  for (const std::string& name : trained) EXPECT_TRUE(HasGradient(*modules[name])) << name;
+  for (const std::string& name : frozen) EXPECT_FALSE(HasGradient(*modules[name])) << name;
+}
+
 // pose_photometric_only: the same L_mono as the full loss (the frozen DepthNet's depth, PoseNet's
 // poses), no multi-view terms and the branch not run, gradients reach PoseNet alone, and
 // optimising the loss through PoseNet lowers it.
@@ -670,13 +678,7 @@ TEST(Train, PosePhotometricOnlyTrainsPoseNetAlone) {
   EXPECT_FALSE(L.forward.hypotheses.defined());
   EXPECT_NEAR(L.total.item<double>(), L.mono.item<double>(), 1e-7);
   L.total.backward();
-  EXPECT_TRUE(HasGradient(*model->pose_encoder));
-  EXPECT_TRUE(HasGradient(*model->pose));
-  EXPECT_FALSE(HasGradient(*model->mono_encoder));
-  EXPECT_FALSE(HasGradient(*model->mono_depth));
-  EXPECT_FALSE(HasGradient(*model->mvs_encoder));
-  EXPECT_FALSE(HasGradient(*model->reg3d));
-  EXPECT_FALSE(HasGradient(*model->mask_cnn));
+  ExpectGradients(*model, {"pose_encoder", "pose"}, {"mono_encoder", "mono_depth", "mvs_encoder", "reg3d", "mask_cnn"});
   torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
   const double first = L.mono.item<double>();
   const double last = Optimise(*model, b, c, opt, 30, [](const tr::Losses& l) { return l.mono; });
@@ -794,13 +796,7 @@ TEST(Train, MvsDepthSupervisionTerm) {
   const tr::Losses mvs = tr::TrainingLosses(*model, b, c, 0);
   EXPECT_EQ(mvs.mono.item<double>(), 0.0);
   mvs.total.backward();
-  EXPECT_FALSE(HasGradient(*model->mono_encoder));
-  EXPECT_FALSE(HasGradient(*model->mono_depth));
-  EXPECT_FALSE(HasGradient(*model->pose_encoder));
-  EXPECT_FALSE(HasGradient(*model->pose));
-  EXPECT_TRUE(HasGradient(*model->reg3d));
-  EXPECT_TRUE(HasGradient(*model->mvs_encoder));
-  EXPECT_TRUE(HasGradient(*model->mask_cnn));
+  ExpectGradients(*model, {"reg3d", "mvs_encoder", "mask_cnn"}, {"mono_encoder", "mono_depth", "pose_encoder", "pose"});
   // Optimising the term alone lowers it.
   // (The MVS depth stays inside the hypothesis range around the untrained prior, so only part of
   // the error can go.)
