@@ -55,6 +55,14 @@ geometry:               # feature tracks + essential matrix refine PoseNet's pos
   max_direction_gap_deg: 45.0
   direction_continuity: true  # ... unless the network's is off the last geometric step's and the geometry's is not
   continuity_frames: 5
+  # Where no speed set the step (camera-height scale x PoseNet's translation): its length from the
+  # pair's tracks triangulated against the written depth, median factor over +-step_window frames.
+  step_from_depth: true
+  step_min_parallax_px: 3.0
+  step_max_depth_m: 30.0
+  step_min_points: 20
+  step_window: 7
+  step_disagreement: 0.1  # a factor within 10 % of 1 leaves the step as it was
   sigma_rotation_rad: 0.0005  # pose-graph rotation sigma of geometric edges
   image_scale: 1.0      # frames resized by this before tracking
   cost_volume: false    # the multi-view depth again with the geometric pose (the network runs twice)

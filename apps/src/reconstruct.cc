@@ -176,6 +176,8 @@ Status RunStages(const ReconstructOptions& o, const ReconstructConfig& config, r
       {"pose_graph", pg},
       {"geometry", config.geometry ? nlohmann::json{{"frames_from_geometry", fe.geometry_frames},
                                                     {"cost_volumes_with_geometric_pose", fe.geometric_cost_volumes},
+                                                    {"steps_from_depth", fe.step_from_depth_frames},
+                                                    {"steps_from_depth_median_factor", fe.step_from_depth_median_factor},
                                                     {"seconds", fe.geometry_seconds},
                                                     {"ms_per_frame", n > 0 ? 1000.0 * fe.geometry_seconds / n : 0.0}}
                                    : nlohmann::json(nullptr)},

@@ -91,6 +91,14 @@ void BindReconstructConfig(ReconstructConfig* c, OptionTable* t) {
              "a direction off the network's but on the last geometric step's (the network's off it) is kept");
   t->AddInt("geometry.continuity_frames", &g.continuity_frames, 1, 1000,
             "how recent that geometric step must be (frames)");
+  t->AddBool("geometry.step_from_depth", &g.step_from_depth,
+             "where no speed set the step: its length from the tracks triangulated against the written depth");
+  t->AddDouble("geometry.step_min_parallax_px", &g.step_min_parallax_px, 0, 1000, "a track's de-rotated flow, at least");
+  t->AddDouble("geometry.step_max_depth_m", &g.step_max_depth_m, 1.01, 1000, "a track's written depth, at most");
+  t->AddInt("geometry.step_min_points", &g.step_min_points, 1, 100000, "usable tracks a pair needs for its estimate");
+  t->AddInt("geometry.step_window", &g.step_window, 0, 1000, "frames on either side in the median factor");
+  t->AddDouble("geometry.step_disagreement", &g.step_disagreement, 0, 0.99,
+               "a factor within this of 1 leaves the step as it was (PoseNet and the depth agree)");
   t->AddDouble("geometry.sigma_rotation_rad", &g.sigma_rotation_rad, 1e-8, 10, "pose-graph rotation sigma of geometric edges");
   t->AddDouble("geometry.image_scale", &g.image_scale, 0.11, 1, "frames resized by this before tracking");
   t->AddInt("geometry.ba_window", &g.ba_window, 0, 100, "sliding-window bundle adjustment, frames (0 = off)");

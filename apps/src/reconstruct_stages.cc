@@ -472,6 +472,20 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     for (const GeometricFrameInfo& g : geometry->frames()) used += g.source == PoseSource::kGeometry;
     fe.geometry_seconds = geometry->tracking_seconds();
     fe.geometry_frames = used;
+    std::vector<double> factors;
+    for (double f : geometry->step_factors()) {
+      if (f > 0) factors.push_back(f);
+    }
+    fe.step_from_depth_frames = static_cast<int>(factors.size());
+    if (!factors.empty()) {
+      std::nth_element(factors.begin(), factors.begin() + factors.size() / 2, factors.end());
+      fe.step_from_depth_median_factor = factors[factors.size() / 2];
+      log.info("geometry: {} steps scaled to the depth (median factor {:.3f}: PoseNet's translation x the camera-height "
+               "scale was {:.0f} % {})",
+               factors.size(), fe.step_from_depth_median_factor,
+               100.0 * std::abs(1.0 - 1.0 / fe.step_from_depth_median_factor),
+               fe.step_from_depth_median_factor > 1 ? "short" : "long");
+    }
     if (sparse_depth) *sparse_depth = geometry->TriangulatedDepth(od.track.world_from_cam, config.sparse_depth_options);
     log.info("geometry: {} of {} frames posed by feature tracks ({:.1f} ms per frame)", used, geometry->frames().size(),
              1000.0 * geometry->tracking_seconds() / std::max<size_t>(1, geometry->frames().size()));
@@ -608,7 +622,8 @@ Status WriteTrajectory(const FrontEndResult& fe, const ReconstructLayout& layout
   const auto& frames = fe.odometry.track.frames;
   const auto& w = Poses(fe);
   std::string csv =
-      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = motion scale (PoseNet translation);\n"
+      "# movedepth reconstruct: one row per frame. speeds m/s; metres_per_unit = motion scale (PoseNet translation;\n"
+      "# x the factor in pose_note where geometry.step_from_depth took the step from the depth);\n"
       "# height_metres_per_unit = camera-height scale (0: none yet); depth_metres_per_unit = the written depth's scale;\n"
       "# known_speed_mps empty where the input has none; velocity_mps from the written trajectory (after the pose graph);\n"
       "# scale_source: speed | camera_height (this frame's own estimate) | running (earlier frames') | fallback\n"

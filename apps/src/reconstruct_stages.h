@@ -57,6 +57,9 @@ struct FrontEndResult {
   nlohmann::json skipped = nlohmann::json::array();  // {index, error} of skipped bad frames
   double geometry_seconds = 0;  // feature tracking + two-view geometry (0 when off)
   int geometry_frames = 0;      // frames whose pose came from geometry
+  // geometry.step_from_depth: frames whose step it scaled, and the median factor (0: none)
+  int step_from_depth_frames = 0;
+  double step_from_depth_median_factor = 0;
   int geometric_cost_volumes = 0;  // frames whose multi-view depth used the geometric pose
   // With RunFrontEnd's keep_small_depth: each kept frame's written depth (metres, CV_32F) at a
   // quarter of the input size; else empty.

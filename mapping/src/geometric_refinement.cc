@@ -5,6 +5,7 @@
 #include <unordered_map>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
@@ -144,6 +145,11 @@ Status GeometricRefinementOptions::Validate(const std::string& ctx) const {
   if (!(min_parallax_px >= 0) || !(max_rotation_gap_deg > 0) || !(max_direction_gap_deg > 0)) {
     return InvalidArgument(ctx + ": min_parallax_px >= 0, max_rotation_gap_deg and max_direction_gap_deg > 0");
   }
+  if (!(step_min_parallax_px >= 0) || !(step_max_depth_m > 1) || step_min_points < 1 || step_window < 0 ||
+      !(step_disagreement >= 0 && step_disagreement < 1)) {
+    return InvalidArgument(ctx + ": step_min_parallax_px >= 0, step_max_depth_m > 1 (metres), step_min_points >= 1, "
+                           "step_window >= 0, step_disagreement in [0, 1)");
+  }
   if (!(sigma_rotation_rad > 0)) return InvalidArgument(ctx + ".sigma_rotation_rad must be > 0");
   if (!(image_scale > 0.1 && image_scale <= 1)) return InvalidArgument(ctx + ".image_scale must be in (0.1, 1]");
   if (ba_window != 0 && ba_window < 3) return InvalidArgument(ctx + ".ba_window must be 0 (off) or >= 3");
@@ -163,6 +169,9 @@ struct GeometricRefinement::Impl {
   cv::Mat prev_gray, prev_mask, cur_mask;
   std::vector<GeometricFrameInfo> info;
   std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
+  std::vector<double> depth_step_m;      // the pair's step from the depth, metres (0: none)
+  std::vector<char> depth_step_own;      // a pair without parallax: its own estimate, not smoothed
+  std::vector<double> step_factor;       // what Refine scaled each step by (0: left alone)
   // The unit direction (prev_from_cur) of the last pair whose pose the geometry gave, and its frame.
   Eigen::Vector3d last_direction = Eigen::Vector3d::Zero();
   int last_direction_frame = -1;
@@ -330,6 +339,88 @@ struct GeometricRefinement::Impl {
     ++ba_windows;
   }
 
+  // step_from_depth: the step (metres) at which the pair's inlier tracks, triangulated with the
+  // geometric pose (prev_from_cur, unit translation), lie at the written depth of the current
+  // frame (depth_units x metres_per_unit, any resolution); 0 with too few usable tracks.
+  double StepFromDepth(const PairTracks& pt, const Intrinsics& k, const Pose3& prev_from_cur, const cv::Mat& depth_units,
+                       double metres_per_unit, const cv::Size& image, double min_parallax_px) const {
+    const Eigen::Matrix3d K = k.K(), Kinv = K.inverse();
+    const Eigen::Matrix3d& R = prev_from_cur.linear();
+    const Eigen::Vector3d& t = prev_from_cur.translation();
+    const double sx = static_cast<double>(depth_units.cols) / image.width;
+    const double sy = static_cast<double>(depth_units.rows) / image.height;
+    std::vector<double> ratios;
+    for (size_t i = 0; i < pt.p0.size(); ++i) {
+      if (!pt.keep[i]) continue;
+      const Eigen::Vector3d a = Kinv * Eigen::Vector3d(pt.p0[i].x, pt.p0[i].y, 1.0);
+      const Eigen::Vector3d rc = R * (Kinv * Eigen::Vector3d(pt.p1[i].x, pt.p1[i].y, 1.0));
+      const Eigen::Vector3d q = K * rc;  // where the point would be in prev without the translation
+      if (std::hypot(q.x() / q.z() - pt.p0[i].x, q.y() / q.z() - pt.p0[i].y) < min_parallax_px) continue;
+      // z R c - w a = -t: z = depth in cur, w = depth in prev (rays with unit z), |t| = 1.
+      Eigen::Matrix<double, 3, 2> A;
+      A.col(0) = rc;
+      A.col(1) = -a;
+      const Eigen::Vector2d zw = (A.transpose() * A).ldlt().solve(A.transpose() * (-t));
+      if (!(zw(0) > 1e-6 && zw(1) > 1e-6)) continue;
+      const int u = std::clamp(static_cast<int>((pt.p1[i].x + 0.5) * sx), 0, depth_units.cols - 1);
+      const int v = std::clamp(static_cast<int>((pt.p1[i].y + 0.5) * sy), 0, depth_units.rows - 1);
+      const double d = depth_units.at<float>(v, u) * metres_per_unit;
+      if (!(d >= 1.0 && d <= o.step_max_depth_m)) continue;
+      ratios.push_back(d / zw(0));
+    }
+    if (static_cast<int>(ratios.size()) < o.step_min_points) return 0;
+    std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+    return ratios[ratios.size() / 2];
+  }
+
+  // step_from_depth in Refine: every moving frame whose step no speed set is scaled by the median
+  // factor (depth step / odometry step) of the frames with an estimate within step_window, a pair
+  // without parallax by its own; all of its edges (the consecutive one and any skip edge ending
+  // there) with it.
+  void ScaleStepsFromDepth(const std::vector<PoseGraphEdge*>& consecutive, OdometryTrack* track) {
+    const int n = static_cast<int>(track->frames.size());
+    step_factor.assign(n, 0.0);
+    std::vector<double> factor(n, 0.0), all;
+    for (int i = 1; i < n; ++i) {
+      if (!(depth_step_m[i] > 0)) continue;
+      const double len = consecutive[i]->a_from_b.translation().norm();
+      if (len <= 1e-6) continue;
+      factor[i] = depth_step_m[i] / len;
+      if (!depth_step_own[i]) all.push_back(factor[i]);
+    }
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    const double overall = all.empty() ? 0.0 : median(all);
+    for (int j = 1; j < n; ++j) {
+      const OdometryFrameRecord& r = track->frames[j];
+      if (r.is_static || r.scale_source == FrameScaleSource::kSpeed) continue;
+      std::vector<double> near;
+      for (int i = std::max(1, j - o.step_window); i <= std::min(n - 1, j + o.step_window); ++i) {
+        if (factor[i] > 0 && !depth_step_own[i]) near.push_back(factor[i]);
+      }
+      const double smoothed = !near.empty() ? median(near) : overall;
+      // A pair without parallax moved less than its neighbours say, never more (its estimate
+      // from flow within a pixel is noisy).
+      if (depth_step_own[j] && factor[j] > 0) {
+        step_factor[j] = smoothed > 0 ? std::min(factor[j], smoothed) : factor[j];
+      } else if (smoothed > 0) {
+        step_factor[j] = smoothed;
+      }
+      // Where the two agree the odometry's step stays (the estimate's own spread is a few %).
+      if (step_factor[j] > 0 && std::abs(step_factor[j] - 1) <= o.step_disagreement) step_factor[j] = 0;
+    }
+    for (PoseGraphEdge& e : track->edges) {
+      if (step_factor[e.b] > 0) e.a_from_b.translation() *= step_factor[e.b];
+    }
+    for (int j = 1; j < n; ++j) {
+      if (!(step_factor[j] > 0)) continue;
+      track->frames[j].metres_per_unit *= step_factor[j];
+      track->frames[j].front_end_speed_mps *= step_factor[j];
+    }
+  }
+
   // Without a usable baseline the rotation is still observable: a pure-rotation fit of the tracks
   // (translation direction stays the network's). Fails into the network pose with `why`.
   void RotationOnly(const std::vector<cv::Point2f>& p0, const std::vector<cv::Point2f>& p1, const Intrinsics& k,
@@ -462,6 +553,7 @@ GeometricRefinement::~GeometricRefinement() = default;
 
 const std::vector<GeometricFrameInfo>& GeometricRefinement::frames() const { return impl_->info; }
 double GeometricRefinement::tracking_seconds() const { return impl_->seconds; }
+const std::vector<double>& GeometricRefinement::step_factors() const { return impl_->step_factor; }
 
 Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const OdometryTrack& track) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -527,6 +619,20 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
       m.last_obs_frame[pt.ids[i]] = frame;
     }
   }
+  // step_from_depth: a geometric pair's step; a pair without parallax (slow, or stopped while the
+  // network still sees motion) gets its own from every track, with the network's direction.
+  double depth_step = 0;
+  const OdometryFrameRecord& rec = track.frames[frame];
+  const bool no_parallax = fi.source == PoseSource::kGeometryRotation && fi.median_flow_px < m.o.min_parallax_px &&
+                           fi.reason.rfind("no parallax", 0) == 0;
+  if (m.o.step_from_depth && tracked && (fi.source == PoseSource::kGeometry || no_parallax) &&
+      rec.scale_source != FrameScaleSource::kSpeed && !obs.depth_units.empty() && obs.depth_units.type() == CV_32F &&
+      rec.depth_metres_per_unit > 0) {
+    depth_step = m.StepFromDepth(pt, k, geo, obs.depth_units, rec.depth_metres_per_unit, gray.size(),
+                                 no_parallax ? 0.0 : m.o.step_min_parallax_px);
+  }
+  m.depth_step_m.push_back(depth_step);
+  m.depth_step_own.push_back(no_parallax);
   m.info.push_back(fi);
   m.geo_prev_from_cur.push_back(geo);
   m.prev_gray = gray;
@@ -552,8 +658,14 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
   if (static_cast<int>(m.info.size()) != n) return InvalidArgument("geometry: observed " + std::to_string(m.info.size()) + " of " + std::to_string(n) + " frames");
   std::vector<PoseGraphEdge*> consecutive(n, nullptr);
   for (PoseGraphEdge& e : track->edges) {
-    if (e.b - e.a != 1) continue;
-    consecutive[e.b] = &e;
+    if (e.b - e.a == 1) consecutive[e.b] = &e;
+  }
+  for (int i = 1; i < n; ++i) {
+    if (!consecutive[i]) return InvalidArgument("geometry: frame " + std::to_string(i) + " has no consecutive edge");
+  }
+  if (m.o.step_from_depth) m.ScaleStepsFromDepth(consecutive, track);
+  for (int b = 1; b < n; ++b) {
+    PoseGraphEdge& e = *consecutive[b];
     if (!ReplacesPose(e.b)) continue;
     const double len = e.a_from_b.translation().norm();
     const Pose3& g = m.geo_prev_from_cur[e.b];
@@ -561,10 +673,7 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
     if (m.info[e.b].source == PoseSource::kGeometry) e.a_from_b.translation() = g.translation() * len;
     e.sigma_rotation_rad = m.o.sigma_rotation_rad;
   }
-  for (int i = 1; i < n; ++i) {
-    if (!consecutive[i]) return InvalidArgument("geometry: frame " + std::to_string(i) + " has no consecutive edge");
-    track->world_from_cam[i] = track->world_from_cam[i - 1] * consecutive[i]->a_from_b;
-  }
+  for (int i = 1; i < n; ++i) track->world_from_cam[i] = track->world_from_cam[i - 1] * consecutive[i]->a_from_b;
   if (m.o.ba_window >= 3 && n >= 3) {
     const auto t0 = std::chrono::steady_clock::now();
     for (int end = std::min(m.o.ba_window, n) - 1;; end = std::min(n - 1, end + m.o.ba_stride)) {
@@ -589,6 +698,11 @@ Status GeometricRefinement::Refine(OdometryTrack* track) {
     std::string note = m.info[i].reason;
     const std::string ba = m.info[i].bundle_adjusted ? "bundle-adjusted" : m.info[i].bundle_adjustment_note;
     if (!ba.empty()) note += (note.empty() ? "" : "; ") + ba;
+    if (i < static_cast<int>(m.step_factor.size()) && m.step_factor[i] > 0) {
+      char f[64];
+      std::snprintf(f, sizeof(f), "step x%.3f from the depth", m.step_factor[i]);
+      note += (note.empty() ? "" : "; ") + std::string(f);
+    }
     track->frames[i].pose_note = note;
   }
   return Status::Ok();

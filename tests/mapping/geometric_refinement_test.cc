@@ -32,9 +32,20 @@ double Median(std::vector<double> v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
 }
+// With `on`: the odometry gets the sample's dense ground-truth depth / kDepthUnits as its depth
+// (network units) and a translation pose_units_factor x the depth's units; and, with drop_speed,
+// no known speed.
+struct NoSpeed {
+  bool on = false;
+  bool drop_speed = true;
+  double pose_units_factor = 1.0;
+};
+constexpr double kDepthUnits = 20.0;  // metres per depth unit
+
 SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
                       const GeometricRefinementOptions& go = GeometricRefinementOptions{},
-                      const std::string& drive = SampleDrive(), const std::vector<int>& reversed = {}) {
+                      const std::string& drive = SampleDrive(), const std::vector<int>& reversed = {},
+                      const NoSpeed& no_speed = {}) {
   FrameSourceOptions so;
   so.path = drive;
   auto src = OpenFrameSource(so);
@@ -65,6 +76,13 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
       // A network that returns these frames' motion backwards.
       if (std::find(reversed.begin(), reversed.end(), i) != reversed.end()) rel.translation() *= -1.0;
       obs.cam_prev_from_cam_cur_units = rel;
+    }
+    if (no_speed.on) {
+      if (no_speed.drop_speed) obs.known_speed_mps.reset();
+      Result<cv::Mat> gt_depth = SampleGtDepth(i);
+      EXPECT_TRUE(gt_depth.ok());
+      if (gt_depth.ok()) obs.depth_units = *gt_depth / kDepthUnits;
+      obs.cam_prev_from_cam_cur_units.translation() *= (1.0 / kDepthUnits) / 0.05 * no_speed.pose_units_factor;
     }
     if (masked) {
       char name[32];
@@ -142,6 +160,79 @@ TEST(GeometricRefinement, AReversedNetworkDirectionLosesToTheLastGeometricStep) 
     if (std::find(reversed.begin(), reversed.end(), i) != reversed.end()) continue;
     EXPECT_EQ(with.info[i].source, without.info[i].source) << "frame " << i;
   }
+}
+
+// No speed, and a pose network whose translation is 0.6x its depth network's units (as the
+// shipped model's on real images): the camera-height scale makes the written depth metric but the
+// steps 40 % short. step_from_depth takes the steps from the tracks against that depth: each moving
+// step within 5 % of the truth in the depth's metres (metres x the depth's scale error) by the
+// median, the path within 5 %; off, 0.6x. A frame it scaled says so in its note. A known speed,
+// or a pose network within step_disagreement of its depth's units, leaves every pose as it was.
+TEST(GeometricRefinement, StepFromDepthFollowsTheDepthNotThePoseNetsUnits) {
+  const int n = 36;
+  NoSpeed short_pose;
+  short_pose.on = true;
+  short_pose.pose_units_factor = 0.6;
+  GeometricRefinementOptions off;
+  off.step_from_depth = false;
+  const SampleRun with = RunOnSample(0, n, false, 0.3, GeometricRefinementOptions{}, SampleDrive(), {}, short_pose);
+  const SampleRun without = RunOnSample(0, n, false, 0.3, off, SampleDrive(), {}, short_pose);
+  auto step_ratios = [&](const SampleRun& r, double* path_ratio) {
+    std::vector<double> ratios;
+    double est = 0, truth = 0;
+    for (int i = 1; i < n; ++i) {
+      const OdometryFrameRecord& rec = r.result.track.frames[i];
+      EXPECT_FALSE(rec.known_speed_mps.has_value());
+      const auto& w = r.result.track.world_from_cam;
+      // The truth in the written depth's metres: its scale is the camera height's estimate.
+      const double t = (r.gt[i - 1].inverse() * r.gt[i]).translation().norm() * rec.depth_metres_per_unit / kDepthUnits;
+      const double e = (w[i - 1].inverse() * w[i]).translation().norm();
+      est += e;
+      truth += t;
+      if (!rec.is_static && t > 0.3) ratios.push_back(e / t);
+    }
+    *path_ratio = est / truth;
+    return ratios;
+  };
+  double path_with = 0, path_without = 0;
+  const std::vector<double> rw = step_ratios(with, &path_with), rwo = step_ratios(without, &path_without);
+  ASSERT_GE(rw.size(), 20u) << "the sample moves on most frames";
+  std::printf("steps / truth, median: step_from_depth %.4f (path %.4f), off %.4f (path %.4f)\n", Median(rw), path_with,
+              Median(rwo), path_without);
+  EXPECT_NEAR(Median(rw), 1.0, 0.05);
+  EXPECT_NEAR(path_with, 1.0, 0.05);
+  EXPECT_NEAR(Median(rwo), 0.6, 0.05);
+  int noted = 0;
+  for (int i = 1; i < n; ++i) {
+    const bool scaled = with.result.track.frames[i].pose_note.find("from the depth") != std::string::npos;
+    noted += scaled;
+    if (with.result.track.frames[i].is_static) {
+      EXPECT_FALSE(scaled) << "frame " << i;
+    }
+    EXPECT_EQ(without.result.track.frames[i].pose_note.find("from the depth"), std::string::npos);
+  }
+  EXPECT_GE(noted, 20);
+  // With the speed known nothing changes: the speed sets the step.
+  NoSpeed with_speed = short_pose;
+  with_speed.drop_speed = false;
+  const SampleRun speed_on = RunOnSample(0, n, false, 0.3, GeometricRefinementOptions{}, SampleDrive(), {}, with_speed);
+  const SampleRun speed_off = RunOnSample(0, n, false, 0.3, off, SampleDrive(), {}, with_speed);
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(speed_on.result.track.frames[i].pose_note.find("from the depth"), std::string::npos);
+    EXPECT_TRUE(speed_on.result.track.world_from_cam[i].isApprox(speed_off.result.track.world_from_cam[i], 1e-12));
+  }
+  // A pose network 5 % off its depth's units agrees within step_disagreement: the steps stay.
+  NoSpeed near_pose = short_pose;
+  near_pose.pose_units_factor = 0.95;
+  const SampleRun near_on = RunOnSample(0, n, false, 0.3, GeometricRefinementOptions{}, SampleDrive(), {}, near_pose);
+  const SampleRun near_off = RunOnSample(0, n, false, 0.3, off, SampleDrive(), {}, near_pose);
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(near_on.result.track.frames[i].pose_note.find("from the depth"), std::string::npos) << "frame " << i;
+    EXPECT_TRUE(near_on.result.track.world_from_cam[i].isApprox(near_off.result.track.world_from_cam[i], 1e-12));
+  }
+  GeometricRefinementOptions bad;
+  bad.step_max_depth_m = 0.5;
+  EXPECT_NE(bad.Validate().message().find("step_max_depth_m"), std::string::npos);
 }
 
 // The smallest ground-truth depth within 1 px of q's pixel (corners sit on depth edges); 0: none.

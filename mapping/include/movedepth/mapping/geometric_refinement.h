@@ -6,8 +6,9 @@
 //      pyramidal Lucas-Kanade and checked backwards (forward-backward error below fb_max_error_px).
 //   2. The essential matrix (5-point RANSAC) of the tracks and its decomposition (cheirality):
 //      R and the unit direction of t, cam_prev_from_cam_cur.
-//   3. The step length stays the odometry's (known speed x dt, else network translation x scale):
-//      monocular geometry has no scale.
+//   3. The step length stays the odometry's where a known speed set it (speed x dt): monocular
+//      geometry has no scale. Otherwise (step_from_depth) the tracks triangulated against the
+//      written depth give it, smoothed over the neighbouring frames.
 //   4. Degenerate cases, with the reason recorded per frame: a static frame keeps the identity;
 //      too few tracks (low texture) or a geometric rotation / direction that disagrees grossly
 //      with the network's (a failed estimate, never a jump) keep the network pose (except a
@@ -66,6 +67,27 @@ struct GeometricRefinementOptions {
   // 11 of 143 frames; README session 31). false = the network always wins the disagreement.
   bool direction_continuity = true;
   int continuity_frames = 5;
+  // The step length where no speed set it (the camera-height scale x PoseNet's translation): from
+  // the depth instead. A geometric pair's inlier tracks are triangulated with its pose at unit
+  // baseline; the written (metric) depth of the current frame at the same pixels, over that
+  // depth, is the pair's step in metres (median over the tracks with a de-rotated flow of at least
+  // step_min_parallax_px and a written depth of 1 m to step_max_depth_m; at least
+  // step_min_points of them). Each moving frame's step is then scaled by the median of
+  // (that step / the odometry's) over the frames within step_window on either side (all frames
+  // with an estimate where none is that near), before the bundle adjustment, which keeps it as
+  // its step prior. A pair without parallax (median flow below min_parallax_px: slow, or
+  // stopped while PoseNet still reports motion) takes its own estimate, from every track and the
+  // network's direction, unsmoothed (at most the smoothed factor of its neighbours). So the translation follows the depth's scale (the road's camera height) and
+  // not PoseNet's units, which on real images are not its DepthNet's (README, session 32).
+  // Frames whose step came from a known speed are left as they are, and so is a frame whose factor
+  // is within step_disagreement of 1: there PoseNet and the depth agree (the factor's own spread
+  // where they do, cruising on the synthetic drives: +-5 %). false = the odometry's step.
+  bool step_from_depth = true;
+  double step_disagreement = 0.1;
+  double step_min_parallax_px = 3.0;
+  double step_max_depth_m = 30.0;
+  int step_min_points = 20;
+  int step_window = 7;
   double sigma_rotation_rad = 0.0005;  // rotation sigma of a geometric edge in the pose graph
   double image_scale = 1.0;          // frames are resized by this before tracking (speed)
   // Windowed bundle adjustment (0 = off, else >= 3 frames): see the header comment, step 6.
@@ -131,6 +153,9 @@ class GeometricRefinement : public OdometryRefinement {
   // the input image and its depth there. The weight is the ray angle over o.min_angle_deg, at most
   // 4. One list per observed frame; a world_from_cam of the wrong size gives empty lists.
   SparseDepthFrames TriangulatedDepth(const std::vector<Pose3>& world_from_cam, const SparseDepthOptions& o) const;
+  // Per frame, the factor step_from_depth scaled its step by (0 where it did not: off, a static
+  // frame, a known speed, no estimate in the video). Set by Refine.
+  const std::vector<double>& step_factors() const;
   double tracking_seconds() const;  // total time spent in Observe
   double bundle_adjustment_seconds() const;  // total time spent adjusting windows in Refine
   int bundle_adjustment_windows() const;     // windows solved and accepted
