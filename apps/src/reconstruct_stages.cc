@@ -480,8 +480,8 @@ Result<FrontEndResult> RunFrontEnd(Inputs& in, const ReconstructConfig& config, 
     if (!factors.empty()) {
       std::nth_element(factors.begin(), factors.begin() + factors.size() / 2, factors.end());
       fe.step_from_depth_median_factor = factors[factors.size() / 2];
-      log.info("geometry: {} steps scaled to the depth (median factor {:.3f}: PoseNet's translation x the camera-height "
-               "scale was {:.0f} % {})",
+      log.info("geometry: {} steps scaled to the depth (median factor {:.3f}: PoseNet's translation x its scale was "
+               "{:.0f} % {})",
                factors.size(), fe.step_from_depth_median_factor,
                100.0 * std::abs(1.0 - 1.0 / fe.step_from_depth_median_factor),
                fe.step_from_depth_median_factor > 1 ? "short" : "long");

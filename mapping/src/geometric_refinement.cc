@@ -375,8 +375,8 @@ struct GeometricRefinement::Impl {
 
   // step_from_depth in Refine: every moving frame whose step no speed set is scaled by the median
   // factor (depth step / odometry step) of the frames with an estimate within step_window, a pair
-  // without parallax by its own; all of its edges (the consecutive one and any skip edge ending
-  // there) with it.
+  // without parallax by its own; its consecutive edge with it, and a skip edge over it by the
+  // length-weighted factor of the steps it spans.
   void ScaleStepsFromDepth(const std::vector<PoseGraphEdge*>& consecutive, OdometryTrack* track) {
     const int n = static_cast<int>(track->frames.size());
     step_factor.assign(n, 0.0);
@@ -411,8 +411,18 @@ struct GeometricRefinement::Impl {
       // Where the two agree the odometry's step stays (the estimate's own spread is a few %).
       if (step_factor[j] > 0 && std::abs(step_factor[j] - 1) <= o.step_disagreement) step_factor[j] = 0;
     }
+    // An edge over several frames (a skip edge) by its steps' factors, each weighed by its length.
+    std::vector<double> len(n, 0.0);
+    for (int i = 1; i < n; ++i) len[i] = consecutive[i]->a_from_b.translation().norm();
     for (PoseGraphEdge& e : track->edges) {
-      if (step_factor[e.b] > 0) e.a_from_b.translation() *= step_factor[e.b];
+      double scaled = 0, total = 0;
+      bool any = false;
+      for (int i = e.a + 1; i <= e.b; ++i) {
+        any |= step_factor[i] > 0;
+        scaled += (step_factor[i] > 0 ? step_factor[i] : 1.0) * len[i];
+        total += len[i];
+      }
+      if (any && total > 1e-9) e.a_from_b.translation() *= scaled / total;
     }
     for (int j = 1; j < n; ++j) {
       if (!(step_factor[j] > 0)) continue;

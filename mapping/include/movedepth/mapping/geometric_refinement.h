@@ -79,7 +79,8 @@ struct GeometricRefinementOptions {
   // stopped while PoseNet still reports motion) takes its own estimate, from every track and the
   // network's direction, unsmoothed (at most the smoothed factor of its neighbours). So the translation follows the depth's scale (the road's camera height) and
   // not PoseNet's units, which on real images are not its DepthNet's (README, session 32).
-  // Frames whose step came from a known speed are left as they are, and so is a frame whose factor
+  // Frames whose step a known speed set (scale source `speed`) are left as they are (a skip edge
+  // over one and a scaled frame takes the length-weighted factor), and so is a frame whose factor
   // is within step_disagreement of 1: there PoseNet and the depth agree (the factor's own spread
   // where they do, cruising on the synthetic drives: +-5 %). false = the odometry's step.
   bool step_from_depth = true;
@@ -154,7 +155,8 @@ class GeometricRefinement : public OdometryRefinement {
   // 4. One list per observed frame; a world_from_cam of the wrong size gives empty lists.
   SparseDepthFrames TriangulatedDepth(const std::vector<Pose3>& world_from_cam, const SparseDepthOptions& o) const;
   // Per frame, the factor step_from_depth scaled its step by (0 where it did not: off, a static
-  // frame, a known speed, no estimate in the video). Set by Refine.
+  // frame, a step a known speed set, no estimate in the video, a factor within step_disagreement
+  // of 1). A skip edge over scaled frames takes their length-weighted factor. Set by Refine.
   const std::vector<double>& step_factors() const;
   double tracking_seconds() const;  // total time spent in Observe
   double bundle_adjustment_seconds() const;  // total time spent adjusting windows in Refine
