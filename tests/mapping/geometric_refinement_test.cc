@@ -39,6 +39,7 @@ struct NoSpeed {
   bool on = false;
   bool drop_speed = true;
   double pose_units_factor = 1.0;
+  std::vector<int> phantom_motion;  // frames where the network reports 1 m forward whatever the truth
 };
 constexpr double kDepthUnits = 20.0;  // metres per depth unit
 
@@ -83,6 +84,10 @@ SampleRun RunOnSample(int first, int end, bool masked, double noise_deg,
       EXPECT_TRUE(gt_depth.ok());
       if (gt_depth.ok()) obs.depth_units = *gt_depth / kDepthUnits;
       obs.cam_prev_from_cam_cur_units.translation() *= (1.0 / kDepthUnits) / 0.05 * no_speed.pose_units_factor;
+      const auto& pm = no_speed.phantom_motion;
+      if (std::find(pm.begin(), pm.end(), i) != pm.end()) {
+        obs.cam_prev_from_cam_cur_units.translation() = Eigen::Vector3d(0, 0, 1.0 / kDepthUnits);
+      }
     }
     if (masked) {
       char name[32];
@@ -233,6 +238,36 @@ TEST(GeometricRefinement, StepFromDepthFollowsTheDepthNotThePoseNetsUnits) {
   GeometricRefinementOptions bad;
   bad.step_max_depth_m = 0.5;
   EXPECT_NE(bad.Validate().message().find("step_max_depth_m"), std::string::npos);
+}
+
+// No speed, and a pose network that still reports 1 m a frame as the sample pulls away from its
+// stop (frames 33 and 34 move 0.021 and 0.063 m; the images show under a pixel of flow): those
+// pairs have no parallax, so each takes its own step from the depth, within 2 cm of the truth;
+// off, the phantom metre stays.
+TEST(GeometricRefinement, StepFromDepthStopsAPoseNetThatStillMoves) {
+  const int n = 36;
+  NoSpeed phantom;
+  phantom.on = true;
+  phantom.phantom_motion = {33, 34};
+  GeometricRefinementOptions off;
+  off.step_from_depth = false;
+  const SampleRun with = RunOnSample(0, n, false, 0.3, GeometricRefinementOptions{}, SampleDrive(), {}, phantom);
+  const SampleRun without = RunOnSample(0, n, false, 0.3, off, SampleDrive(), {}, phantom);
+  for (int i : phantom.phantom_motion) {
+    ASSERT_EQ(with.info[i].source, PoseSource::kGeometryRotation) << "frame " << i << ": " << with.info[i].reason;
+    ASSERT_EQ(with.info[i].reason.rfind("no parallax", 0), 0u) << with.info[i].reason;
+    auto step = [&](const SampleRun& r) {
+      const auto& w = r.result.track.world_from_cam;
+      return (w[i - 1].inverse() * w[i]).translation().norm();
+    };
+    const double truth = (with.gt[i - 1].inverse() * with.gt[i]).translation().norm();
+    const double scale = with.result.track.frames[i].depth_metres_per_unit / kDepthUnits;  // depth's metres
+    std::printf("frame %d: truth %.3f m, with the rule %.3f m, without %.3f m\n", i, truth * scale, step(with),
+                step(without));
+    EXPECT_NEAR(step(with), truth * scale, 0.02) << "frame " << i;
+    EXPECT_GT(step(without), 0.5) << "frame " << i;
+    EXPECT_NE(with.result.track.frames[i].pose_note.find("from the depth"), std::string::npos);
+  }
 }
 
 // The smallest ground-truth depth within 1 px of q's pixel (corners sit on depth edges); 0: none.
