@@ -20,6 +20,17 @@
 namespace movedepth {
 namespace {
 
+// The median (the upper one of an even count) of a non-empty list.
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// A pair posed by a pure-rotation fit because it had no parallax (not for too few inliers).
+bool WithoutParallax(const GeometricFrameInfo& fi) {
+  return fi.source == PoseSource::kGeometryRotation && fi.no_parallax;
+}
+
 // Angle between two unit vectors, degrees.
 double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180 / M_PI;
@@ -170,7 +181,6 @@ struct GeometricRefinement::Impl {
   std::vector<GeometricFrameInfo> info;
   std::vector<Pose3> geo_prev_from_cur;  // rotation + unit direction (geometry frames only)
   std::vector<double> depth_step_m;      // the pair's step from the depth, metres (0: none)
-  std::vector<char> depth_step_own;      // a pair without parallax: its own estimate, not smoothed
   std::vector<double> step_factor;       // what Refine scaled each step by (0: left alone)
   // The unit direction (prev_from_cur) of the last pair whose pose the geometry gave, and its frame.
   Eigen::Vector3d last_direction = Eigen::Vector3d::Zero();
@@ -368,9 +378,7 @@ struct GeometricRefinement::Impl {
       if (!(d >= 1.0 && d <= o.step_max_depth_m)) continue;
       ratios.push_back(d / zw(0));
     }
-    if (static_cast<int>(ratios.size()) < o.step_min_points) return 0;
-    std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
-    return ratios[ratios.size() / 2];
+    return static_cast<int>(ratios.size()) < o.step_min_points ? 0.0 : Median(std::move(ratios));
   }
 
   // step_from_depth in Refine: every moving frame whose step no speed set is scaled by the median
@@ -380,30 +388,27 @@ struct GeometricRefinement::Impl {
   void ScaleStepsFromDepth(const std::vector<PoseGraphEdge*>& consecutive, OdometryTrack* track) {
     const int n = static_cast<int>(track->frames.size());
     step_factor.assign(n, 0.0);
-    std::vector<double> factor(n, 0.0), all;
+    std::vector<double> len(n, 0.0), factor(n, 0.0), all;
+    std::vector<char> own(n, 0);
     for (int i = 1; i < n; ++i) {
-      if (!(depth_step_m[i] > 0)) continue;
-      const double len = consecutive[i]->a_from_b.translation().norm();
-      if (len <= 1e-6) continue;
-      factor[i] = depth_step_m[i] / len;
-      if (!depth_step_own[i]) all.push_back(factor[i]);
+      len[i] = consecutive[i]->a_from_b.translation().norm();
+      own[i] = WithoutParallax(info[i]);
+      if (!(depth_step_m[i] > 0) || len[i] <= 1e-6) continue;
+      factor[i] = depth_step_m[i] / len[i];
+      if (!own[i]) all.push_back(factor[i]);
     }
-    auto median = [](std::vector<double> v) {
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      return v[v.size() / 2];
-    };
-    const double overall = all.empty() ? 0.0 : median(all);
+    const double overall = all.empty() ? 0.0 : Median(all);
     for (int j = 1; j < n; ++j) {
       const OdometryFrameRecord& r = track->frames[j];
       if (r.is_static || r.scale_source == FrameScaleSource::kSpeed) continue;
       std::vector<double> near;
       for (int i = std::max(1, j - o.step_window); i <= std::min(n - 1, j + o.step_window); ++i) {
-        if (factor[i] > 0 && !depth_step_own[i]) near.push_back(factor[i]);
+        if (factor[i] > 0 && !own[i]) near.push_back(factor[i]);
       }
-      const double smoothed = !near.empty() ? median(near) : overall;
+      const double smoothed = !near.empty() ? Median(near) : overall;
       // A pair without parallax moved less than its neighbours say, never more (its estimate
       // from flow within a pixel is noisy).
-      if (depth_step_own[j] && factor[j] > 0) {
+      if (own[j] && factor[j] > 0) {
         step_factor[j] = smoothed > 0 ? std::min(factor[j], smoothed) : factor[j];
       } else if (smoothed > 0) {
         step_factor[j] = smoothed;
@@ -412,8 +417,6 @@ struct GeometricRefinement::Impl {
       if (step_factor[j] > 0 && std::abs(step_factor[j] - 1) <= o.step_disagreement) step_factor[j] = 0;
     }
     // An edge over several frames (a skip edge) by its steps' factors, each weighed by its length.
-    std::vector<double> len(n, 0.0);
-    for (int i = 1; i < n; ++i) len[i] = consecutive[i]->a_from_b.translation().norm();
     for (PoseGraphEdge& e : track->edges) {
       double scaled = 0, total = 0;
       bool any = false;
@@ -477,6 +480,7 @@ struct GeometricRefinement::Impl {
     std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
     if (raw[raw.size() / 2] < o.min_parallax_px) {  // the essential matrix is undefined without motion
       fi->median_flow_px = raw[raw.size() / 2];
+      fi->no_parallax = true;
       RotationOnly(p0, p1, k, network_prev_from_cur, "no parallax (no image motion): median flow " +
                    std::to_string(fi->median_flow_px) + " px", fi, prev_from_cur);
       return;
@@ -521,6 +525,7 @@ struct GeometricRefinement::Impl {
     std::nth_element(flow.begin(), flow.begin() + flow.size() / 2, flow.end());
     fi->median_flow_px = flow[flow.size() / 2];
     if (fi->median_flow_px < o.min_parallax_px) {
+      fi->no_parallax = true;
       RotationOnly(p0, p1, k, network_prev_from_cur, "no parallax (pure rotation or slow): median " +
                    std::to_string(fi->median_flow_px) + " px", fi, prev_from_cur);
       return;
@@ -633,8 +638,7 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
   // network still sees motion) gets its own from every track, with the network's direction.
   double depth_step = 0;
   const OdometryFrameRecord& rec = track.frames[frame];
-  const bool no_parallax = fi.source == PoseSource::kGeometryRotation && fi.median_flow_px < m.o.min_parallax_px &&
-                           fi.reason.rfind("no parallax", 0) == 0;
+  const bool no_parallax = WithoutParallax(fi);
   if (m.o.step_from_depth && tracked && (fi.source == PoseSource::kGeometry || no_parallax) &&
       rec.scale_source != FrameScaleSource::kSpeed && !obs.depth_units.empty() && obs.depth_units.type() == CV_32F &&
       rec.depth_metres_per_unit > 0) {
@@ -642,7 +646,6 @@ Status GeometricRefinement::Observe(int frame, const OdometryFrame& obs, const O
                                  no_parallax ? 0.0 : m.o.step_min_parallax_px);
   }
   m.depth_step_m.push_back(depth_step);
-  m.depth_step_own.push_back(no_parallax);
   m.info.push_back(fi);
   m.geo_prev_from_cur.push_back(geo);
   m.prev_gray = gray;

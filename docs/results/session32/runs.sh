@@ -4,7 +4,7 @@ set -u
 N=$1; IN=$2; GT=$3; shift 3
 cd /tmp/s32; export GOMP_SPINCOUNT=3000
 S=$(date +%s)
-/tmp/md32 reconstruct --input $IN --model /work/main/data_samples/model_lite.ckpt --out $N --no-progress --threads 2 --overwrite "$@" > $N.log 2>&1
+${MD:-/tmp/md32} reconstruct --input $IN --model /work/main/data_samples/model_lite.ckpt --out $N --no-progress --threads 2 --overwrite "$@" > $N.log 2>&1
 echo "rc=$? job_s=$(( $(date +%s) - S ))" >> $N.log
 D=/work/shared/data/kitti_raw/2011_09_26/2011_09_26_drive_0013_sync
 EIN=$IN; [[ $IN == *.mp4 ]] && EIN=$D

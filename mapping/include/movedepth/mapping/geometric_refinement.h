@@ -75,14 +75,15 @@ struct GeometricRefinementOptions {
   // step_min_points of them). Each moving frame's step is then scaled by the median of
   // (that step / the odometry's) over the frames within step_window on either side (all frames
   // with an estimate where none is that near), before the bundle adjustment, which keeps it as
-  // its step prior. A pair without parallax (median flow below min_parallax_px: slow, or
-  // stopped while PoseNet still reports motion) takes its own estimate, from every track and the
-  // network's direction, unsmoothed (at most the smoothed factor of its neighbours). So the translation follows the depth's scale (the road's camera height) and
-  // not PoseNet's units, which on real images are not its DepthNet's (README, session 32).
-  // Frames whose step a known speed set (scale source `speed`) are left as they are (a skip edge
-  // over one and a scaled frame takes the length-weighted factor), and so is a frame whose factor
-  // is within step_disagreement of 1: there PoseNet and the depth agree (the factor's own spread
-  // where they do, cruising on the synthetic drives: +-5 %). false = the odometry's step.
+  // its step prior. A pair without parallax (GeometricFrameInfo::no_parallax: slow, or stopped
+  // while PoseNet still reports motion) takes its own estimate, from every track and the
+  // network's direction, unsmoothed (at most the smoothed factor of its neighbours). So the
+  // translation follows the depth's scale (the road's camera height) and not PoseNet's units,
+  // which on real images are not its DepthNet's (README, session 32). Frames whose step a known
+  // speed set (scale source `speed`) are left as they are (a skip edge over one and a scaled
+  // frame takes the length-weighted factor), and so is a frame whose factor is within
+  // step_disagreement of 1: there PoseNet and the depth agree (cruising on the synthetic drives
+  // the factor stayed within 0.97-1.07). false = the odometry's step.
   bool step_from_depth = true;
   double step_disagreement = 0.1;
   double step_min_parallax_px = 3.0;
@@ -117,6 +118,7 @@ struct GeometricFrameInfo {
   bool bundle_adjusted = false;  // the pose came out of an accepted bundle-adjustment window
   std::string bundle_adjustment_note;  // why the last window ending here was not used
   double median_flow_px = 0;
+  bool no_parallax = false;  // the median flow was below min_parallax_px (a rotation-only fit was tried)
   std::string reason;  // why the network pose was kept ("" where geometry was used)
 };
 
